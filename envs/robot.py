@@ -1,0 +1,589 @@
+"""The Nao H25 V5 model, generated from its parameter data for MuJoCo and Pinocchio alike.
+
+One description, ``assets/nao_h25_v50.json`` (numbers from the ros-naoqi URDF, see
+``assets/ATTRIBUTION.md``), is turned into an MJCF body tree here. The same MJCF (with a free joint
+and no scene) feeds Pinocchio's MJCF reader, so simulation and control share one source of truth.
+
+Model facts (see ``NaoModelOptions``):
+    * 26 joints in the data's order, 25 actuated: ``RHipYawPitch`` mirrors ``LHipYawPitch`` through
+      a joint equality (one motor drives both on the real robot).
+    * Position servos whose torque is limited to ``force_scale`` times the URDF efforts, with joint
+      armature and damping (the nearly massless hand links need armature to stay stable).
+    * Box feet matching the FSR rectangle, capsules for limbs, a box torso, a sphere head, an RGB-D
+      camera (the paper's Xtion) on top of the head, black marking strips on the body.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from envs.errors import ConfigError
+
+DATA_PATH = Path(__file__).parent / "assets" / "nao_h25_v50.json"
+
+
+@functools.lru_cache(maxsize=1)
+def load_description() -> dict[str, Any]:
+    """Loads the Nao parameter data (joints, links, frames, FSR frames).
+
+    Returns:
+        The parsed JSON document (cached; do not mutate).
+    """
+    with DATA_PATH.open() as f:
+        return json.load(f)
+
+
+JOINT_NAMES: tuple[str, ...] = tuple(j["name"] for j in load_description()["joints"])
+"""The 26 joints, in the data's (and the model's) tree order."""
+COUPLED_JOINT = "RHipYawPitch"
+"""The joint that mirrors ``LHipYawPitch`` through an equality constraint (not actuated)."""
+ACTUATED_JOINT_NAMES: tuple[str, ...] = tuple(n for n in JOINT_NAMES if n != COUPLED_JOINT)
+"""The 25 actuated joints: the action and encoder order of the environment."""
+SITE_NAMES: tuple[str, ...] = (
+    "torso",
+    "imu",
+    "l_sole",
+    "r_sole",
+    "l_grasp",
+    "r_grasp",
+    "head_camera",
+    "gaze",
+)
+"""Named sites of every robot (prefixed in scenes, e.g. ``r1/l_sole``)."""
+FSR_NAMES: tuple[str, ...] = (
+    "LFsrFL",
+    "LFsrFR",
+    "LFsrRL",
+    "LFsrRR",
+    "RFsrFL",
+    "RFsrFR",
+    "RFsrRL",
+    "RFsrRR",
+)
+"""Foot force sensors: left foot front-left, front-right, rear-left, rear-right, then the right."""
+
+CAMERA_WIDTH = 320
+"""Default head camera image width [px]."""
+CAMERA_HEIGHT = 240
+"""Default head camera image height [px]."""
+CAMERA_FOVY_DEG = 45.0
+"""Head camera vertical field of view [deg] (58 deg horizontal at 4:3)."""
+CAMERA_PITCH_DEG = 10.0
+"""Downward pitch of the head camera mount [deg], so the other robot and the floor are in view."""
+CAMERA_POS_IN_HEAD = (0.035, 0.0, 0.14)
+"""Position of the head camera's optical centre in the ``Head`` link frame [m]."""
+
+LEG_JOINT_KEYS = ("Hip", "Knee", "Ankle")
+HEAD_JOINTS = ("HeadYaw", "HeadPitch")
+HAND_JOINTS = ("LHand", "RHand")
+
+
+@dataclass(frozen=True)
+class NaoModelOptions:
+    """Servo and contact parameters of the generated Nao.
+
+    Attributes:
+        leg_kp: position gain of the leg servos [N m/rad].
+        arm_kp: position gain of the shoulder, elbow and wrist servos [N m/rad].
+        head_kp: position gain of the head servos [N m/rad].
+        hand_kp: position gain of the hand (gripper) servos [N m/rad].
+        force_scale: servo torque limit as a multiple of the URDF effort [-]; the efforts are the
+            motors' nominal torques, stall torque is several times higher (NOTES.md).
+        leg_armature: reflected rotor inertia of the leg joints [kg m^2].
+        arm_armature: reflected rotor inertia of the arm and head joints [kg m^2].
+        hand_armature: reflected rotor inertia of the hand joints [kg m^2].
+        leg_damping: viscous damping of the leg joints [N m s/rad].
+        arm_damping: viscous damping of the arm, head and hand joints [N m s/rad].
+        foot_friction: sliding friction coefficient of the feet [-].
+        marking_strips: add the black tape strips that give the visual tracker texture.
+    """
+
+    leg_kp: float = 120.0
+    arm_kp: float = 25.0
+    head_kp: float = 10.0
+    hand_kp: float = 5.0
+    force_scale: float = 2.0
+    leg_armature: float = 0.01
+    arm_armature: float = 0.005
+    hand_armature: float = 0.002
+    leg_damping: float = 0.3
+    arm_damping: float = 0.1
+    foot_friction: float = 1.0
+    marking_strips: bool = True
+
+    def __post_init__(self) -> None:
+        for name in (
+            "leg_kp",
+            "arm_kp",
+            "head_kp",
+            "hand_kp",
+            "force_scale",
+            "leg_armature",
+            "arm_armature",
+            "hand_armature",
+            "foot_friction",
+        ):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ConfigError(f"NaoModelOptions.{name} must be a positive number, got {value!r}")
+        for name in ("leg_damping", "arm_damping"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ConfigError(f"NaoModelOptions.{name} must be >= 0, got {value!r}")
+
+
+def joint_group(name: str) -> str:
+    """Names the servo group of a joint.
+
+    Args:
+        name: joint name from ``JOINT_NAMES``.
+
+    Returns:
+        One of ``"leg"``, ``"head"``, ``"hand"``, ``"arm"``.
+    """
+    if name in HEAD_JOINTS:
+        return "head"
+    if name in HAND_JOINTS:
+        return "hand"
+    if any(key in name for key in LEG_JOINT_KEYS):
+        return "leg"
+    return "arm"
+
+
+def joint_limits() -> tuple[np.ndarray, np.ndarray]:
+    """Joint position limits of the 26 joints, in ``JOINT_NAMES`` order.
+
+    Returns:
+        ``(lower, upper)`` arrays [rad].
+    """
+    joints = load_description()["joints"]
+    return (
+        np.array([j["lower"] for j in joints], dtype=float),
+        np.array([j["upper"] for j in joints], dtype=float),
+    )
+
+
+def joint_velocity_limits() -> np.ndarray:
+    """Joint velocity limits of the 26 joints, in ``JOINT_NAMES`` order [rad/s]."""
+    return np.array([j["velocity"] for j in load_description()["joints"]], dtype=float)
+
+
+def joint_efforts() -> np.ndarray:
+    """URDF efforts (nominal torques) of the 26 joints, in ``JOINT_NAMES`` order [N m]."""
+    return np.array([j["effort"] for j in load_description()["joints"]], dtype=float)
+
+
+def _fmt(values: Any) -> str:
+    return " ".join(f"{float(v):.9g}" for v in np.atleast_1d(values))
+
+
+def rpy_to_quat(rpy: Any) -> np.ndarray:
+    """Converts URDF fixed-axis roll-pitch-yaw to a MuJoCo quaternion.
+
+    Args:
+        rpy: ``(roll, pitch, yaw)`` [rad], rotation ``Rz(yaw) Ry(pitch) Rx(roll)``.
+
+    Returns:
+        Quaternion ``(w, x, y, z)``.
+    """
+    r, p, y = (0.5 * float(a) for a in rpy)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
+
+
+def _inertial_xml(link: dict[str, Any]) -> str:
+    inertia = link["inertia"]
+    full = [inertia[k] for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")]
+    return (
+        f'<inertial pos="{_fmt(link["com"])}" mass="{link["mass"]:.9g}" '
+        f'fullinertia="{_fmt(full)}"/>'
+    )
+
+
+# Collision/visual primitives per link, in the link frame: (type, attributes). Sizes come from the
+# joint offsets of the data (limb lengths) and the Nao's outer dimensions.
+def _link_geoms(link: str) -> list[tuple[str, str]]:
+    desc = load_description()
+    offsets = {j["name"]: np.array(j["xyz"]) for j in desc["joints"]}
+    thigh = abs(offsets["LKneePitch"][2])
+    tibia = abs(offsets["LAnklePitch"][2])
+    bicep = offsets["LElbowYaw"][0]
+    forearm = offsets["LWristYaw"][0]
+    hand = offsets["LHand"]
+    side = 1.0 if link.startswith(("L", "l_")) else -1.0
+    if link == "torso":
+        return [("body", 'type="box" size="0.045 0.055 0.09" pos="-0.008 0 0.025"')]
+    if link == "Head":
+        return [("body", 'type="sphere" size="0.062" pos="0 0 0.055"')]
+    if link in ("LThigh", "RThigh"):
+        return [("body", f'type="capsule" size="0.03" fromto="0 0 -0.015 0 0 {-thigh + 0.015:.4f}"')]
+    if link in ("LTibia", "RTibia"):
+        return [("body", f'type="capsule" size="0.027" fromto="0 0 -0.01 0 0 {-tibia + 0.015:.4f}"')]
+    if link in ("LBicep", "RBicep"):
+        return [("body", f'type="capsule" size="0.024" fromto="0.01 0 0 {bicep - 0.01:.4f} 0 0"')]
+    if link in ("LForeArm", "RForeArm"):
+        return [("body", f'type="capsule" size="0.022" fromto="0 0 0 {forearm:.4f} 0 0"')]
+    if link in ("l_wrist", "r_wrist"):
+        return [
+            (
+                "body",
+                f'type="capsule" size="0.02" fromto="0 0 0 {hand[0] - 0.01:.4f} 0 {hand[2]:.4f}"',
+            )
+        ]
+    if link in ("l_ankle", "r_ankle"):
+        prefix = "LFoot" if side > 0 else "RFoot"
+        pts = np.array(
+            [f["xyz"] for f in desc["fsr_frames"] if f["name"].startswith(prefix)], dtype=float
+        )
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        centre = 0.5 * (lo + hi)
+        half = 0.5 * (hi - lo)
+        hz = 0.012
+        centre[2] = lo[2] + hz
+        return [
+            (
+                "foot",
+                f'type="box" size="{half[0]:.5f} {half[1]:.5f} {hz}" pos="{_fmt(centre)}"',
+            )
+        ]
+    return []
+
+
+# Black strips (visual only) on the front of the torso, the head and the thighs: six per robot, as
+# the paper's tape, so that corner features exist on the robot the other one tracks.
+_STRIPS: dict[str, list[str]] = {
+    "torso": [
+        'type="box" size="0.002 0.05 0.006" pos="0.038 0 0.08"',
+        'type="box" size="0.002 0.006 0.045" pos="0.038 0.025 0.02"',
+        'type="box" size="0.002 0.05 0.006" pos="0.038 0 -0.03"',
+        'type="box" size="0.002 0.006 0.03" pos="0.038 -0.03 0.03" euler="0.6 0 0"',
+    ],
+    "Head": ['type="box" size="0.006 0.04 0.005" pos="0.058 0 0.06"'],
+    "LThigh": ['type="box" size="0.004 0.02 0.005" pos="0.03 0 -0.05"'],
+    "RThigh": ['type="box" size="0.004 0.02 0.005" pos="0.03 0 -0.05"'],
+}
+
+
+def _camera_xyaxes() -> str:
+    pitch = math.radians(CAMERA_PITCH_DEG)
+    return f"0 -1 0 {math.sin(pitch):.9g} 0 {math.cos(pitch):.9g}"
+
+
+def _joint_xml(joint: dict[str, Any], prefix: str, opts: NaoModelOptions) -> str:
+    group = joint_group(joint["name"])
+    armature = {
+        "leg": opts.leg_armature,
+        "arm": opts.arm_armature,
+        "head": opts.arm_armature,
+        "hand": opts.hand_armature,
+    }[group]
+    damping = opts.leg_damping if group == "leg" else opts.arm_damping
+    return (
+        f'<joint name="{prefix}{joint["name"]}" type="hinge" axis="{_fmt(joint["axis"])}" '
+        f'range="{joint["lower"]:.9g} {joint["upper"]:.9g}" limited="true" '
+        f'armature="{armature:.9g}" damping="{damping:.9g}"/>'
+    )
+
+
+def robot_body_xml(
+    prefix: str = "",
+    options: NaoModelOptions | None = None,
+    pos: Any = (0.0, 0.0, 0.0),
+    yaw: float = 0.0,
+    free_joint: bool = True,
+) -> str:
+    """Generates the MJCF ``<body>`` tree of one Nao, rooted at its torso.
+
+    Args:
+        prefix: prefix of every name in the robot (``"r1/"`` in the scene, ``""`` standalone).
+        options: servo and contact parameters; defaults to ``NaoModelOptions()``.
+        pos: initial torso position in the parent frame [m].
+        yaw: initial torso yaw in the parent frame [rad].
+        free_joint: give the torso a free joint (a floating base).
+
+    Returns:
+        The MJCF text of the body tree.
+    """
+    opts = options or NaoModelOptions()
+    desc = load_description()
+    children: dict[str, list[dict[str, Any]]] = {}
+    for joint in desc["joints"]:
+        children.setdefault(joint["parent"], []).append(joint)
+    sites: dict[str, list[str]] = {}
+
+    def add_site(link: str, text: str) -> None:
+        sites.setdefault(link, []).append(text)
+
+    frames = {f["child"]: f for f in desc["frames"]}
+    add_site("torso", f'<site name="{prefix}torso" pos="0 0 0" size="0.01"/>')
+    imu = frames["ImuTorsoAccelerometer_frame"]
+    add_site("torso", f'<site name="{prefix}imu" pos="{_fmt(imu["xyz"])}" size="0.005"/>')
+    for sole, ankle in (("l_sole", "l_ankle"), ("r_sole", "r_ankle")):
+        add_site(ankle, f'<site name="{prefix}{sole}" pos="{_fmt(frames[sole]["xyz"])}" size="0.005"/>')
+    for grasp, gripper in (("l_grasp", "l_gripper"), ("r_grasp", "r_gripper")):
+        add_site(gripper, f'<site name="{prefix}{grasp}" pos="0 0 0" size="0.008" rgba="1 0 0 1"/>')
+    add_site("Head", f'<site name="{prefix}gaze" pos="{_fmt(frames["gaze"]["xyz"])}" size="0.005"/>')
+    add_site(
+        "Head",
+        f'<site name="{prefix}head_camera" pos="{_fmt(CAMERA_POS_IN_HEAD)}" '
+        f'xyaxes="{_camera_xyaxes()}" size="0.005"/>',
+    )
+    for fsr in desc["fsr_frames"]:
+        ankle = fsr["parent"]
+        add_site(
+            ankle,
+            f'<site name="{prefix}{fsr["child"].removesuffix("_frame")}" type="box" '
+            f'size="0.022 0.018 0.012" pos="{_fmt(fsr["xyz"])}" rgba="0 0 1 0.0"/>',
+        )
+
+    def geoms(link: str) -> list[str]:
+        out = []
+        for kind, attrs in _link_geoms(link):
+            cls = "nao_foot" if kind == "foot" else "nao_body"
+            out.append(f'<geom name="{prefix}{link}_geom" class="{cls}" {attrs}/>')
+        if opts.marking_strips:
+            for k, attrs in enumerate(_STRIPS.get(link, [])):
+                out.append(f'<geom name="{prefix}{link}_strip{k}" class="nao_strip" {attrs}/>')
+        if link == "Head":
+            out.append(
+                f'<geom name="{prefix}xtion" class="nao_strip" type="box" size="0.018 0.09 0.015" '
+                f'pos="{CAMERA_POS_IN_HEAD[0] - 0.01:.4f} 0 {CAMERA_POS_IN_HEAD[2] - 0.005:.4f}"/>'
+            )
+        return out
+
+    def body(link: str, joint: dict[str, Any] | None, indent: str) -> list[str]:
+        if joint is None:
+            quat = rpy_to_quat([0.0, 0.0, yaw])
+            head = f'{indent}<body name="{prefix}{link}" pos="{_fmt(pos)}" quat="{_fmt(quat)}">'
+        else:
+            head = (
+                f'{indent}<body name="{prefix}{link}" pos="{_fmt(joint["xyz"])}" '
+                f'quat="{_fmt(rpy_to_quat(joint["rpy"]))}">'
+            )
+        lines = [head]
+        inner = indent + "  "
+        if joint is None and free_joint:
+            lines.append(f'{inner}<freejoint name="{prefix}root"/>')
+        elif joint is not None:
+            lines.append(inner + _joint_xml(joint, prefix, opts))
+        lines.append(inner + _inertial_xml(desc["links"][link]))
+        lines.extend(inner + g for g in geoms(link))
+        lines.extend(inner + s for s in sites.get(link, []))
+        if link == "Head":
+            lines.append(
+                f'{inner}<camera name="{prefix}head_camera" pos="{_fmt(CAMERA_POS_IN_HEAD)}" '
+                f'xyaxes="{_camera_xyaxes()}" fovy="{CAMERA_FOVY_DEG}"/>'
+            )
+        for child in children.get(link, []):
+            lines.extend(body(child["child"], child, inner))
+        lines.append(f"{indent}</body>")
+        return lines
+
+    return "\n".join(body(desc["root_link"], None, "    "))
+
+
+def robot_defaults_xml(options: NaoModelOptions | None = None) -> str:
+    """MJCF ``<default>`` classes used by the robot bodies (collision bits, colours).
+
+    Collision bits: the floor and obstacles have contype 1; robot geoms contype 2 / conaffinity 1
+    (they touch the floor and obstacles, not each other or the table; self-collision is off).
+
+    Args:
+        options: servo and contact parameters; defaults to ``NaoModelOptions()``.
+
+    Returns:
+        The MJCF text of the default classes.
+    """
+    opts = options or NaoModelOptions()
+    return f"""
+    <default class="nao_body">
+      <geom contype="2" conaffinity="1" condim="3" rgba="0.92 0.92 0.9 1" friction="0.8 0.005 0.0001"/>
+    </default>
+    <default class="nao_foot">
+      <geom contype="2" conaffinity="1" condim="3" rgba="0.6 0.6 0.65 1"
+            friction="{opts.foot_friction:.6g} 0.005 0.0001" solref="0.005 1" priority="1"/>
+    </default>
+    <default class="nao_strip">
+      <geom contype="0" conaffinity="0" rgba="0.02 0.02 0.02 1" mass="0"/>
+    </default>"""
+
+
+def robot_actuators_xml(prefix: str = "", options: NaoModelOptions | None = None) -> str:
+    """MJCF position servos of one robot (25, in ``ACTUATED_JOINT_NAMES`` order).
+
+    Args:
+        prefix: the robot's name prefix.
+        options: servo parameters; defaults to ``NaoModelOptions()``.
+
+    Returns:
+        The MJCF ``<position>`` elements.
+    """
+    opts = options or NaoModelOptions()
+    desc = {j["name"]: j for j in load_description()["joints"]}
+    kp = {"leg": opts.leg_kp, "arm": opts.arm_kp, "head": opts.head_kp, "hand": opts.hand_kp}
+    lines = []
+    for name in ACTUATED_JOINT_NAMES:
+        joint = desc[name]
+        force = opts.force_scale * joint["effort"]
+        lines.append(
+            f'    <position name="{prefix}{name}" joint="{prefix}{name}" kp="{kp[joint_group(name)]:.6g}" '
+            f'ctrlrange="{joint["lower"]:.9g} {joint["upper"]:.9g}" ctrllimited="true" '
+            f'forcerange="{-force:.6g} {force:.6g}" forcelimited="true"/>'
+        )
+    return "\n".join(lines)
+
+
+def robot_equality_xml(prefix: str = "") -> str:
+    """MJCF equality that couples RHipYawPitch to LHipYawPitch (one motor on the real robot)."""
+    return (
+        f'    <joint name="{prefix}hip_yaw_pitch_coupling" joint1="{prefix}{COUPLED_JOINT}" '
+        f'joint2="{prefix}LHipYawPitch" polycoef="0 1 0 0 0" solref="0.005 1"/>'
+    )
+
+
+def robot_sensors_xml(prefix: str = "") -> str:
+    """MJCF sensors of one robot: gyro, accelerometer, torso orientation, eight FSRs."""
+    lines = [
+        f'    <gyro name="{prefix}gyro" site="{prefix}imu"/>',
+        f'    <accelerometer name="{prefix}accel" site="{prefix}imu"/>',
+        f'    <framequat name="{prefix}torso_quat" objtype="site" objname="{prefix}torso"/>',
+    ]
+    lines += [f'    <touch name="{prefix}{n}" site="{prefix}{n}"/>' for n in FSR_NAMES]
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class StandaloneOptions:
+    """Options of the one-robot MJCF used by Pinocchio and kinematic tests.
+
+    Attributes:
+        model: servo and contact parameters.
+        timestep: physics step [s].
+    """
+
+    model: NaoModelOptions = field(default_factory=NaoModelOptions)
+    timestep: float = 0.002
+
+
+def standalone_robot_mjcf(options: NaoModelOptions | None = None, timestep: float = 0.002) -> str:
+    """One Nao on a free joint, without a floor: the model Pinocchio reads.
+
+    Args:
+        options: servo and contact parameters.
+        timestep: physics step [s].
+
+    Returns:
+        A complete MJCF document.
+    """
+    return f"""<mujoco model="nao_h25">
+  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
+  <option timestep="{timestep}" integrator="implicitfast"/>
+  <default>{robot_defaults_xml(options)}
+  </default>
+  <worldbody>
+{robot_body_xml("", options, pos=(0, 0, 0.33))}
+  </worldbody>
+  <equality>
+{robot_equality_xml("")}
+  </equality>
+  <actuator>
+{robot_actuators_xml("", options)}
+  </actuator>
+  <sensor>
+{robot_sensors_xml("")}
+  </sensor>
+</mujoco>"""
+
+
+def build_pinocchio_model(options: NaoModelOptions | None = None) -> Any:
+    """Builds the Pinocchio model of one Nao from the same generated MJCF.
+
+    The root is a free flyer (configuration ``x y z qx qy qz qw`` then the 26 joints in
+    ``JOINT_NAMES`` order); every MJCF site is a Pinocchio frame of the same name.
+
+    Args:
+        options: servo parameters (they do not change kinematics or inertia).
+
+    Returns:
+        A ``pinocchio.Model``.
+    """
+    import pinocchio as pin
+
+    xml = standalone_robot_mjcf(options)
+    fd, path = tempfile.mkstemp(suffix=".xml", prefix="nao_")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(xml)
+        return pin.buildModelFromMJCF(path)
+    finally:
+        os.unlink(path)
+
+
+@functools.lru_cache(maxsize=1)
+def nominal_posture() -> np.ndarray:
+    """The nominal carrying posture: 26 joint angles in ``JOINT_NAMES`` order [rad].
+
+    Legs crouched with the feet flat under the hips (knees 1.0 rad, CoM about 0.26 m high); both
+    grasp sites on the table's handle line, ``PIVOT_AHEAD_OF_PELVIS`` in front of the torso and
+    ``HAND_HALF_SPACING`` to either side, found by damped least squares on the MuJoCo model.
+    """
+    import mujoco
+
+    from envs.geometry import HAND_HALF_SPACING, PIVOT_AHEAD_OF_PELVIS
+
+    model = mujoco.MjModel.from_xml_string(standalone_robot_mjcf())
+    data = mujoco.MjData(model)
+    q = np.zeros(len(JOINT_NAMES))
+    idx = {n: i for i, n in enumerate(JOINT_NAMES)}
+    for side in "LR":
+        q[idx[f"{side}HipPitch"]] = -0.5
+        q[idx[f"{side}KneePitch"]] = 1.0
+        q[idx[f"{side}AnklePitch"]] = -0.5
+    rest = {
+        "LShoulderPitch": 0.9, "LShoulderRoll": 0.0, "LElbowYaw": -1.2, "LElbowRoll": -0.6,
+        "LWristYaw": 0.0, "LHand": 0.5,
+        "RShoulderPitch": 0.9, "RShoulderRoll": 0.0, "RElbowYaw": 1.2, "RElbowRoll": 0.6,
+        "RWristYaw": 0.0, "RHand": 0.5,
+    }  # fmt: skip
+    for name, value in rest.items():
+        q[idx[name]] = value
+    q_rest = q.copy()
+    lower, upper = joint_limits()
+    hand_z = -0.02  # grasp height relative to the torso frame [m]
+    for side, sign in (("l", 1.0), ("r", -1.0)):
+        arm = [n for n in JOINT_NAMES if n.startswith(side.upper()) and joint_group(n) == "arm"]
+        cols = np.array([idx[n] for n in arm])
+        target = np.array([PIVOT_AHEAD_OF_PELVIS, sign * HAND_HALF_SPACING, hand_z])
+        site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"{side}_grasp")
+        jacp = np.zeros((3, model.nv))
+        for _ in range(200):
+            data.qpos[:3] = 0.0
+            data.qpos[3:7] = (1, 0, 0, 0)
+            data.qpos[7:] = q
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_comPos(model, data)
+            err = target - data.site_xpos[site]
+            if np.linalg.norm(err) < 1e-10:
+                break
+            mujoco.mj_jacSite(model, data, jacp, None, site)
+            J = jacp[:, 6 + cols]
+            reg = 1e-3 * (q_rest[cols] - q[cols])
+            dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(3), err - J @ reg) + reg
+            q[cols] = np.clip(q[cols] + dq, lower[cols] + 0.05, upper[cols] - 0.05)
+    return q
