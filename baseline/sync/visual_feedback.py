@@ -1,0 +1,432 @@
+"""Visual feedback between the two robots (Sec. 4.3, Eqs. 11-15).
+
+At initialisation, one robot's head camera looks at the other robot standing at the synchronised
+position; the cut-out (:mod:`baseline.sync.mask`) gives the reference image and GFTT features. The
+features are lifted to 3-D points on a plane (Eq. 11). Each frame, pyramidal Lucas-Kanade tracks
+them from the reference image into the current image, starting from their last detection; a
+homography between the plane points and the tracked pixels (RANSAC or LMEDS) is decomposed into the
+camera pose of the plane (Eqs. 12-15) with the 10 % singular-value check. The change of that pose
+from the reference is the other robot's displacement from the synchronised position; it becomes a
+chest velocity split in two equal halves, one per robot.
+
+Frames: ``K`` and image points follow OpenCV (x right, y down, z forward). ``camera_in_observer``
+is the pose of that OpenCV camera frame in the observer's chest frame; ``observed_in_observer`` the
+nominal (synchronised) pose of the observed robot's chest frame in the observer's chest frame.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Literal
+
+import cv2
+import numpy as np
+
+from baseline.perception.errors import (
+    PerceptionConfigError,
+    PerceptionInputError,
+    PerceptionStateError,
+)
+from baseline.perception.transforms import (
+    ChestVelocity,
+    Pose2D,
+    adjoint2d,
+    check_transform,
+    invert,
+    log2d,
+    make_transform,
+    pose2d_from_transform,
+)
+from baseline.sync.mask import ReferenceMask, to_grey
+
+
+@dataclass(frozen=True)
+class VisualFeedbackOptions:
+    """Options of the visual feedback.
+
+    Attributes:
+        quality_level: GFTT quality level (the paper: 0.07).
+        min_distance_px: GFTT minimum distance between features [px] (the paper: 5).
+        max_features: GFTT maximum number of features.
+        lk_window_px: Lucas-Kanade window side [px].
+        lk_levels: Lucas-Kanade pyramid levels above the base image.
+        lk_max_error: largest Lucas-Kanade residual (mean absolute grey difference) of a match.
+        method: robust homography estimator, ``"ransac"`` or ``"lmeds"``.
+        ransac_threshold_px: RANSAC reprojection threshold [px].
+        singular_tolerance: largest relative deviation of a singular value of R' from 1 (10 %).
+        min_inliers: fewest homography inliers for a valid estimate.
+        reset_to_prediction: reset lost points to the homography's prediction of their reference
+            feature when the last estimate was valid (otherwise to the reference feature itself,
+            as in the paper).
+        gain: proportional gain from the pose error to the relative chest velocity [1/s].
+        max_linear_speed: saturation of each half velocity [m/s].
+        max_angular_speed: saturation of each half yaw rate [rad/s].
+    """
+
+    quality_level: float = 0.07
+    min_distance_px: float = 5.0
+    max_features: int = 200
+    lk_window_px: int = 15
+    lk_levels: int = 2
+    lk_max_error: float = 30.0
+    method: Literal["ransac", "lmeds"] = "ransac"
+    ransac_threshold_px: float = 2.0
+    singular_tolerance: float = 0.10
+    min_inliers: int = 8
+    reset_to_prediction: bool = True
+    gain: float = 1.0
+    max_linear_speed: float = 0.05
+    max_angular_speed: float = 0.2
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.quality_level < 1.0:
+            raise PerceptionConfigError(
+                f"quality_level must be in (0, 1), got {self.quality_level}"
+            )
+        if self.min_distance_px < 0 or self.max_features < 4:
+            raise PerceptionConfigError(
+                "min_distance_px must be >= 0 and max_features >= 4, got "
+                f"{self.min_distance_px}, {self.max_features}"
+            )
+        if self.lk_window_px < 3 or self.lk_levels < 0:
+            raise PerceptionConfigError(
+                f"lk_window_px must be >= 3 and lk_levels >= 0, got {self.lk_window_px}, "
+                f"{self.lk_levels}"
+            )
+        if self.method not in ("ransac", "lmeds"):
+            raise PerceptionConfigError(f"method must be 'ransac' or 'lmeds', got {self.method!r}")
+        if not 0.0 < self.singular_tolerance < 1.0:
+            raise PerceptionConfigError(
+                f"singular_tolerance must be in (0, 1), got {self.singular_tolerance}"
+            )
+        if self.min_inliers < 4:
+            raise PerceptionConfigError(f"min_inliers must be >= 4, got {self.min_inliers}")
+        if self.gain < 0 or self.max_linear_speed <= 0 or self.max_angular_speed <= 0:
+            raise PerceptionConfigError(
+                "gain must be >= 0 and speed limits > 0, got "
+                f"{self.gain}, {self.max_linear_speed}, {self.max_angular_speed}"
+            )
+
+
+@dataclass(frozen=True)
+class ReferencePlane:
+    """The plane on which the reference points are supposed to lie (Eq. 11).
+
+    Attributes:
+        plane_in_camera: pose (4 x 4) of the plane frame in the reference camera frame; the plane
+            is its z = 0 plane.
+    """
+
+    plane_in_camera: np.ndarray
+
+    @staticmethod
+    def fronto_parallel(distance: float) -> ReferencePlane:
+        """The paper's plane: parallel to the image at ``distance`` [m] (Eq. 11's d)."""
+        if not distance > 0:
+            raise PerceptionConfigError(f"plane distance must be > 0 m, got {distance}")
+        return ReferencePlane(make_transform(np.eye(3), np.array([0.0, 0.0, float(distance)])))
+
+    @staticmethod
+    def fitted(points_camera: np.ndarray) -> ReferencePlane:
+        """A plane fitted (least squares) to 3-D points (N, 3) of the robot in the camera frame.
+
+        The plane's x axis is the camera x axis projected on it, its normal points to the camera.
+        """
+        pts = np.asarray(points_camera, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 3:
+            raise PerceptionInputError(f"need (N >= 3, 3) points to fit a plane, got {pts.shape}")
+        centre = pts.mean(axis=0)
+        _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
+        normal = vt[2]
+        if normal @ centre > 0:  # plane z axis towards the camera, like the fronto-parallel plane
+            normal = -normal
+        # fronto-parallel convention: plane z along +camera z (away from the camera)
+        z = -normal
+        x = np.array([1.0, 0.0, 0.0]) - z[0] * z
+        x /= np.linalg.norm(x)
+        y = np.cross(z, x)
+        return ReferencePlane(make_transform(np.column_stack([x, y, z]), centre))
+
+
+@dataclass(frozen=True)
+class VisualFeedbackResult:
+    """One frame of visual feedback.
+
+    Attributes:
+        valid: the homography was found, had enough inliers and passed the 10 % check.
+        displacement: the observed robot's displacement from the synchronised position, in its
+            own nominal chest frame [m, m, rad] (zeros when not valid).
+        camera_motion: the same displacement as a rigid motion (4 x 4) in the camera frame.
+        velocity_observer: the observer's half of the relative chest velocity (its chest frame).
+        velocity_observed: the observed robot's half (its chest frame).
+        singular_values: singular values of R' (Eq. 14) (NaN when no homography was found).
+        n_features: number of reference features.
+        n_matched: features tracked by Lucas-Kanade this frame.
+        n_unmatched: features Lucas-Kanade lost.
+        n_rejected: tracked features the homography rejected as outliers.
+        reason: why the frame is not valid ("" when valid).
+        time_s: processing time of the frame [s].
+    """
+
+    valid: bool
+    displacement: Pose2D
+    camera_motion: np.ndarray
+    velocity_observer: ChestVelocity
+    velocity_observed: ChestVelocity
+    singular_values: np.ndarray
+    n_features: int
+    n_matched: int
+    n_unmatched: int
+    n_rejected: int
+    reason: str
+    time_s: float
+
+    @property
+    def unmatched_ratio(self) -> float:
+        """Unmatched features over all features."""
+        return self.n_unmatched / self.n_features
+
+    @property
+    def rejected_ratio(self) -> float:
+        """Rejected points over tracked points (0 when none was tracked)."""
+        return self.n_rejected / self.n_matched if self.n_matched else 0.0
+
+
+class HomographyDecomposer:
+    """Camera pose of a plane from a homography (Eqs. 12-15).
+
+    Args:
+        K: camera intrinsics (3 x 3).
+        singular_tolerance: largest relative deviation of a singular value of R' from 1.
+    """
+
+    def __init__(self, K: np.ndarray, singular_tolerance: float = 0.10) -> None:
+        self.K = np.asarray(K, dtype=float)
+        self.K_inv = np.linalg.inv(self.K)
+        self.singular_tolerance = singular_tolerance
+
+    def decompose(self, H: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Decompose ``H ~ K [R1 R2 t]`` (H maps plane (x, y, 1) [m] to pixels).
+
+        Returns:
+            ``(T_camera_plane (4 x 4), singular values of R', passes the tolerance check)``.
+        """
+        A = self.K_inv @ H
+        scale = 0.5 * (np.linalg.norm(A[:, 0]) + np.linalg.norm(A[:, 1]))
+        A = A / scale
+        if A[2, 2] < 0:  # the plane lies in front of the camera: t_z > 0
+            A = -A
+        r1, r2, t = A[:, 0], A[:, 1], A[:, 2]
+        R_prime = np.column_stack([r1, r2, np.cross(r1, r2)])
+        U, S, Vt = np.linalg.svd(R_prime)
+        R = U @ Vt
+        if np.linalg.det(R) < 0:
+            R = U @ np.diag([1.0, 1.0, -1.0]) @ Vt
+        ok = bool(np.all(np.abs(S - 1.0) <= self.singular_tolerance))
+        return make_transform(R, t), S, ok
+
+
+class VisualFeedback:
+    """Visual feedback of one observer robot looking at the other robot.
+
+    Args:
+        reference: the cut-out reference image of the observed robot at the synchronised position.
+        K: camera intrinsics (3 x 3) of the reference and later images [px].
+        plane: plane of the reference points (Eq. 11); ``ReferencePlane.fronto_parallel(d)`` is
+            the paper's choice.
+        camera_in_observer: pose (4 x 4) of the OpenCV camera frame in the observer's chest frame
+            at the reference (from the kinematics).
+        observed_in_observer: nominal pose (4 x 4) of the observed robot's chest frame in the
+            observer's chest frame (the synchronised position).
+        options: options (defaults: :class:`VisualFeedbackOptions`).
+
+    Raises:
+        PerceptionStateError: fewer than ``options.min_inliers`` features in the reference mask.
+    """
+
+    def __init__(
+        self,
+        reference: ReferenceMask,
+        K: np.ndarray,
+        plane: ReferencePlane,
+        camera_in_observer: np.ndarray,
+        observed_in_observer: np.ndarray,
+        options: VisualFeedbackOptions | None = None,
+    ) -> None:
+        self.options = options if options is not None else VisualFeedbackOptions()
+        opts = self.options
+        K = np.asarray(K, dtype=float)
+        if K.shape != (3, 3) or not np.all(np.isfinite(K)):
+            raise PerceptionInputError(f"K must be a finite 3x3 matrix, got shape {K.shape}")
+        self.K = K
+        self._C = check_transform(camera_in_observer, "camera_in_observer")
+        self._N = check_transform(observed_in_observer, "observed_in_observer")
+        self._N_inv = invert(self._N)
+        self._C_inv = invert(self._C)
+        self._decomposer = HomographyDecomposer(K, opts.singular_tolerance)
+        self._ref_image = np.ascontiguousarray(reference.image)
+        self._shape = self._ref_image.shape
+        corners = cv2.goodFeaturesToTrack(
+            self._ref_image,
+            maxCorners=opts.max_features,
+            qualityLevel=opts.quality_level,
+            minDistance=opts.min_distance_px,
+            mask=reference.feature_mask,
+        )
+        n = 0 if corners is None else len(corners)
+        if n < opts.min_inliers:
+            raise PerceptionStateError(
+                f"only {n} GFTT features in the reference mask (need {opts.min_inliers}): the "
+                "observed robot is too small, blurred or untextured in the reference image"
+            )
+        self.reference_points = corners.reshape(-1, 2).astype(np.float32)
+        self.plane_points = self._lift_to_plane(self.reference_points, plane)
+        self._plane_in_camera = plane.plane_in_camera
+        self._plane_ref_inv = invert(plane.plane_in_camera)
+        self._last = self.reference_points.copy()
+        self._lk_criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 20, 0.03)
+
+    @property
+    def n_features(self) -> int:
+        """Number of reference features (the paper had 41)."""
+        return len(self.reference_points)
+
+    def _lift_to_plane(self, pixels: np.ndarray, plane: ReferencePlane) -> np.ndarray:
+        """Plane coordinates (N, 2) [m] of the reference pixels' rays (Eq. 11)."""
+        T = check_transform(plane.plane_in_camera, "plane.plane_in_camera")
+        rays = (np.linalg.inv(self.K) @ np.column_stack([pixels, np.ones(len(pixels))]).T).T
+        normal, origin = T[:3, 2], T[:3, 3]
+        denom = rays @ normal
+        if np.any(np.abs(denom) < 1e-9):
+            raise PerceptionInputError("a reference ray is parallel to the reference plane")
+        depth = (origin @ normal) / denom
+        if np.any(depth <= 0):
+            raise PerceptionInputError("the reference plane is behind the camera for some pixels")
+        pts_cam = rays * depth[:, None]
+        pts_plane = (T[:3, :3].T @ (pts_cam - origin).T).T
+        return pts_plane[:, :2].astype(np.float32)
+
+    def reset(self) -> None:
+        """Forget the last detections: the next frame starts from the reference features."""
+        self._last = self.reference_points.copy()
+
+    def update(self, image: np.ndarray) -> VisualFeedbackResult:
+        """Process one image of the observer's camera.
+
+        Args:
+            image: RGB (H, W, 3) or grey (H, W) uint8 image, same size as the reference.
+
+        Returns:
+            The displacement, the two half velocities and the match counts.
+        """
+        t0 = time.perf_counter()
+        opts = self.options
+        grey = to_grey(image)
+        if grey.shape != self._shape:
+            raise PerceptionInputError(
+                f"image size {grey.shape} differs from the reference {self._shape}"
+            )
+        n = self.n_features
+        win = (opts.lk_window_px, opts.lk_window_px)
+        tracked, status, err = cv2.calcOpticalFlowPyrLK(
+            self._ref_image,
+            grey,
+            self.reference_points.reshape(-1, 1, 2),
+            self._last.reshape(-1, 1, 2).copy(),
+            winSize=win,
+            maxLevel=opts.lk_levels,
+            criteria=self._lk_criteria,
+            flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+        )
+        tracked = tracked.reshape(-1, 2)
+        h, w = self._shape
+        ok = (
+            (status.reshape(-1) == 1)
+            & (err.reshape(-1) <= opts.lk_max_error)
+            & (tracked[:, 0] >= 0)
+            & (tracked[:, 0] <= w - 1)
+            & (tracked[:, 1] >= 0)
+            & (tracked[:, 1] <= h - 1)
+        )
+        n_matched = int(ok.sum())
+        n_unmatched = n - n_matched
+        singular = np.full(3, np.nan)
+        reason = ""
+        valid = False
+        motion = np.eye(4)
+        inliers = np.zeros(n, dtype=bool)
+        H = None
+        if n_matched < opts.min_inliers:
+            reason = f"only {n_matched} features tracked (need {opts.min_inliers})"
+        else:
+            method = cv2.RANSAC if opts.method == "ransac" else cv2.LMEDS
+            H, inl = cv2.findHomography(
+                self.plane_points[ok], tracked[ok], method, opts.ransac_threshold_px
+            )
+            if H is None:
+                reason = "no homography found"
+            else:
+                inliers[np.flatnonzero(ok)] = inl.reshape(-1).astype(bool)
+                if inliers.sum() < opts.min_inliers:
+                    reason = f"only {int(inliers.sum())} homography inliers"
+                else:
+                    T_cp, singular, passes = self._decomposer.decompose(H)
+                    if not passes:
+                        reason = f"singular values {np.round(singular, 3)} off 1 by more than 10 %"
+                    else:
+                        valid = True
+                        motion = T_cp @ self._plane_ref_inv
+        n_rejected = n_matched - int(inliers.sum()) if H is not None else 0
+        self._update_last(tracked, inliers, H if valid else None)
+        displacement, v_observer, v_observed = self._velocities(motion, valid)
+        return VisualFeedbackResult(
+            valid=valid,
+            displacement=displacement,
+            camera_motion=motion,
+            velocity_observer=v_observer,
+            velocity_observed=v_observed,
+            singular_values=singular,
+            n_features=n,
+            n_matched=n_matched,
+            n_unmatched=n_unmatched,
+            n_rejected=n_rejected,
+            reason=reason,
+            time_s=time.perf_counter() - t0,
+        )
+
+    def _update_last(self, tracked: np.ndarray, inliers: np.ndarray, H: np.ndarray | None) -> None:
+        """Keep inlier detections; reset lost ones (Sec. 4.3)."""
+        if H is not None and self.options.reset_to_prediction:
+            pts = np.column_stack([self.plane_points, np.ones(self.n_features)]) @ H.T
+            reset = (pts[:, :2] / pts[:, 2:3]).astype(np.float32)
+        else:
+            reset = self.reference_points
+        self._last = np.where(inliers[:, None], tracked, reset).astype(np.float32)
+
+    def _velocities(
+        self, motion: np.ndarray, valid: bool
+    ) -> tuple[Pose2D, ChestVelocity, ChestVelocity]:
+        """Displacement of the observed robot and the two halves of the relative velocity."""
+        if not valid:
+            zero = ChestVelocity(0.0, 0.0, 0.0)
+            return Pose2D(0.0, 0.0, 0.0), zero, zero
+        # motion of the observed robot in the observer frame, then in its own nominal frame
+        in_observer = self._C @ motion @ self._C_inv
+        delta = pose2d_from_transform(self._N_inv @ in_observer @ self._N)
+        opts = self.options
+        xi = opts.gain * log2d(delta)  # twist that would carry the observed robot to delta
+        half_observed = -0.5 * xi  # the observed robot goes back half-way
+        half_observer = 0.5 * (adjoint2d(pose2d_from_transform(self._N)) @ xi)
+        return (
+            delta,
+            _saturate(half_observer, opts.max_linear_speed, opts.max_angular_speed),
+            _saturate(half_observed, opts.max_linear_speed, opts.max_angular_speed),
+        )
+
+
+def _saturate(v: np.ndarray, v_max: float, w_max: float) -> ChestVelocity:
+    """Scale the linear part to ``v_max`` [m/s] and clip the yaw rate to ``w_max`` [rad/s]."""
+    speed = float(np.hypot(v[0], v[1]))
+    k = min(1.0, v_max / speed) if speed > 0 else 1.0
+    return ChestVelocity(float(v[0] * k), float(v[1] * k), float(np.clip(v[2], -w_max, w_max)))
