@@ -49,7 +49,7 @@ COUPLED_JOINT = "RHipYawPitch"
 ACTUATED_JOINT_NAMES: tuple[str, ...] = tuple(n for n in JOINT_NAMES if n != COUPLED_JOINT)
 """The 25 actuated joints: the action and encoder order of the environment."""
 SITE_NAMES: tuple[str, ...] = (
-    "torso",
+    "torso_site",
     "imu",
     "l_sole",
     "r_sole",
@@ -79,7 +79,7 @@ CAMERA_FOVY_DEG = 45.0
 """Head camera vertical field of view [deg] (58 deg horizontal at 4:3)."""
 CAMERA_PITCH_DEG = 10.0
 """Downward pitch of the head camera mount [deg], so the other robot and the floor are in view."""
-CAMERA_POS_IN_HEAD = (0.035, 0.0, 0.14)
+CAMERA_POS_IN_HEAD = (0.045, 0.0, 0.14)
 """Position of the head camera's optical centre in the ``Head`` link frame [m]."""
 
 LEG_JOINT_KEYS = ("Hip", "Knee", "Ankle")
@@ -331,7 +331,7 @@ def robot_body_xml(
         sites.setdefault(link, []).append(text)
 
     frames = {f["child"]: f for f in desc["frames"]}
-    add_site("torso", f'<site name="{prefix}torso" pos="0 0 0" size="0.01"/>')
+    add_site("torso", f'<site name="{prefix}torso_site" pos="0 0 0" size="0.01"/>')
     imu = frames["ImuTorsoAccelerometer_frame"]
     add_site("torso", f'<site name="{prefix}imu" pos="{_fmt(imu["xyz"])}" size="0.005"/>')
     for sole, ankle in (("l_sole", "l_ankle"), ("r_sole", "r_ankle")):
@@ -363,7 +363,7 @@ def robot_body_xml(
         if link == "Head":
             out.append(
                 f'<geom name="{prefix}xtion" class="nao_strip" type="box" size="0.018 0.09 0.015" '
-                f'pos="{CAMERA_POS_IN_HEAD[0] - 0.01:.4f} 0 {CAMERA_POS_IN_HEAD[2] - 0.005:.4f}"/>'
+                f'pos="{CAMERA_POS_IN_HEAD[0] - 0.02:.4f} 0 {CAMERA_POS_IN_HEAD[2] - 0.005:.4f}"/>'
             )
         return out
 
@@ -462,7 +462,7 @@ def robot_sensors_xml(prefix: str = "") -> str:
     lines = [
         f'    <gyro name="{prefix}gyro" site="{prefix}imu"/>',
         f'    <accelerometer name="{prefix}accel" site="{prefix}imu"/>',
-        f'    <framequat name="{prefix}torso_quat" objtype="site" objname="{prefix}torso"/>',
+        f'    <framequat name="{prefix}torso_quat" objtype="site" objname="{prefix}torso_site"/>',
     ]
     lines += [f'    <touch name="{prefix}{n}" site="{prefix}{n}"/>' for n in FSR_NAMES]
     return "\n".join(lines)

@@ -541,3 +541,22 @@ def _set_weld_relposes(model: Any, qpos: np.ndarray, weld_ids: list[int]) -> Non
         model.eq_data[eq, 3:6] = rel_pos
         model.eq_data[eq, 6:10] = rel_quat
         model.eq_data[eq, 10] = 1.0
+
+
+def weld_residuals(scene: Scene, data: Any) -> np.ndarray:
+    """Position error of each hand weld: gripper origin against its place on the handle [m].
+
+    Args:
+        scene: the scene.
+        data: its ``MjData`` after kinematics.
+
+    Returns:
+        One distance per weld (``scene.weld_ids`` order).
+    """
+    model = scene.model
+    out = np.zeros(len(scene.weld_ids))
+    for k, eq in enumerate(scene.weld_ids):
+        b1, b2 = model.eq_obj1id[eq], model.eq_obj2id[eq]
+        want = data.xpos[b1] + data.xmat[b1].reshape(3, 3) @ model.eq_data[eq, 3:6]
+        out[k] = float(np.linalg.norm(data.xpos[b2] - want))
+    return out
