@@ -1,0 +1,1 @@
+"""Maps of the cooperative-transport room: specs, files, ROS maps, generator, feasibility."""
