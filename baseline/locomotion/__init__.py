@@ -1,0 +1,1 @@
+"""Walking pattern generation: footsteps, ZMP preview control, swing feet, gait timeline."""
