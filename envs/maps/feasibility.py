@@ -219,14 +219,16 @@ def _snap(lattice: _Lattice, pose: Pose2D) -> tuple[tuple[int, int, int] | None,
     return (h, int(row), int(col)), ""
 
 
-def _wavefront(lattice: _Lattice, start: tuple[int, int, int], goal: tuple[int, int, int]):
-    """BFS distances from start (``-1`` unreached); stops once the goal is reached."""
+def _wavefront(
+    lattice: _Lattice, start: tuple[int, int, int], goal: tuple[int, int, int] | None
+) -> np.ndarray:
+    """BFS distances from start (``-1`` unreached); stops once the goal (if any) is reached."""
     dist = np.full(lattice.free.shape, -1, dtype=np.int32)
     frontier = np.zeros(lattice.free.shape, dtype=bool)
     frontier[start] = True
     dist[start] = 0
     step = 0
-    while frontier.any() and dist[goal] < 0:
+    while frontier.any() and (goal is None or dist[goal] < 0):
         step += 1
         new = np.zeros_like(frontier)
         for m, (dr, dc) in enumerate(_MOVES):

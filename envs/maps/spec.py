@@ -363,6 +363,7 @@ class MapSpec:
         resolution: float = 0.025,
         conservative: bool = False,
         time_s: float | None = None,
+        walls: bool = True,
     ) -> OccupancyGrid:
         """Rasterise the room into an occupancy grid, boundary cells marked as walls.
 
@@ -371,6 +372,7 @@ class MapSpec:
             conservative: False marks cells whose centre is inside an obstacle; True marks every
                 cell an obstacle overlaps.
             time_s: simulated time [s] for the moving obstacles; None uses the static layout.
+            walls: mark the boundary cells (outer ring) as occupied.
 
         Returns:
             The grid (origin = the room's lower-left corner).
@@ -378,4 +380,4 @@ class MapSpec:
         obstacles = self.obstacles if time_s is None else self.obstacles_at(time_s)
         boxes = [(o.polygon(), o.bounds()) for o in obstacles if isinstance(o, BoxObstacle)]
         circles = [(o.x, o.y, o.radius) for o in obstacles if isinstance(o, CylinderObstacle)]
-        return rasterise(self.room, boxes, circles, resolution, conservative=conservative)
+        return rasterise(self.room, boxes, circles, resolution, conservative, walls)
