@@ -159,3 +159,10 @@ def midpoint(Ta: np.ndarray, Tb: np.ndarray) -> np.ndarray:
     """Midpoint of two transforms (Eq. 8): mean translation, half-way rotation."""
     R = slerp_rotation(Ta[:3, :3], Tb[:3, :3], 0.5)
     return make_transform(R, 0.5 * (Ta[:3, 3] + Tb[:3, 3]))
+
+
+def saturate_velocity(v: np.ndarray, v_max: float, w_max: float) -> ChestVelocity:
+    """Scale the linear part of ``(vx, vy, wz)`` to ``v_max`` [m/s], clip ``wz`` to ``w_max``."""
+    speed = float(np.hypot(v[0], v[1]))
+    k = min(1.0, v_max / speed) if speed > 0 else 1.0
+    return ChestVelocity(float(v[0] * k), float(v[1] * k), float(np.clip(v[2], -w_max, w_max)))

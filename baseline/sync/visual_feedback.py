@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import cv2
 import numpy as np
@@ -37,6 +37,7 @@ from baseline.perception.transforms import (
     log2d,
     make_transform,
     pose2d_from_transform,
+    saturate_velocity,
 )
 from baseline.sync.mask import ReferenceMask, to_grey
 
@@ -49,9 +50,13 @@ class VisualFeedbackOptions:
         quality_level: GFTT quality level (the paper: 0.07).
         min_distance_px: GFTT minimum distance between features [px] (the paper: 5).
         max_features: GFTT maximum number of features.
+        block_size: GFTT neighbourhood for the corner measure [px].
         lk_window_px: Lucas-Kanade window side [px].
         lk_levels: Lucas-Kanade pyramid levels above the base image.
         lk_max_error: largest Lucas-Kanade residual (mean absolute grey difference) of a match.
+        estimator: ``"homography"`` (the paper: reference points on a plane, Eqs. 11-15) or
+            ``"pnp"`` (each reference point at its own depth from the reference depth image, then
+            PnP RANSAC: same tracking, no planar assumption).
         method: robust homography estimator, ``"ransac"`` or ``"lmeds"``.
         ransac_threshold_px: RANSAC reprojection threshold [px].
         singular_tolerance: largest relative deviation of a singular value of R' from 1 (10 %).
@@ -67,11 +72,13 @@ class VisualFeedbackOptions:
     quality_level: float = 0.07
     min_distance_px: float = 5.0
     max_features: int = 200
+    block_size: int = 7
     lk_window_px: int = 15
-    lk_levels: int = 2
-    lk_max_error: float = 30.0
+    lk_levels: int = 3
+    lk_max_error: float = 1e9
+    estimator: Literal["homography", "pnp"] = "homography"
     method: Literal["ransac", "lmeds"] = "ransac"
-    ransac_threshold_px: float = 2.0
+    ransac_threshold_px: float = 1.0
     singular_tolerance: float = 0.10
     min_inliers: int = 8
     reset_to_prediction: bool = True
@@ -93,6 +100,10 @@ class VisualFeedbackOptions:
             raise PerceptionConfigError(
                 f"lk_window_px must be >= 3 and lk_levels >= 0, got {self.lk_window_px}, "
                 f"{self.lk_levels}"
+            )
+        if self.estimator not in ("homography", "pnp"):
+            raise PerceptionConfigError(
+                f"estimator must be 'homography' or 'pnp', got {self.estimator!r}"
             )
         if self.method not in ("ransac", "lmeds"):
             raise PerceptionConfigError(f"method must be 'ransac' or 'lmeds', got {self.method!r}")
@@ -240,9 +251,12 @@ class VisualFeedback:
         observed_in_observer: nominal pose (4 x 4) of the observed robot's chest frame in the
             observer's chest frame (the synchronised position).
         options: options (defaults: :class:`VisualFeedbackOptions`).
+        reference_depth: depth image (H, W) [m] (planar depth along the optical axis) taken with
+            the reference image; required by the ``"pnp"`` estimator.
 
     Raises:
         PerceptionStateError: fewer than ``options.min_inliers`` features in the reference mask.
+        PerceptionInputError: the ``"pnp"`` estimator without a usable reference depth.
     """
 
     def __init__(
@@ -253,6 +267,7 @@ class VisualFeedback:
         camera_in_observer: np.ndarray,
         observed_in_observer: np.ndarray,
         options: VisualFeedbackOptions | None = None,
+        reference_depth: np.ndarray | None = None,
     ) -> None:
         self.options = options if options is not None else VisualFeedbackOptions()
         opts = self.options
@@ -273,6 +288,7 @@ class VisualFeedback:
             qualityLevel=opts.quality_level,
             minDistance=opts.min_distance_px,
             mask=reference.feature_mask,
+            blockSize=opts.block_size,
         )
         n = 0 if corners is None else len(corners)
         if n < opts.min_inliers:
@@ -282,8 +298,15 @@ class VisualFeedback:
             )
         self.reference_points = corners.reshape(-1, 2).astype(np.float32)
         self.plane_points = self._lift_to_plane(self.reference_points, plane)
-        self._plane_in_camera = plane.plane_in_camera
-        self._plane_ref_inv = invert(plane.plane_in_camera)
+        if opts.estimator == "pnp":
+            self.points_3d = self._lift_with_depth(
+                self.reference_points, reference_depth, reference.mask
+            )
+            self._ref_pose = np.eye(4)
+        else:
+            self.points_3d = np.zeros((0, 3))
+            self._ref_pose = plane.plane_in_camera
+        self._plane_ref_inv = invert(self._ref_pose)
         self._last = self.reference_points.copy()
         self._lk_criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 20, 0.03)
 
@@ -291,6 +314,29 @@ class VisualFeedback:
     def n_features(self) -> int:
         """Number of reference features (the paper had 41)."""
         return len(self.reference_points)
+
+    def _lift_with_depth(
+        self, pixels: np.ndarray, depth: np.ndarray | None, mask: np.ndarray
+    ) -> np.ndarray:
+        """3-D points (N, 3) [m] of the reference pixels, each at its own depth (Eq. 11)."""
+        if depth is None:
+            raise PerceptionInputError("the 'pnp' estimator needs the reference depth image")
+        depth = np.asarray(depth, dtype=float)
+        if depth.shape != self._shape:
+            raise PerceptionInputError(
+                f"reference depth {depth.shape} and image {self._shape} sizes differ"
+            )
+        h, w = self._shape
+        d = np.empty(len(pixels))
+        for k, (u, v) in enumerate(np.rint(pixels).astype(int)):
+            u0, u1, v0, v1 = max(u - 1, 0), min(u + 2, w), max(v - 1, 0), min(v + 2, h)
+            window = depth[v0:v1, u0:u1][mask[v0:v1, u0:u1]]
+            window = window[np.isfinite(window) & (window > 0)]
+            d[k] = np.median(window) if window.size else np.nan
+        if not np.all(np.isfinite(d)):
+            raise PerceptionInputError("no valid reference depth at some feature")
+        rays = (np.linalg.inv(self.K) @ np.column_stack([pixels, np.ones(len(pixels))]).T).T
+        return (rays * d[:, None]).astype(np.float64)
 
     def _lift_to_plane(self, pixels: np.ndarray, plane: ReferencePlane) -> np.ndarray:
         """Plane coordinates (N, 2) [m] of the reference pixels' rays (Eq. 11)."""
@@ -306,6 +352,34 @@ class VisualFeedback:
         pts_cam = rays * depth[:, None]
         pts_plane = (T[:3, :3].T @ (pts_cam - origin).T).T
         return pts_plane[:, :2].astype(np.float32)
+
+    def calibrate(self, image: np.ndarray, frames: int = 3) -> VisualFeedbackResult:
+        """Take the tracked pose in a live image at the synchronised position as the zero.
+
+        The reference image has a grey background, the live one the real background, so features
+        near the contour settle slightly off their reference position; measuring the reference
+        pose on a live image at initialisation removes that constant bias.
+
+        Args:
+            image: a live image taken at the synchronised position (same size as the reference).
+            frames: tracking iterations on it.
+
+        Returns:
+            The last result before calibration (its displacement is the removed bias).
+
+        Raises:
+            PerceptionStateError: the pose could not be measured on ``image``.
+        """
+        self._plane_ref_inv = invert(self._ref_pose)
+        self.reset()
+        result = self.update(image)
+        for _ in range(frames - 1):
+            result = self.update(image)
+        if not result.valid:
+            raise PerceptionStateError(f"calibration image not tracked: {result.reason}")
+        self._plane_ref_inv = invert(result.camera_motion @ self._ref_pose)
+        self.reset()
+        return result
 
     def reset(self) -> None:
         """Forget the last detections: the next frame starts from the reference features."""
@@ -351,58 +425,96 @@ class VisualFeedback:
         )
         n_matched = int(ok.sum())
         n_unmatched = n - n_matched
-        singular = np.full(3, np.nan)
-        reason = ""
-        valid = False
-        motion = np.eye(4)
-        inliers = np.zeros(n, dtype=bool)
-        H = None
-        if n_matched < opts.min_inliers:
-            reason = f"only {n_matched} features tracked (need {opts.min_inliers})"
-        else:
+        est = self._estimate(tracked, ok)
+        n_rejected = n_matched - int(est.inliers.sum()) if est.attempted else 0
+        self._update_last(tracked, est)
+        displacement, v_observer, v_observed = self._velocities(est.motion, est.valid)
+        return VisualFeedbackResult(
+            valid=est.valid,
+            displacement=displacement,
+            camera_motion=est.motion,
+            velocity_observer=v_observer,
+            velocity_observed=v_observed,
+            singular_values=est.singular,
+            n_features=n,
+            n_matched=n_matched,
+            n_unmatched=n_unmatched,
+            n_rejected=n_rejected,
+            reason=est.reason,
+            time_s=time.perf_counter() - t0,
+        )
+
+    def _estimate(self, tracked: np.ndarray, ok: np.ndarray) -> _Estimate:
+        """Robust pose of the observed robot from the tracked features."""
+        opts = self.options
+        n_ok = int(ok.sum())
+        nan3 = np.full(3, np.nan)
+        if n_ok < opts.min_inliers:
+            return _Estimate(
+                False,
+                False,
+                np.eye(4),
+                np.zeros(len(ok), bool),
+                nan3,
+                f"only {n_ok} features tracked (need {opts.min_inliers})",
+                None,
+            )
+        idx = np.flatnonzero(ok)
+        inliers = np.zeros(len(ok), dtype=bool)
+        if opts.estimator == "homography":
             method = cv2.RANSAC if opts.method == "ransac" else cv2.LMEDS
             H, inl = cv2.findHomography(
                 self.plane_points[ok], tracked[ok], method, opts.ransac_threshold_px
             )
             if H is None:
-                reason = "no homography found"
-            else:
-                inliers[np.flatnonzero(ok)] = inl.reshape(-1).astype(bool)
-                if inliers.sum() < opts.min_inliers:
-                    reason = f"only {int(inliers.sum())} homography inliers"
-                else:
-                    T_cp, singular, passes = self._decomposer.decompose(H)
-                    if not passes:
-                        reason = f"singular values {np.round(singular, 3)} off 1 by more than 10 %"
-                    else:
-                        valid = True
-                        motion = T_cp @ self._plane_ref_inv
-        n_rejected = n_matched - int(inliers.sum()) if H is not None else 0
-        self._update_last(tracked, inliers, H if valid else None)
-        displacement, v_observer, v_observed = self._velocities(motion, valid)
-        return VisualFeedbackResult(
-            valid=valid,
-            displacement=displacement,
-            camera_motion=motion,
-            velocity_observer=v_observer,
-            velocity_observed=v_observed,
-            singular_values=singular,
-            n_features=n,
-            n_matched=n_matched,
-            n_unmatched=n_unmatched,
-            n_rejected=n_rejected,
-            reason=reason,
-            time_s=time.perf_counter() - t0,
-        )
+                return _Estimate(False, True, np.eye(4), inliers, nan3, "no homography found", None)
+            inliers[idx] = inl.reshape(-1).astype(bool)
+            T_cp, singular, passes = self._decomposer.decompose(H)
+            motion = T_cp @ self._plane_ref_inv
+            predicted = _apply_homography(H, self.plane_points)
+            if not passes:
+                reason = f"singular values {np.round(singular, 3)} off 1 by more than 10 %"
+                return _Estimate(False, True, np.eye(4), inliers, singular, reason, None)
+        else:
+            found, rvec, tvec, inl = cv2.solvePnPRansac(
+                self.points_3d[ok],
+                tracked[ok],
+                self.K,
+                None,
+                reprojectionError=opts.ransac_threshold_px,
+                iterationsCount=100,
+                flags=cv2.SOLVEPNP_ITERATIVE,
+            )
+            singular = np.ones(3)
+            if not found or inl is None:
+                return _Estimate(False, True, np.eye(4), inliers, nan3, "PnP failed", None)
+            inliers[idx[inl.reshape(-1)]] = True
+            rvec, tvec = cv2.solvePnPRefineLM(
+                self.points_3d[inliers], tracked[inliers], self.K, None, rvec, tvec
+            )
+            T = make_transform(cv2.Rodrigues(rvec)[0], tvec.reshape(3))
+            motion = T @ self._plane_ref_inv
+            proj, _ = cv2.projectPoints(self.points_3d, rvec, tvec, self.K, None)
+            predicted = proj.reshape(-1, 2).astype(np.float32)
+        if inliers.sum() < opts.min_inliers:
+            return _Estimate(
+                False,
+                True,
+                np.eye(4),
+                inliers,
+                singular,
+                f"only {int(inliers.sum())} inliers",
+                None,
+            )
+        return _Estimate(True, True, motion, inliers, singular, "", predicted)
 
-    def _update_last(self, tracked: np.ndarray, inliers: np.ndarray, H: np.ndarray | None) -> None:
+    def _update_last(self, tracked: np.ndarray, est: _Estimate) -> None:
         """Keep inlier detections; reset lost ones (Sec. 4.3)."""
-        if H is not None and self.options.reset_to_prediction:
-            pts = np.column_stack([self.plane_points, np.ones(self.n_features)]) @ H.T
-            reset = (pts[:, :2] / pts[:, 2:3]).astype(np.float32)
+        if est.predicted is not None and self.options.reset_to_prediction:
+            reset = est.predicted
         else:
             reset = self.reference_points
-        self._last = np.where(inliers[:, None], tracked, reset).astype(np.float32)
+        self._last = np.where(est.inliers[:, None], tracked, reset).astype(np.float32)
 
     def _velocities(
         self, motion: np.ndarray, valid: bool
@@ -420,13 +532,22 @@ class VisualFeedback:
         half_observer = 0.5 * (adjoint2d(pose2d_from_transform(self._N)) @ xi)
         return (
             delta,
-            _saturate(half_observer, opts.max_linear_speed, opts.max_angular_speed),
-            _saturate(half_observed, opts.max_linear_speed, opts.max_angular_speed),
+            saturate_velocity(half_observer, opts.max_linear_speed, opts.max_angular_speed),
+            saturate_velocity(half_observed, opts.max_linear_speed, opts.max_angular_speed),
         )
 
 
-def _saturate(v: np.ndarray, v_max: float, w_max: float) -> ChestVelocity:
-    """Scale the linear part to ``v_max`` [m/s] and clip the yaw rate to ``w_max`` [rad/s]."""
-    speed = float(np.hypot(v[0], v[1]))
-    k = min(1.0, v_max / speed) if speed > 0 else 1.0
-    return ChestVelocity(float(v[0] * k), float(v[1] * k), float(np.clip(v[2], -w_max, w_max)))
+class _Estimate(NamedTuple):
+    valid: bool
+    attempted: bool
+    motion: np.ndarray
+    inliers: np.ndarray
+    singular: np.ndarray
+    reason: str
+    predicted: np.ndarray | None
+
+
+def _apply_homography(H: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Image of plane points (N, 2) under ``H`` [px]."""
+    q = np.column_stack([pts, np.ones(len(pts))]) @ H.T
+    return (q[:, :2] / q[:, 2:3]).astype(np.float32)
