@@ -54,6 +54,10 @@ class VisualFeedbackOptions:
         lk_window_px: Lucas-Kanade window side [px].
         lk_levels: Lucas-Kanade pyramid levels above the base image.
         lk_max_error: largest Lucas-Kanade residual (mean absolute grey difference) of a match.
+        fb_max_px: largest forward-backward tracking error of a match [px] (a point tracked
+            into the current image and back must land this close to where it started); catches
+            points "tracked" onto an empty or flat image (None: no check; it rejects points near
+            the cut-out contour, whose backward window sees the grey background).
         estimator: ``"homography"`` (the paper: reference points on a plane, Eqs. 11-15) or
             ``"pnp"`` (each reference point at its own depth from the reference depth image, then
             PnP RANSAC: same tracking, no planar assumption).
@@ -75,7 +79,8 @@ class VisualFeedbackOptions:
     block_size: int = 7
     lk_window_px: int = 15
     lk_levels: int = 3
-    lk_max_error: float = 1e9
+    lk_max_error: float = 40.0
+    fb_max_px: float | None = None
     estimator: Literal["homography", "pnp"] = "homography"
     method: Literal["ransac", "lmeds"] = "ransac"
     ransac_threshold_px: float = 1.0
@@ -110,6 +115,10 @@ class VisualFeedbackOptions:
         if not 0.0 < self.singular_tolerance < 1.0:
             raise PerceptionConfigError(
                 f"singular_tolerance must be in (0, 1), got {self.singular_tolerance}"
+            )
+        if (self.fb_max_px is not None and self.fb_max_px <= 0) or self.lk_max_error <= 0:
+            raise PerceptionConfigError(
+                f"fb_max_px and lk_max_error must be > 0, got {self.fb_max_px}, {self.lk_max_error}"
             )
         if self.min_inliers < 4:
             raise PerceptionConfigError(f"min_inliers must be >= 4, got {self.min_inliers}")
@@ -413,10 +422,24 @@ class VisualFeedback:
             criteria=self._lk_criteria,
             flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
         )
+        ok_fb = np.ones(n, dtype=bool)
+        if opts.fb_max_px is not None:
+            back, status_b, _ = cv2.calcOpticalFlowPyrLK(
+                grey,
+                self._ref_image,
+                tracked,
+                None,
+                winSize=win,
+                maxLevel=opts.lk_levels,
+                criteria=self._lk_criteria,
+            )
+            fb = np.linalg.norm(back.reshape(-1, 2) - self.reference_points, axis=1)
+            ok_fb = (status_b.reshape(-1) == 1) & (fb <= opts.fb_max_px)
         tracked = tracked.reshape(-1, 2)
         h, w = self._shape
         ok = (
             (status.reshape(-1) == 1)
+            & ok_fb
             & (err.reshape(-1) <= opts.lk_max_error)
             & (tracked[:, 0] >= 0)
             & (tracked[:, 0] <= w - 1)
