@@ -1,6 +1,6 @@
 """Demo: the standing pair holds the table for 10 s; writes an MP4 and a PNG.
 
-    python -m envs.demo --out runs/demo [--seconds 10]
+python -m envs.demo --out runs/demo [--seconds 10]
 """
 
 from __future__ import annotations

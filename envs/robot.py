@@ -210,10 +210,7 @@ def rpy_to_quat(rpy: Any) -> np.ndarray:
 def _inertial_xml(link: dict[str, Any]) -> str:
     inertia = link["inertia"]
     full = [inertia[k] for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")]
-    return (
-        f'<inertial pos="{_fmt(link["com"])}" mass="{link["mass"]:.9g}" '
-        f'fullinertia="{_fmt(full)}"/>'
-    )
+    return f'<inertial pos="{_fmt(link["com"])}" mass="{link["mass"]:.9g}" fullinertia="{_fmt(full)}"/>'
 
 
 # Collision/visual primitives per link, in the link frame: (type, attributes). Sizes come from the
@@ -248,9 +245,7 @@ def _link_geoms(link: str) -> list[tuple[str, str]]:
         ]
     if link in ("l_ankle", "r_ankle"):
         prefix = "LFoot" if side > 0 else "RFoot"
-        pts = np.array(
-            [f["xyz"] for f in desc["fsr_frames"] if f["name"].startswith(prefix)], dtype=float
-        )
+        pts = np.array([f["xyz"] for f in desc["fsr_frames"] if f["name"].startswith(prefix)], dtype=float)
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         centre = 0.5 * (lo + hi)
         half = 0.5 * (hi - lo)

@@ -378,8 +378,7 @@ def build_scene(options: SceneOptions | None = None) -> Scene:
     if opts.table:
         sr = f"{opts.weld_solref[0]:.6g} {opts.weld_solref[1]:.6g}"
         welds = "\n".join(
-            f'    <weld name="{p}{side}_weld" body1="{TABLE_BODY}" body2="{p}{side}_gripper" '
-            f'solref="{sr}"/>'
+            f'    <weld name="{p}{side}_weld" body1="{TABLE_BODY}" body2="{p}{side}_gripper" solref="{sr}"/>'
             for p in prefixes
             for side in ("l", "r")
         )
@@ -389,7 +388,7 @@ def build_scene(options: SceneOptions | None = None) -> Scene:
   <option timestep="{opts.timestep}" integrator="implicitfast" cone="pyramidal"/>
   <visual>
     <global offwidth="{w}" offheight="{h}"/>
-    <quality shadowsize="0"/>
+    <quality shadowsize="0" offsamples="0" numslices="12" numstacks="8"/>
     <map znear="0.01" zfar="50"/>
   </visual>
   <default>{robot_defaults_xml(opts.robot)}
@@ -483,7 +482,10 @@ def _index_scene(
     geom_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(model.ngeom)]
     table_geoms = np.array([g for g, n in enumerate(geom_names) if n.startswith("table_")], dtype=int)
     obstacle_geoms = np.array(
-        [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle{i}") for i in range(len(opts.obstacles))],
+        [
+            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle{i}")
+            for i in range(len(opts.obstacles))
+        ],
         dtype=int,
     )
     wall_geoms = np.array([g for g, n in enumerate(geom_names) if n.startswith("wall")], dtype=int)

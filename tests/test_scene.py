@@ -52,7 +52,9 @@ def test_each_head_camera_sees_the_other_robot_and_depth_is_metric(pair):
             renderer.update_scene(data, camera=cam)
             seg = renderer.render()
             renderer.disable_segmentation_rendering()
-            is_other = (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM) & np.isin(seg[..., 0], pair.robot_geoms[other])
+            is_other = (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM) & np.isin(
+                seg[..., 0], pair.robot_geoms[other]
+            )
             assert is_other.mean() >= 0.05
             renderer.enable_depth_rendering()
             renderer.update_scene(data, camera=cam)

@@ -1,0 +1,262 @@
+"""Options of the ``cotransport_v0`` environment: code defaults, YAML overrides, strict keys.
+
+Every option has a default here. ``configs/env/*.yaml`` files override them (nested mappings for
+``reward``, ``faults`` and ``robot``); an unknown key anywhere fails with the list of valid keys.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from envs.errors import ConfigError
+from envs.robot import NaoModelOptions
+
+
+def _from_mapping(cls: type, values: Any, where: str) -> Any:
+    """Builds dataclass ``cls`` from a mapping, rejecting unknown keys and recursing into fields."""
+    if isinstance(values, cls):
+        return values
+    if not isinstance(values, Mapping):
+        raise ConfigError(f"{where} must be a mapping, got {type(values).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - set(fields))
+    if unknown:
+        raise ConfigError(f"unknown option(s) {unknown} in {where}; valid options: {sorted(fields)}")
+    kwargs = {}
+    for key, value in values.items():
+        nested = _NESTED.get((cls.__name__, key))
+        if nested is not None:
+            value = _from_mapping(nested, value, f"{where}.{key}")
+        elif isinstance(value, list):
+            value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+        kwargs[key] = value
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:
+        raise ConfigError(f"{where}: {exc}") from exc
+
+
+def _positive(owner: str, name: str, value: Any) -> None:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or not math.isfinite(value)
+        or value <= 0
+    ):
+        raise ConfigError(f"{owner}.{name} must be a positive number, got {value!r}")
+
+
+def _non_negative(owner: str, name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
+        raise ConfigError(f"{owner}.{name} must be a number >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class RewardScales:
+    """Scales of the named terms of the shared cooperative reward (all terms are summed).
+
+    Attributes:
+        progress: per metre the table centre moved toward the goal during the step [1/m].
+        sync: per metre of the pair's planar relative-pose error, every step [1/m].
+        tilt: per radian of table tilt, every step [1/rad].
+        collision: per step with a robot or the table touching an obstacle or a wall [-].
+        fall: once, on the step a robot falls [-].
+        effort: per squared servo torque, summed over both robots' servos [1/(N m)^2].
+    """
+
+    progress: float = 10.0
+    sync: float = 0.1
+    tilt: float = 0.1
+    collision: float = 1.0
+    fall: float = 10.0
+    effort: float = 1e-4
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            _non_negative("RewardScales", f.name, getattr(self, f.name))
+
+
+@dataclass(frozen=True)
+class FaultOptions:
+    """Seeded, configurable faults.
+
+    Attributes:
+        plain_floor: a floor without texture (visual odometry should fail on it, as in the paper).
+        camera_blackouts: ``(t_start, t_end)`` windows [s] in which both cameras deliver black
+            frames with no depth.
+        encoder_noise_std: Gaussian noise on the joint encoders [rad] (velocities get it / dt).
+        foot_slip: ``(t_start, t_end, friction)`` windows [s, s, -] in which the feet's sliding
+            friction drops to ``friction``.
+        moved_obstacles: ``(index, time_s, x, y, yaw)`` entries: obstacle ``index`` of the map is
+            moved to ``(x, y, yaw)`` at ``time_s`` [-, s, m, m, rad] (added to the map's own).
+        image_noise_std: Gaussian noise on the RGB images [grey levels, 0-255].
+        depth_noise_std: Gaussian depth noise at 1 m, growing with the square of the depth [m].
+        motion_blur: blur the RGB images along the image's horizontal axis by the head's yaw rate
+            times the exposure time.
+        exposure: exposure time used for the motion blur [s].
+    """
+
+    plain_floor: bool = False
+    camera_blackouts: tuple[tuple[float, float], ...] = ()
+    encoder_noise_std: float = 0.0
+    foot_slip: tuple[tuple[float, float, float], ...] = ()
+    moved_obstacles: tuple[tuple[float, float, float, float, float], ...] = ()
+    image_noise_std: float = 0.0
+    depth_noise_std: float = 0.0
+    motion_blur: bool = False
+    exposure: float = 1.0 / 30.0
+
+    def __post_init__(self) -> None:
+        for name in ("encoder_noise_std", "image_noise_std", "depth_noise_std"):
+            _non_negative("FaultOptions", name, getattr(self, name))
+        _positive("FaultOptions", "exposure", self.exposure)
+        for w in self.camera_blackouts:
+            if len(w) != 2 or not (0 <= w[0] < w[1]):
+                raise ConfigError(f"FaultOptions.camera_blackouts entries are (t_start, t_end), got {w!r}")
+        for w in self.foot_slip:
+            if len(w) != 3 or not (0 <= w[0] < w[1]) or not (0 < w[2]):
+                raise ConfigError(
+                    f"FaultOptions.foot_slip entries are (t_start, t_end, friction > 0), got {w!r}"
+                )
+        for m in self.moved_obstacles:
+            if len(m) != 5 or int(m[0]) != m[0] or m[0] < 0 or m[1] < 0:
+                raise ConfigError(
+                    f"FaultOptions.moved_obstacles entries are (index, time_s, x, y, yaw), got {m!r}"
+                )
+
+
+RENDER_MODES = ("rgb_array", "human")
+
+
+@dataclass(frozen=True)
+class CotransportOptions:
+    """Options of ``cotransport_v0`` (see the env's manual for what each does).
+
+    Attributes:
+        map: a named map (``paper_1`` ... ``paper_5``), ``generated:SEED`` for a generated
+            cluttered room, a YAML map path, or an ``envs.maps.MapSpec``.
+        robots: 2 (the carrying pair, agents ``r1`` and ``r2``) or 1 (``r1`` alone, no table;
+            the map's start and goal are then the robot's torso poses).
+        table_mass: table mass [kg].
+        timestep: physics step [s].
+        substeps: physics steps per control tick; one ``step`` lasts ``timestep * substeps``.
+        max_cycles: control ticks before truncation.
+        cameras: render the head RGB-D cameras (off: no ``rgb``/``depth``/``frame_fresh``).
+        camera_rate_hz: head camera frame rate [Hz].
+        camera_width: head camera image width [px].
+        camera_height: head camera image height [px].
+        depth_range: ``(min, max)`` valid depth [m]; pixels outside read 0 (no return).
+        gyro_noise_std: gyro noise [rad/s].
+        accel_noise_std: accelerometer noise [m/s^2].
+        angle_noise_std: noise of the IMU's roll/pitch estimate [rad].
+        goal_tolerance: table-centre distance to the goal that ends the episode [m].
+        goal_yaw_tolerance: table yaw error to the goal that ends the episode [rad].
+        fall_height: torso height under which a robot has fallen [m].
+        fall_tilt: torso tilt over which a robot has fallen [rad].
+        grasp_break_distance: hand-to-handle weld gap that breaks the grasp [m].
+        terminate_on_collision: end the episode when a robot or the table touches an obstacle.
+        interpolate_targets: ramp the servo targets linearly across the substeps of a tick.
+        render_width: width of ``render()`` images [px].
+        render_height: height of ``render()`` images [px].
+        reward: scales of the reward terms.
+        faults: injected faults.
+        robot: servo and contact parameters of the Naos.
+    """
+
+    map: Any = "paper_1"
+    robots: int = 2
+    table_mass: float = 0.4
+    timestep: float = 0.002
+    substeps: int = 5
+    max_cycles: int = 15000
+    cameras: bool = True
+    camera_rate_hz: float = 15.0
+    camera_width: int = 320
+    camera_height: int = 240
+    depth_range: tuple[float, float] = (0.3, 4.0)
+    gyro_noise_std: float = 0.0
+    accel_noise_std: float = 0.0
+    angle_noise_std: float = 0.0
+    goal_tolerance: float = 0.10
+    goal_yaw_tolerance: float = 0.25
+    fall_height: float = 0.2
+    fall_tilt: float = 0.7
+    grasp_break_distance: float = 0.02
+    terminate_on_collision: bool = True
+    interpolate_targets: bool = True
+    render_width: int = 640
+    render_height: int = 480
+    reward: RewardScales = field(default_factory=RewardScales)
+    faults: FaultOptions = field(default_factory=FaultOptions)
+    robot: NaoModelOptions = field(default_factory=NaoModelOptions)
+
+    def __post_init__(self) -> None:
+        if self.robots not in (1, 2):
+            raise ConfigError(f"robots must be 1 or 2, got {self.robots!r}")
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
+            raise ConfigError(f"substeps must be an integer >= 1, got {self.substeps!r}")
+        if isinstance(self.max_cycles, bool) or not isinstance(self.max_cycles, int) or self.max_cycles < 1:
+            raise ConfigError(f"max_cycles must be an integer >= 1, got {self.max_cycles!r}")
+        for name in ("table_mass", "timestep", "camera_rate_hz", "goal_tolerance", "goal_yaw_tolerance",
+                     "fall_height", "fall_tilt", "grasp_break_distance"):  # fmt: skip
+            _positive("CotransportOptions", name, getattr(self, name))
+        for name in ("gyro_noise_std", "accel_noise_std", "angle_noise_std"):
+            _non_negative("CotransportOptions", name, getattr(self, name))
+        for name in ("camera_width", "camera_height", "render_width", "render_height"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not 16 <= value <= 1280:
+                raise ConfigError(f"{name} must be an integer in [16, 1280] px, got {value!r}")
+        lo, hi = self.depth_range
+        if not 0 <= lo < hi:
+            raise ConfigError(f"depth_range must be (min, max) with 0 <= min < max, got {self.depth_range}")
+        control_dt = self.timestep * self.substeps
+        if self.camera_rate_hz > 1.0 / control_dt + 1e-9:
+            raise ConfigError(
+                f"camera_rate_hz {self.camera_rate_hz} exceeds the control rate {1 / control_dt:.1f} Hz"
+            )
+
+    @property
+    def control_dt(self) -> float:
+        """Duration of one control tick [s]."""
+        return self.timestep * self.substeps
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> CotransportOptions:
+        """Builds options from a (nested) mapping, rejecting unknown keys with the valid ones."""
+        return _from_mapping(cls, values, "CotransportOptions")
+
+    @classmethod
+    def from_yaml(cls, path: str | Path, **overrides: Any) -> CotransportOptions:
+        """Loads options from a YAML file, then applies keyword overrides.
+
+        Args:
+            path: YAML file with a mapping of options (``configs/env/*.yaml``).
+            **overrides: options that replace the file's.
+
+        Returns:
+            The options.
+
+        Raises:
+            ConfigError: an unreadable file, or an unknown or invalid option.
+        """
+        try:
+            values = yaml.safe_load(Path(path).read_text()) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise ConfigError(f"cannot read env config {path}: {exc}") from exc
+        if not isinstance(values, Mapping):
+            raise ConfigError(f"env config {path} must hold a mapping of options")
+        return cls.from_dict({**values, **overrides})
+
+
+_NESTED: dict[tuple[str, str], type] = {
+    ("CotransportOptions", "reward"): RewardScales,
+    ("CotransportOptions", "faults"): FaultOptions,
+    ("CotransportOptions", "robot"): NaoModelOptions,
+}

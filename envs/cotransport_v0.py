@@ -1,0 +1,729 @@
+"""``cotransport_v0``: two simulated Nao H25 humanoids carry a table through a cluttered room.
+
+Description
+    A PettingZoo *parallel* environment. Two Naos (MuJoCo, full dynamics: they walk on their own
+    legs, driven only through their position servos) hold a 600 x 300 mm table between them, both
+    hands welded to its handles, and must carry it to a goal pose through the obstacles of a map.
+    Agent ``r1`` is the paper's robot 1: it faces the direction of travel at the start and walks
+    forward; ``r2`` (robot 2) faces it across the table and walks backward. With ``robots=1`` a
+    single Nao (``r1``) stands alone, without the table, for walking experiments.
+
+Action space (per agent)
+    ``Box(25,)``: joint position targets [rad] of the 25 actuated joints in
+    ``envs.robot.ACTUATED_JOINT_NAMES`` order (HeadYaw, HeadPitch, LHipYawPitch, LHipRoll,
+    LHipPitch, LKneePitch, LAnklePitch, LAnkleRoll, RHipRoll, RHipPitch, RKneePitch, RAnklePitch,
+    RAnkleRoll, LShoulderPitch, LShoulderRoll, LElbowYaw, LElbowRoll, LWristYaw, LHand,
+    RShoulderPitch, RShoulderRoll, RElbowYaw, RElbowRoll, RWristYaw, RHand), bounded by the joint
+    limits. RHipYawPitch follows LHipYawPitch (one motor on the real robot). One ``step`` is one
+    10 ms control tick (100 Hz, the Nao's joint-control rate) made of ``substeps`` physics steps;
+    targets are ramped linearly across them (``interpolate_targets``). Values outside the limits
+    are clipped; a NaN or infinite value, a wrong shape or an unknown agent raises ``ValueError``
+    (``envs.errors.ActionError``) naming the agent and the problem, before anything is applied:
+    the env stays usable. An agent missing from the action dict holds its previous targets.
+
+Observation space (per agent, a ``Dict``: only what a real Nao with a head RGB-D camera has)
+    * ``joint_pos`` (25,) encoder angles [rad], ``joint_vel`` (25,) [rad/s] (noise: faults).
+    * ``gyro`` (3,) [rad/s], ``accel`` (3,) [m/s^2] in the torso IMU frame; ``torso_rp`` (2,)
+      the IMU's roll and pitch estimate [rad].
+    * ``fsr`` (8,) foot forces [N]: left foot front-left, front-right, rear-left, rear-right,
+      then the right foot.
+    * ``odometry`` (3,) firmware-style leg odometry ``(x, y, yaw)`` of the torso [m, rad], in the
+      robot's odometry frame (its torso pose at reset); it drifts and is blind to slip.
+    * ``goal`` (3,) the goal pose of the table centre (pair) or of the torso (single robot) in
+      that odometry frame [m, rad].
+    * with ``cameras=True``: ``rgb`` (H, W, 3) uint8, ``depth`` (H, W) float32 [m] (0: no return,
+      outside ``depth_range``), and ``frame_fresh`` (0/1): 1 on the tick a new frame arrived,
+      0 while the last frame is held (frames come at ``camera_rate_hz``, default 15 Hz).
+    ``envs.wrappers.FlattenObservation`` flattens the proprioceptive part for RL.
+
+State
+    ``state()`` (``state_space``, float64): per robot the torso position (3), quaternion
+    (w, x, y, z) (4), linear and angular velocity (6), 26 joint angles and 26 joint velocities;
+    then the table's position, quaternion and velocities (13). Privileged: for metrics and
+    centralised critics, never a policy input of the baseline.
+
+Rewards (shared by both agents; every term in ``infos[agent]["reward_terms"]``)
+    ``progress`` (table centre's approach to the goal this step), ``sync`` (minus the pair's
+    planar relative-pose error), ``tilt`` (minus the table tilt), ``collision`` (minus one per step
+    in contact with an obstacle or a wall), ``fall`` (minus one on a fall), ``effort`` (minus the
+    summed squared servo torques); each scaled by ``RewardScales``; the reward is their sum.
+
+Episode end
+    Terminated when the table centre is within ``goal_tolerance`` and ``goal_yaw_tolerance`` of
+    the goal, when a robot falls (torso under ``fall_height`` or tilted over ``fall_tilt``), when
+    a grasp breaks (a hand weld gap over ``grasp_break_distance``: the welds are then released),
+    or on a collision with an obstacle or a wall (``terminate_on_collision``). Truncated after
+    ``max_cycles`` ticks. ``infos[agent]["termination"]`` names the cause.
+
+Infos (ground truth, deterministic; for metrics only)
+    ``sync_error`` (x, y, yaw of robot 2 in robot 1's frame minus the nominal), ``table_tilt``,
+    ``hand_drift`` (largest weld gap), ``distance_to_goal``, ``yaw_to_goal``, ``robot_collision``,
+    ``table_collision``, ``fallen``, ``torso_pose`` (world), ``table_pose`` (world), ``time``.
+
+Arguments:
+    See ``envs.config.CotransportOptions`` (every option, with units); YAML files in
+    ``configs/env/`` override the defaults: ``parallel_env(config="configs/env/default.yaml")``.
+
+Version history
+    * v0: first release.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+from pettingzoo.utils import conversions
+
+from envs import geometry as geo
+from envs.config import RENDER_MODES, CotransportOptions
+from envs.errors import ActionError, ConfigError
+from envs.robot import ACTUATED_JOINT_NAMES, CAMERA_WIDTH, joint_limits
+from envs.scene import Scene, SceneOptions, build_scene, robot_start_poses, weld_residuals
+from envs.sensors import CameraRig, LegOdometry, planar_from_matrix, relative, wrap_angle
+
+AGENTS = ("r1", "r2")
+"""Agent names: the paper's robot 1 (walks forward at the start) and robot 2."""
+N_ACTIONS = len(ACTUATED_JOINT_NAMES)
+STATE_BOUND = 1.0e4
+
+
+def _load_map(spec: Any) -> Any:
+    from envs.maps.io import load_map
+    from envs.maps.spec import MapSpec
+
+    if isinstance(spec, MapSpec):
+        return spec
+    if isinstance(spec, str) and spec.startswith("generated:"):
+        from envs.maps.generate import generate_cluttered_map
+
+        try:
+            seed = int(spec.split(":", 1)[1])
+        except ValueError as exc:
+            raise ConfigError(f"map {spec!r}: expected 'generated:<integer seed>'") from exc
+        return generate_cluttered_map(seed)
+    return load_map(spec)
+
+
+class CotransportEnv(ParallelEnv):
+    """The cooperative transport environment (see the module docstring for the manual).
+
+    Args:
+        options: environment options; keyword arguments build them when omitted.
+        render_mode: ``"rgb_array"``, ``"human"`` or ``None``.
+        config: a YAML file of options (``configs/env/*.yaml``), overridden by ``**overrides``.
+        **overrides: options by name (see ``CotransportOptions``).
+    """
+
+    metadata = {"name": "cotransport_v0", "render_modes": list(RENDER_MODES), "render_fps": 30}
+
+    def __init__(
+        self,
+        options: CotransportOptions | None = None,
+        render_mode: str | None = None,
+        config: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        if options is None:
+            options = (
+                CotransportOptions.from_yaml(config, **overrides)
+                if config is not None
+                else CotransportOptions.from_dict(overrides)
+            )
+        elif overrides or config is not None:
+            raise ConfigError("pass either options or keyword options/config, not both")
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ConfigError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
+        self.options = options
+        self.render_mode = render_mode
+        self.map = _load_map(options.map)
+        self.possible_agents = list(AGENTS[: options.robots])
+        self.agents: list[str] = []
+        self._build()
+        self._viewer = None
+        self._rig: CameraRig | None = None
+
+    # ------------------------------------------------------------------ construction
+    def _build(self) -> None:
+        opts = self.options
+        start = self.map.start
+        self.scene: Scene = build_scene(
+            SceneOptions(
+                robots=opts.robots,
+                table=opts.robots == 2,
+                table_mass=opts.table_mass,
+                room=tuple(self.map.room),
+                obstacles=tuple(self.map.obstacles),
+                start=(start.x, start.y, start.theta),
+                floor="plain" if opts.faults.plain_floor else "textured",
+                timestep=opts.timestep,
+                robot=opts.robot,
+                offscreen_size=(
+                    max(opts.render_width, opts.camera_width, CAMERA_WIDTH),
+                    max(opts.render_height, opts.camera_height),
+                ),
+            )
+        )
+        model = self.scene.model
+        self.model = model
+        self.data = mujoco.MjData(model)
+        n = opts.robots
+        lower, upper = joint_limits()
+        keep = [i for i in range(26) if i != 8]
+        self._act_low = lower[keep].astype(np.float32)
+        self._act_high = upper[keep].astype(np.float32)
+        self._action_spaces = {
+            a: spaces.Box(self._act_low, self._act_high, dtype=np.float32) for a in self.possible_agents
+        }
+        self._obs_spaces = {a: self._make_obs_space() for a in self.possible_agents}
+        nstate = n * (13 + 52) + (13 if n == 2 else 0)
+        self.state_space = spaces.Box(-STATE_BOUND, STATE_BOUND, shape=(nstate,), dtype=np.float64)
+
+        def sensor_adr(name: str) -> int:
+            return int(model.sensor_adr[model.sensor(name).id])
+
+        p = self.scene.prefixes
+        self._gyro = [sensor_adr(x + "gyro") for x in p]
+        self._accel = [sensor_adr(x + "accel") for x in p]
+        self._quat = [sensor_adr(x + "torso_quat") for x in p]
+        self._fsr = [sensor_adr(x + "LFsrFL") for x in p]  # the 8 touch sensors are contiguous
+        self._torso = [model.body(x + "torso").id for x in p]
+        self._head_yaw_dof = [int(model.jnt_dofadr[model.joint(x + "HeadYaw").id]) for x in p]
+        self._cameras = [model.camera(x + "head_camera").id for x in p]
+        self._table = model.body("table").id if n == 2 else -1
+        # Per-geom owner: 0 none, 1 robot 1, 2 robot 2, 3 table; obstacle / wall flags.
+        owner = np.zeros(model.ngeom, dtype=np.int8)
+        for i, g in enumerate(self.scene.robot_geoms):
+            owner[g] = i + 1
+        owner[self.scene.table_geoms] = 3
+        self._geom_owner = owner
+        solid = np.zeros(model.ngeom, dtype=bool)
+        solid[self.scene.obstacle_geoms] = True
+        solid[self.scene.wall_geoms] = True
+        self._geom_solid = solid
+        self._foot_geoms = np.array(
+            [model.geom(x + side + "_geom").id for x in p for side in ("l_ankle", "r_ankle")]
+        )
+        self._foot_friction = model.geom_friction[self._foot_geoms, 0].copy()
+        self._moves = self._collect_moves()
+        self._obstacle_mocap = [
+            int(model.body_mocapid[model.body(f"obstacle{i}").id]) for i in range(len(self.map.obstacles))
+        ]
+        self._start_poses = [np.array(s) for s in robot_start_poses(self.scene.options)]
+        self._odometry = [LegOdometry() for _ in p]
+        g = self.map.goal
+        self._goal_world = np.array([g.x, g.y, g.theta])
+        self._camera_period = 1.0 / opts.camera_rate_hz
+
+    def _collect_moves(self) -> list[tuple[float, int, float, float, float]]:
+        moves = [(m.time_s, m.index, m.pose.x, m.pose.y, m.pose.theta) for m in self.map.moving]
+        for index, time_s, x, y, yaw in self.options.faults.moved_obstacles:
+            if int(index) >= len(self.map.obstacles):
+                raise ConfigError(
+                    f"faults.moved_obstacles: obstacle index {int(index)} does not exist; the map "
+                    f"has {len(self.map.obstacles)} obstacle(s)"
+                )
+            moves.append((time_s, int(index), x, y, yaw))
+        return sorted(moves)
+
+    def _make_obs_space(self) -> spaces.Dict:
+        opts = self.options
+        f32 = np.float32
+        big = 1.0e3
+        fields: dict[str, spaces.Space] = {
+            "joint_pos": spaces.Box(self._act_low, self._act_high, dtype=f32),
+            "joint_vel": spaces.Box(-100.0, 100.0, shape=(N_ACTIONS,), dtype=f32),
+            "gyro": spaces.Box(-50.0, 50.0, shape=(3,), dtype=f32),
+            "accel": spaces.Box(-300.0, 300.0, shape=(3,), dtype=f32),
+            "torso_rp": spaces.Box(-math.pi, math.pi, shape=(2,), dtype=f32),
+            "fsr": spaces.Box(0.0, 200.0, shape=(8,), dtype=f32),
+            "odometry": spaces.Box(
+                np.array([-big, -big, -math.pi], f32), np.array([big, big, math.pi], f32), dtype=f32
+            ),
+            "goal": spaces.Box(
+                np.array([-big, -big, -math.pi], f32), np.array([big, big, math.pi], f32), dtype=f32
+            ),
+        }
+        if opts.cameras:
+            h, w = opts.camera_height, opts.camera_width
+            fields["rgb"] = spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8)
+            fields["depth"] = spaces.Box(0.0, float(opts.depth_range[1]), shape=(h, w), dtype=f32)
+            fields["frame_fresh"] = spaces.Discrete(2)
+        return spaces.Dict(fields)
+
+    # ------------------------------------------------------------------ PettingZoo API
+    def observation_space(self, agent: str) -> spaces.Dict:
+        """The (cached) observation space of ``agent``."""
+        return self._obs_spaces[self._check_agent(agent)]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        """The (cached) action space of ``agent``."""
+        return self._action_spaces[self._check_agent(agent)]
+
+    def _check_agent(self, agent: str) -> str:
+        if agent not in self._action_spaces:
+            raise ActionError(f"unknown agent {agent!r}; agents: {self.possible_agents}")
+        return agent
+
+    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        """Starts an episode at the map's start pose in the nominal carrying posture.
+
+        Args:
+            seed: seeds the noise and fault generator.
+            options: accepted for API compatibility and ignored: the env is configured when built.
+
+        Returns:
+            ``(observations, infos)`` keyed by agent.
+        """
+        if seed is not None or not hasattr(self, "_rng"):
+            self._rng = np.random.default_rng(seed)
+        self.scene.reset(self.data)
+        if self._table >= 0:
+            self.data.eq_active[list(self.scene.weld_ids)] = 1
+        self.model.geom_friction[self._foot_geoms, 0] = self._foot_friction
+        for i, ob in enumerate(self.map.obstacles):
+            self._place_obstacle(i, ob.x, ob.y, getattr(ob, "yaw", 0.0))
+        mujoco.mj_forward(self.model, self.data)
+        self.agents = list(self.possible_agents)
+        self.num_cycles = 0
+        self._next_move = 0
+        self._targets = [self.data.ctrl[a].copy() for a in self.scene.actuators]
+        self._grasp_broken = False
+        self._prev_distance = self._distance_to_goal()[0]
+        self._next_frame_time = 0.0
+        self._frames: list[Any] = [None] * len(self.possible_agents)
+        self._last_qpos = [self.data.qpos[q].copy() for q in self.scene.actuated_qpos]
+        self._last_joints = [None] * len(self.possible_agents)
+        for i in range(len(self.possible_agents)):
+            self._odometry[i].reset(self._measured_joints(i, first=True))
+        observations = self._observe()
+        infos = self._infos(self._zero_terms(), "")
+        return observations, infos
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """Applies one control tick of joint targets and simulates it.
+
+        Args:
+            actions: joint position targets (25,) [rad] per live agent.
+
+        Returns:
+            ``(observations, rewards, terminations, truncations, infos)`` keyed by agent.
+
+        Raises:
+            ActionError: (a ``ValueError``) an unknown agent, a wrong shape, a NaN or an infinite
+                value; nothing is applied.
+        """
+        if not self.agents:
+            raise ActionError("the episode is over: call reset() before step()")
+        targets = self._validate(actions)
+        opts = self.options
+        self._apply_faults()
+        previous = self._targets
+        model, data = self.model, self.data
+        for k in range(opts.substeps):
+            w = (k + 1) / opts.substeps if opts.interpolate_targets else 1.0
+            for i, acts in enumerate(self.scene.actuators):
+                data.ctrl[acts] = previous[i] + w * (targets[i] - previous[i])
+            mujoco.mj_step(model, data)
+        self._targets = targets
+        self.num_cycles += 1
+        observations = self._observe()
+        terms, cause = self._reward_terms_and_end()
+        reward = float(sum(terms.values()))
+        terminated = cause != ""
+        truncated = not terminated and self.num_cycles >= opts.max_cycles
+        infos = self._infos(terms, cause)
+        agents = self.agents
+        rewards = dict.fromkeys(agents, reward)
+        terminations = dict.fromkeys(agents, terminated)
+        truncations = dict.fromkeys(agents, truncated)
+        if terminated or truncated:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    def _validate(self, actions: dict[str, Any]) -> list[np.ndarray]:
+        if not isinstance(actions, dict):
+            raise ActionError(
+                f"actions must be a dict keyed by agent {self.agents}, got {type(actions).__name__}"
+            )
+        targets = [t.copy() for t in self._targets]
+        for agent, value in actions.items():
+            if agent not in self.possible_agents:
+                raise ActionError(f"unknown agent {agent!r}; agents: {self.possible_agents}")
+            if agent not in self.agents:
+                raise ActionError(f"agent {agent!r} is done; live agents: {self.agents}")
+            try:
+                arr = np.asarray(value, dtype=np.float64)
+            except (TypeError, ValueError) as exc:
+                raise ActionError(f"action of {agent!r} is not numeric: {exc}") from exc
+            if arr.shape != (N_ACTIONS,):
+                raise ActionError(
+                    f"action of {agent!r} must have shape ({N_ACTIONS},) (joint targets in "
+                    f"ACTUATED_JOINT_NAMES order), got shape {arr.shape}"
+                )
+            bad = ~np.isfinite(arr)
+            if bad.any():
+                names = [ACTUATED_JOINT_NAMES[j] for j in np.flatnonzero(bad)]
+                raise ActionError(f"action of {agent!r} has NaN or infinite targets for {names}")
+            targets[self.possible_agents.index(agent)] = np.clip(arr, self._act_low, self._act_high)
+        return targets
+
+    # ------------------------------------------------------------------ faults
+    def _apply_faults(self) -> None:
+        t = self.data.time
+        while self._next_move < len(self._moves) and self._moves[self._next_move][0] <= t:
+            _, index, x, y, yaw = self._moves[self._next_move]
+            self._place_obstacle(index, x, y, yaw)
+            self._next_move += 1
+        friction = self._foot_friction
+        for t0, t1, mu in self.options.faults.foot_slip:
+            if t0 <= t < t1:
+                friction = np.full_like(self._foot_friction, mu)
+        self.model.geom_friction[self._foot_geoms, 0] = friction
+
+    def _place_obstacle(self, index: int, x: float, y: float, yaw: float) -> None:
+        mocap = self._obstacle_mocap[index]
+        self.data.mocap_pos[mocap, :2] = (x, y)
+        self.data.mocap_quat[mocap] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+
+    # ------------------------------------------------------------------ observations
+    def _measured_joints(self, i: int, first: bool = False) -> np.ndarray:
+        q = self.data.qpos[self.scene.actuated_qpos[i]]
+        std = self.options.faults.encoder_noise_std
+        if std > 0:
+            q = q + self._rng.normal(0.0, std, size=q.shape)
+        q = np.clip(q, self._act_low, self._act_high)
+        full = np.empty(26)
+        full[:8], full[8], full[9:] = q[:8], q[2], q[8:]
+        self._last_joints[i] = q
+        return full
+
+    def _observe(self) -> dict[str, dict[str, Any]]:
+        opts = self.options
+        data = self.data
+        sd = data.sensordata
+        fresh = False
+        if opts.cameras and data.time + 1e-9 >= self._next_frame_time:
+            fresh = True
+            self._next_frame_time += self._camera_period
+            if self._next_frame_time <= data.time:
+                self._next_frame_time = data.time + self._camera_period
+        out = {}
+        for i, agent in enumerate(self.possible_agents):
+            if agent not in self.agents:
+                continue
+            full = self._measured_joints(i)
+            q = self._last_joints[i]
+            qd = data.qvel[self.scene.actuated_dof[i]]
+            if opts.faults.encoder_noise_std > 0:
+                qd = qd + self._rng.normal(0.0, opts.faults.encoder_noise_std / opts.control_dt, qd.shape)
+            gyro = sd[self._gyro[i] : self._gyro[i] + 3].copy()
+            accel = sd[self._accel[i] : self._accel[i] + 3].copy()
+            quat = sd[self._quat[i] : self._quat[i] + 4]
+            w, x, y, z = quat
+            roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+            pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+            rp = np.array([roll, pitch])
+            if opts.gyro_noise_std > 0:
+                gyro += self._rng.normal(0.0, opts.gyro_noise_std, 3)
+            if opts.accel_noise_std > 0:
+                accel += self._rng.normal(0.0, opts.accel_noise_std, 3)
+            if opts.angle_noise_std > 0:
+                rp += self._rng.normal(0.0, opts.angle_noise_std, 2)
+            fsr = sd[self._fsr[i] : self._fsr[i] + 8]
+            odom = self._odometry[i].update(full, fsr[:4].sum(), fsr[4:].sum())
+            goal = self._goal_in_odometry(i)
+            obs = {
+                "joint_pos": q.astype(np.float32),
+                "joint_vel": np.clip(qd, -100, 100).astype(np.float32),
+                "gyro": np.clip(gyro, -50, 50).astype(np.float32),
+                "accel": np.clip(accel, -300, 300).astype(np.float32),
+                "torso_rp": rp.astype(np.float32),
+                "fsr": np.clip(fsr, 0, 200).astype(np.float32),
+                "odometry": np.array([*np.clip(odom[:2], -1e3, 1e3), odom[2]], dtype=np.float32),
+                "goal": np.array([*np.clip(goal[:2], -1e3, 1e3), goal[2]], dtype=np.float32),
+            }
+            if opts.cameras:
+                if fresh:
+                    self._frames[i] = self._capture(i)
+                obs["rgb"], obs["depth"] = self._frames[i]
+                obs["frame_fresh"] = int(fresh)
+            out[agent] = obs
+        return out
+
+    def _goal_in_odometry(self, i: int) -> np.ndarray:
+        # The odometry frame is the robot's torso pose at reset; the goal is the table centre's.
+        return relative(self._start_poses[i], self._goal_world)
+
+    def _capture(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        opts = self.options
+        faults = opts.faults
+        h, w = opts.camera_height, opts.camera_width
+        t = self.data.time
+        if any(t0 <= t < t1 for t0, t1 in faults.camera_blackouts):
+            return np.zeros((h, w, 3), np.uint8), np.zeros((h, w), np.float32)
+        frame = self._camera_rig().render(self.data, self._cameras[i], w, h, depth=True)
+        rgb, depth = frame.rgb, frame.depth
+        lo, hi = opts.depth_range
+        if faults.depth_noise_std > 0:
+            depth = (
+                depth
+                + self._rng.normal(0.0, faults.depth_noise_std, depth.shape).astype(np.float32) * depth**2
+            )
+        depth = np.where((depth >= lo) & (depth <= hi), depth, 0.0).astype(np.float32)
+        if faults.motion_blur:
+            rgb = self._blur(i, rgb)
+        if faults.image_noise_std > 0:
+            noisy = rgb.astype(np.float32) + self._rng.normal(0.0, faults.image_noise_std, rgb.shape)
+            rgb = np.clip(noisy, 0, 255).astype(np.uint8)
+        return rgb, depth
+
+    def _blur(self, i: int, rgb: np.ndarray) -> np.ndarray:
+        import cv2
+
+        yaw_rate = abs(self.data.sensordata[self._gyro[i] + 2]) + abs(self.data.qvel[self._head_yaw_dof[i]])
+        focal = 0.5 * self.options.camera_height / math.tan(math.radians(22.5))
+        length = int(round(yaw_rate * self.options.faults.exposure * focal))
+        if length < 2:
+            return rgb
+        kernel = np.full((1, length), 1.0 / length, dtype=np.float32)
+        return cv2.filter2D(rgb, -1, kernel)
+
+    def _camera_rig(self) -> CameraRig:
+        if self._rig is None:
+            os.environ.setdefault("MUJOCO_GL", "egl")
+            opts = self.options
+            self._rig = CameraRig(
+                self.model,
+                max(opts.render_width, opts.camera_width),
+                max(opts.render_height, opts.camera_height),
+            )
+        return self._rig
+
+    # ------------------------------------------------------------------ ground truth, rewards
+    def _torso_planar(self, i: int) -> np.ndarray:
+        b = self._torso[i]
+        return planar_from_matrix(self.data.xpos[b], self.data.xmat[b].reshape(3, 3))
+
+    def _table_planar(self) -> np.ndarray:
+        if self._table < 0:
+            return self._torso_planar(0)
+        b = self._table
+        return planar_from_matrix(self.data.xpos[b], self.data.xmat[b].reshape(3, 3))
+
+    def _distance_to_goal(self) -> tuple[float, float]:
+        pose = self._table_planar()
+        d = float(np.hypot(*(pose[:2] - self._goal_world[:2])))
+        return d, float(abs(wrap_angle(pose[2] - self._goal_world[2])))
+
+    def sync_error(self) -> np.ndarray:
+        """Ground truth: robot 2's planar pose in robot 1's frame minus the nominal (x, y, yaw)."""
+        if len(self.possible_agents) < 2:
+            return np.zeros(3)
+        rel = relative(self._torso_planar(0), self._torso_planar(1))
+        nominal = np.array([2 * geo.PELVIS_TO_TABLE_CENTRE, 0.0, math.pi])
+        return np.array([rel[0] - nominal[0], rel[1] - nominal[1], float(wrap_angle(rel[2] - nominal[2]))])
+
+    def _collisions(self) -> tuple[list[bool], bool]:
+        ncon = self.data.ncon
+        robots = [False] * len(self.possible_agents)
+        table = False
+        if ncon == 0:
+            return robots, table
+        geoms = self.data.contact.geom[:ncon]
+        solid = self._geom_solid[geoms]
+        owner = self._geom_owner[geoms]
+        hit = solid[:, 0] | solid[:, 1]
+        if not hit.any():
+            return robots, table
+        other = np.where(solid[:, 0], owner[:, 1], owner[:, 0])[hit]
+        for i in range(len(robots)):
+            robots[i] = bool(np.any(other == i + 1))
+        table = bool(np.any(other == 3))
+        return robots, table
+
+    def _fallen(self) -> list[bool]:
+        out = []
+        for b in self._torso:
+            z = self.data.xpos[b][2]
+            tilt = math.acos(max(-1.0, min(1.0, self.data.xmat[b][8])))
+            out.append(bool(z < self.options.fall_height or tilt > self.options.fall_tilt))
+        return out
+
+    def _table_tilt(self) -> float:
+        if self._table < 0:
+            return 0.0
+        return math.acos(max(-1.0, min(1.0, self.data.xmat[self._table][8])))
+
+    def _zero_terms(self) -> dict[str, float]:
+        return dict.fromkeys(("progress", "sync", "tilt", "collision", "fall", "effort"), 0.0)
+
+    def _reward_terms_and_end(self) -> tuple[dict[str, float], str]:
+        scales = self.options.reward
+        distance, yaw_error = self._distance_to_goal()
+        robot_hit, table_hit = self._collisions()
+        fallen = self._fallen()
+        sync = self.sync_error()
+        force = self.data.actuator_force
+        terms = {
+            "progress": scales.progress * (self._prev_distance - distance),
+            "sync": -scales.sync * float(np.hypot(sync[0], sync[1])),
+            "tilt": -scales.tilt * self._table_tilt(),
+            "collision": -scales.collision * float(any(robot_hit) or table_hit),
+            "fall": -scales.fall * float(any(fallen)),
+            "effort": -scales.effort * float(force @ force),
+        }
+        self._prev_distance = distance
+        cause = ""
+        if any(fallen):
+            cause = "fall"
+        elif (
+            self._table >= 0
+            and weld_residuals(self.scene, self.data).max() > self.options.grasp_break_distance
+        ):
+            cause = "grasp_broken"
+            self._grasp_broken = True
+            self.data.eq_active[list(self.scene.weld_ids)] = 0
+        elif self.options.terminate_on_collision and (any(robot_hit) or table_hit):
+            cause = "collision"
+        elif distance < self.options.goal_tolerance and yaw_error < self.options.goal_yaw_tolerance:
+            cause = "goal_reached"
+        if not np.all(np.isfinite(self.data.qpos)):
+            cause = "simulation_diverged"
+        return terms, cause
+
+    def _infos(self, terms: dict[str, float], cause: str) -> dict[str, dict[str, Any]]:
+        distance, yaw_error = self._distance_to_goal()
+        robot_hit, table_hit = self._collisions()
+        fallen = self._fallen()
+        common = {
+            "time": float(self.data.time),
+            "sync_error": self.sync_error(),
+            "table_tilt": self._table_tilt(),
+            "hand_drift": float(weld_residuals(self.scene, self.data).max()) if self._table >= 0 else 0.0,
+            "distance_to_goal": distance,
+            "yaw_to_goal": yaw_error,
+            "table_collision": table_hit,
+            "table_pose": self._table_planar(),
+            "termination": cause,
+            "reward_terms": dict(terms),
+        }
+        out = {}
+        for i, agent in enumerate(self.possible_agents):
+            if agent not in self.agents:
+                continue
+            out[agent] = {
+                **common,
+                "robot_collision": robot_hit[i],
+                "fallen": fallen[i],
+                "torso_pose": self._torso_planar(i),
+            }
+        return out
+
+    def state(self) -> np.ndarray:
+        """The privileged global state (see the manual's State section)."""
+        data = self.data
+        parts = []
+        for i in range(len(self.possible_agents)):
+            r, v = self.scene.root_qpos[i], self.scene.root_dof[i]
+            parts += [data.qpos[r : r + 7], data.qvel[v : v + 6]]
+            parts += [data.qpos[self.scene.joint_qpos[i]], data.qvel[self.scene.joint_dof[i]]]
+        if self._table >= 0:
+            t = self.scene.table_qpos
+            dof = int(self.model.jnt_dofadr[self.model.joint("table_root").id])
+            parts += [data.qpos[t : t + 7], data.qvel[dof : dof + 6]]
+        return np.clip(np.concatenate(parts), -STATE_BOUND, STATE_BOUND)
+
+    # ------------------------------------------------------------------ rendering
+    def render(self) -> np.ndarray | None:
+        """Renders the overview camera (``rgb_array``) or updates the viewer (``human``).
+
+        Returns:
+            An (H, W, 3) uint8 image in ``rgb_array`` mode, else ``None``. Without a display,
+            ``human`` mode renders nothing (it warns once).
+        """
+        if self.render_mode is None:
+            warnings.warn("render() called with render_mode=None", stacklevel=2)
+            return None
+        if self.render_mode == "rgb_array":
+            return self.render_camera("overview")
+        if self._viewer is None:
+            if not os.environ.get("DISPLAY"):
+                if not getattr(self, "_warned_display", False):
+                    warnings.warn("render_mode='human' needs a display; nothing is shown", stacklevel=2)
+                    self._warned_display = True
+                return None
+            import mujoco.viewer
+
+            self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+        self._viewer.sync()
+        return None
+
+    def render_camera(self, camera: str, width: int | None = None, height: int | None = None) -> np.ndarray:
+        """Renders any named camera (``overview``, ``r1/head_camera``, ``r2/head_camera``).
+
+        Args:
+            camera: camera name.
+            width: image width [px] (default ``render_width``).
+            height: image height [px] (default ``render_height``).
+
+        Returns:
+            An (H, W, 3) uint8 image.
+        """
+        names = [self.model.camera(c).name for c in range(self.model.ncam)]
+        if camera not in names:
+            raise ConfigError(f"unknown camera {camera!r}; cameras: {names}")
+        w = width or self.options.render_width
+        h = height or self.options.render_height
+        return self._camera_rig().render(self.data, self.model.camera(camera).id, w, h, depth=False).rgb
+
+    def reference_segmentation(self, agent: str) -> np.ndarray:
+        """Calibration image: which head-camera pixels of ``agent`` show the *other* robot.
+
+        The paper built the visual-feedback reference mask once, at initialisation, against a
+        known background (Sec. 6.2); this is that calibration step, taken from MuJoCo's
+        segmentation rendering. Call it right after ``reset()``.
+
+        Args:
+            agent: the observing agent.
+
+        Returns:
+            (H, W) bool mask at the head camera's resolution.
+        """
+        i = self.possible_agents.index(self._check_agent(agent))
+        if len(self.possible_agents) < 2:
+            raise ConfigError("reference_segmentation needs the pair (robots=2)")
+        seg = self._camera_rig().segmentation(
+            self.data, self._cameras[i], self.options.camera_width, self.options.camera_height
+        )
+        return np.isin(seg, self.scene.robot_geoms[1 - i])
+
+    def close(self) -> None:
+        """Frees the renderer and the viewer."""
+        if self._rig is not None:
+            self._rig.close()
+            self._rig = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+
+def parallel_env(**kwargs: Any) -> CotransportEnv:
+    """Builds the parallel env (see ``CotransportEnv`` for the arguments)."""
+    return CotransportEnv(**kwargs)
+
+
+def env(**kwargs: Any) -> Any:
+    """Builds the AEC version of the env through PettingZoo's converter."""
+    return conversions.parallel_to_aec(parallel_env(**kwargs))
+
+
+raw_env = CotransportEnv

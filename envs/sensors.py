@@ -1,0 +1,271 @@
+"""What a real Nao senses: leg odometry from its encoders and FSRs, and its head RGB-D camera.
+
+Planar poses are ``(x, y, yaw)`` arrays [m, m, rad].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from envs.robot import JOINT_NAMES, standalone_robot_mjcf
+
+
+def wrap_angle(a: float | np.ndarray) -> Any:
+    """Wraps an angle to ``[-pi, pi)`` [rad]."""
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Planar pose composition ``a * b`` (``b`` expressed in ``a``'s frame)."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], float(wrap_angle(a[2] + b[2]))])
+
+
+def inverse(a: np.ndarray) -> np.ndarray:
+    """Inverse of a planar pose."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return np.array([-c * a[0] - s * a[1], s * a[0] - c * a[1], float(wrap_angle(-a[2]))])
+
+
+def relative(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Pose of ``b`` in ``a``'s frame: ``a^-1 * b``."""
+    return compose(inverse(a), b)
+
+
+def planar_from_matrix(pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """Projects a 3-D pose onto the floor: ``(x, y, yaw of the x axis)``."""
+    return np.array([pos[0], pos[1], math.atan2(rot[1, 0], rot[0, 0])])
+
+
+class LegKinematics:
+    """Forward kinematics of one Nao from its encoders (a private MuJoCo model, no simulation)."""
+
+    def __init__(self) -> None:
+        self._model = _kinematic_model()
+        self._data = mujoco.MjData(self._model)
+        self._data.qpos[3] = 1.0
+        self._soles = (self._model.site("l_sole").id, self._model.site("r_sole").id)
+
+    def torso_in_soles(self, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Planar pose of the torso in each sole's frame.
+
+        Args:
+            joints: the 26 joint angles (``JOINT_NAMES`` order) [rad].
+
+        Returns:
+            ``(torso in left sole, torso in right sole)`` planar poses.
+        """
+        self._data.qpos[7:] = joints
+        mujoco.mj_kinematics(self._model, self._data)
+        out = []
+        for site in self._soles:
+            pos = self._data.site_xpos[site]
+            rot = self._data.site_xmat[site].reshape(3, 3)
+            out.append(inverse(planar_from_matrix(pos, rot)))
+        return out[0], out[1]
+
+
+_KIN_MODEL: list[Any] = []
+
+
+def _kinematic_model() -> Any:
+    if not _KIN_MODEL:
+        _KIN_MODEL.append(mujoco.MjModel.from_xml_string(standalone_robot_mjcf()))
+    return _KIN_MODEL[0]
+
+
+class LegOdometry:
+    """Firmware-style odometry: dead reckoning of the torso through the support foot.
+
+    The support foot is the one whose FSRs carry more weight (with hysteresis). Its pose in the
+    odometry frame is frozen while it supports; the torso pose follows from the encoders. Sliding
+    feet are invisible to it and leg flexibility makes it drift, as on the real robot.
+
+    Args:
+        switch_ratio: the other foot becomes the support when it carries this many times the load
+            of the current one [-].
+    """
+
+    def __init__(self, switch_ratio: float = 1.5) -> None:
+        self.switch_ratio = switch_ratio
+        self._kin = LegKinematics()
+        self.support = 0
+        self._foot = np.zeros(3)
+        self.pose = np.zeros(3)
+
+    def reset(self, joints: np.ndarray) -> np.ndarray:
+        """Starts the odometry frame at the current torso pose.
+
+        Args:
+            joints: the 26 joint angles [rad].
+
+        Returns:
+            The torso pose in the odometry frame (zero).
+        """
+        self.support = 0
+        self.pose = np.zeros(3)
+        in_soles = self._kin.torso_in_soles(joints)
+        self._foot = compose(self.pose, inverse(in_soles[self.support]))
+        return self.pose.copy()
+
+    def update(self, joints: np.ndarray, left_force: float, right_force: float) -> np.ndarray:
+        """Advances the odometry by one tick.
+
+        Args:
+            joints: the 26 measured joint angles [rad].
+            left_force: total FSR force under the left foot [N].
+            right_force: total FSR force under the right foot [N].
+
+        Returns:
+            The torso pose in the odometry frame.
+        """
+        in_soles = self._kin.torso_in_soles(joints)
+        forces = (left_force, right_force)
+        other = 1 - self.support
+        if forces[other] > self.switch_ratio * forces[self.support] + 1e-6:
+            # Hand the odometry over to the new support foot at the current torso pose.
+            self._foot = compose(self.pose, inverse(in_soles[other]))
+            self.support = other
+        self.pose = compose(self._foot, in_soles[self.support])
+        return self.pose.copy()
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    """One RGB-D frame.
+
+    Attributes:
+        rgb: colour image (H, W, 3) uint8.
+        depth: depth along the optical axis (H, W) float32 [m]; 0 where there is no return.
+    """
+
+    rgb: np.ndarray
+    depth: np.ndarray
+
+
+class CameraRig:
+    """Offscreen renderer for the head cameras and the overview: RGB and depth in one pass.
+
+    Args:
+        model: the scene's MuJoCo model (its offscreen buffer bounds the image size).
+        width: largest image width this rig renders [px].
+        height: largest image height this rig renders [px].
+    """
+
+    def __init__(self, model: Any, width: int, height: int) -> None:
+        self._model = model
+        self._gl = mujoco.GLContext(width, height)
+        self._gl.make_current()
+        self._scene = mujoco.MjvScene(model, maxgeom=2000)
+        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        self._option = mujoco.MjvOption()
+        self._perturb = mujoco.MjvPerturb()
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        extent = model.stat.extent
+        self._near = model.vis.map.znear * extent
+        self._far = model.vis.map.zfar * extent
+
+    def render(
+        self, data: Any, camera: int | Any, width: int, height: int, depth: bool = True
+    ) -> CameraFrame:
+        """Renders one camera.
+
+        Args:
+            data: the simulation state.
+            camera: a fixed camera id, or an ``mujoco.MjvCamera`` (free camera).
+            width: image width [px].
+            height: image height [px].
+            depth: also read the depth buffer.
+
+        Returns:
+            The frame (depth is empty when not requested).
+        """
+        self._gl.make_current()
+        if isinstance(camera, mujoco.MjvCamera):
+            cam = camera
+        else:
+            cam = self._camera
+            cam.fixedcamid = int(camera)
+        mujoco.mjv_updateScene(
+            self._model, data, self._option, self._perturb, cam, mujoco.mjtCatBit.mjCAT_ALL, self._scene
+        )
+        viewport = mujoco.MjrRect(0, 0, width, height)
+        mujoco.mjr_render(viewport, self._scene, self._context)
+        rgb = np.empty((height, width, 3), dtype=np.uint8)
+        if depth:
+            zbuf = np.empty((height, width), dtype=np.float32)
+            mujoco.mjr_readPixels(rgb, zbuf, viewport, self._context)
+            near, far = self._near, self._far
+            metric = near / (1.0 - zbuf[::-1] * (1.0 - near / far))
+            return CameraFrame(rgb=rgb[::-1].copy(), depth=metric.astype(np.float32))
+        mujoco.mjr_readPixels(rgb, None, viewport, self._context)
+        return CameraFrame(rgb=rgb[::-1].copy(), depth=np.zeros((0, 0), np.float32))
+
+    def segmentation(self, data: Any, camera: int, width: int, height: int) -> np.ndarray:
+        """Renders the geom id seen at each pixel (-1 for none).
+
+        Args:
+            data: the simulation state.
+            camera: fixed camera id.
+            width: image width [px].
+            height: image height [px].
+
+        Returns:
+            (H, W) int32 geom ids.
+        """
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+        try:
+            self._gl.make_current()
+            self._camera.fixedcamid = int(camera)
+            mujoco.mjv_updateScene(
+                self._model, data, self._option, self._perturb, self._camera,
+                mujoco.mjtCatBit.mjCAT_ALL, self._scene,
+            )  # fmt: skip
+            viewport = mujoco.MjrRect(0, 0, width, height)
+            mujoco.mjr_render(viewport, self._scene, self._context)
+            rgb = np.empty((height, width, 3), dtype=np.uint8)
+            mujoco.mjr_readPixels(rgb, None, viewport, self._context)
+        finally:
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
+        ids = rgb[::-1].astype(np.int32)
+        seg = ids[..., 0] + ids[..., 1] * 256 + ids[..., 2] * 65536 - 1
+        out = np.full(seg.shape, -1, dtype=np.int32)
+        valid = (seg >= 0) & (seg < self._scene.ngeom)
+        objid = np.array([self._scene.geoms[i].objid for i in range(self._scene.ngeom)], dtype=np.int32)
+        objtype = np.array([self._scene.geoms[i].objtype for i in range(self._scene.ngeom)], dtype=np.int32)
+        is_geom = objtype == int(mujoco.mjtObj.mjOBJ_GEOM)
+        sel = seg[valid]
+        out[valid] = np.where(is_geom[sel], objid[sel], -1)
+        return out
+
+    def close(self) -> None:
+        """Frees the GL context."""
+        if self._gl is not None:
+            self._context.free()
+            self._gl.free()
+            self._gl = None
+
+
+def joints_to_full(actuated: np.ndarray) -> np.ndarray:
+    """Expands 25 actuated joint values to the 26 joints (RHipYawPitch = LHipYawPitch).
+
+    Args:
+        actuated: values in ``ACTUATED_JOINT_NAMES`` order.
+
+    Returns:
+        Values in ``JOINT_NAMES`` order.
+    """
+    full = np.empty(len(JOINT_NAMES))
+    full[:8] = actuated[:8]
+    full[8] = actuated[2]
+    full[9:] = actuated[8:]
+    return full
