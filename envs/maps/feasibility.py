@@ -200,23 +200,31 @@ def _region_free(grid: OccupancyGrid, polys: list[np.ndarray], pad: float = 0.0)
 
 
 def _snap(lattice: _Lattice, pose: Pose2D) -> tuple[tuple[int, int, int] | None, str]:
-    """Nearest lattice state to a pose, if the motion joining them is collision-free."""
+    """A lattice state near a pose that the pose joins by a collision-free motion.
+
+    The motion is a rotation to the nearest lattice heading, then a translation to one of the 3 x 3
+    cells around the pose (nearest first).
+    """
     grid, headings = lattice.grid, lattice.headings
-    row, col = grid.world_to_cell(pose.x, pose.y)
+    row0, col0 = grid.world_to_cell(pose.x, pose.y)
     h = round(pose.theta / (2 * math.pi / headings)) % headings
-    if not grid.in_bounds(row, col):
-        return None, "outside the grid"
     th = pose.theta
     th_snap = th + math.remainder(_heading_angle(h, headings) - th, 2 * math.pi)
     hulls, pad = _rotation_hulls(pose.x, pose.y, th, th_snap)
-    cx, cy = grid.cell_to_world(row, col)
+    if not _region_free(grid, hulls, pad):
+        return None, "rotating it to the nearest lattice heading hits an occupied cell"
     here = pair_footprint(Pose2D(pose.x, pose.y, th_snap))
-    there = pair_footprint(Pose2D(float(cx), float(cy), th_snap))
-    if not (_region_free(grid, hulls, pad) and _region_free(grid, _hulls(here, there))):
-        return None, "its footprint, moved to the nearest lattice cell, hits an occupied cell"
-    if not lattice.free[h, row, col]:
-        return None, "the nearest lattice state is in collision"
-    return (h, int(row), int(col)), ""
+    cells = [(int(row0) + dr, int(col0) + dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)]
+    centres = [grid.cell_to_world(r, c) for r, c in cells]
+    order = np.argsort([math.hypot(x - pose.x, y - pose.y) for x, y in centres], kind="stable")
+    for k in order:
+        (row, col), (cx, cy) = cells[k], centres[k]
+        if not grid.in_bounds(row, col) or not lattice.free[h, row, col]:
+            continue
+        there = pair_footprint(Pose2D(float(cx), float(cy), th_snap))
+        if _region_free(grid, _hulls(here, there)):
+            return (h, row, col), ""
+    return None, "no nearby lattice state is joined to it without hitting an occupied cell"
 
 
 def _wavefront(

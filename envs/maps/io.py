@@ -212,7 +212,7 @@ def save_map_yaml(spec: MapSpec, path: str | Path) -> None:
         spec: the map.
         path: the file to write (overwritten).
     """
-    text = yaml.safe_dump(map_to_dict(spec), sort_keys=False, default_flow_style=None)
+    text = yaml.safe_dump(map_to_dict(spec), sort_keys=False, default_flow_style=None, width=100)
     Path(path).write_text(text, encoding="utf-8")
 
 
