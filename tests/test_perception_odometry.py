@@ -1,0 +1,152 @@
+import numpy as np
+import pytest
+
+from baseline.perception.errors import PerceptionConfigError, PerceptionInputError
+from baseline.perception.fusion import FusionOptions, OdometryFusion
+from baseline.perception.synthetic import K, camera_pose, floor_texture, render_floor
+from baseline.perception.transforms import (
+    compose2d,
+    invert,
+    make_transform,
+    rot_z,
+    transform_from_pose2d,
+    wrap_angle,
+)
+from baseline.perception.visual_odometry import (
+    VisualOdometry,
+    VisualOdometryOptions,
+    VisualOdometryResult,
+)
+
+# OpenCV camera in the chest frame: 5 cm ahead, 0.3 m up, looking forward and 0.6 rad down
+CAM_IN_CHEST = invert(transform_from_pose2d((0, 0, 0))) @ camera_pose(0.05, 0.0, 0.0, 0.3, 0.6)
+
+
+def _path(n=60, step=0.015, turn=0.01):
+    poses = [(0.0, 0.0, 0.0)]
+    for _ in range(n - 1):
+        poses.append(compose2d(poses[-1], (step, 0.0, turn)))
+    return poses
+
+
+def _camera(p):
+    return transform_from_pose2d(p) @ CAM_IN_CHEST
+
+
+@pytest.fixture(scope="module")
+def textured():
+    return floor_texture(np.random.default_rng(1))
+
+
+def test_vo_on_textured_floor_follows_the_path(textured):
+    vo = VisualOdometry(K)
+    path = _path()
+    res = None
+    for p in path:
+        img, depth = render_floor(textured, _camera(p))
+        res = vo.update(img, depth)
+        assert res.valid, res.reason
+    assert res.segment == 0
+    # the VO frame is the first camera frame
+    truth = invert(_camera(path[0])) @ _camera(path[-1])
+    assert np.linalg.norm(res.pose[:3, 3] - truth[:3, 3]) < 0.02  # < 2 % of ~0.9 m
+    assert np.abs(res.pose[:3, :3] - truth[:3, :3]).max() < 0.01
+
+
+def test_vo_fails_honestly_on_plain_floor_and_fast_motion(textured):
+    plain = floor_texture(np.random.default_rng(1), plain=True)
+    vo = VisualOdometry(K)
+    for p in _path(5):
+        res = vo.update(*render_floor(plain, _camera(p)))
+        assert not res.valid and "features" in res.reason
+    vo = VisualOdometry(K, VisualOdometryOptions(max_step_translation=0.05))
+    assert vo.update(*render_floor(textured, _camera((0, 0, 0)))).valid
+    res = vo.update(*render_floor(textured, _camera((0.07, 0.0, 0.0))))
+    assert not res.valid
+    res = vo.update(*render_floor(textured, _camera((0.08, 0.0, 0.0))))
+    assert res.valid and res.segment == 1  # a new segment, in a new frame
+
+
+def test_vo_validates_inputs():
+    with pytest.raises(PerceptionConfigError, match="min_depth"):
+        VisualOdometryOptions(min_depth=2.0, max_depth=1.0)
+    vo = VisualOdometry(K)
+    with pytest.raises(PerceptionInputError, match="sizes differ"):
+        vo.update(np.zeros((240, 320), np.uint8), np.zeros((10, 10), np.float32))
+
+
+def _vo_result(truth_cam, segment_frame, segment, valid=True):
+    return VisualOdometryResult(valid, invert(segment_frame) @ truth_cam, segment, 100, 100, False, "")
+
+
+def _drifting_encoder(path, scale=1.05, yaw_rate=0.004):
+    enc = [path[0]]
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        d = compose2d((-a[0], -a[1], 0), b)
+        c, s = np.cos(-a[2]), np.sin(-a[2])
+        local = (scale * (c * d[0] - s * d[1]), scale * (s * d[0] + c * d[1]), b[2] - a[2])
+        enc.append(compose2d(enc[-1], (local[0], local[1], local[2] + yaw_rate)))
+    return enc
+
+
+def _assert_pose_close(a, b, tol=1e-9):
+    assert abs(a[0] - b[0]) < tol and abs(a[1] - b[1]) < tol
+    assert abs(wrap_angle(a[2] - b[2])) < tol
+
+
+def test_fusion_of_noise_free_inputs_reproduces_ground_truth():
+    path = _path(80)
+    start = (1.0, -0.5, 0.3)
+    truth = [compose2d(start, p) for p in path]
+    enc = _drifting_encoder(path)  # encoder frame: starts at its own origin, drifts
+    vo_frame = transform_from_pose2d(truth[0]) @ CAM_IN_CHEST @ make_transform(rot_z(0.7), [0.3, 0, 0])
+    fusion = OdometryFusion(start)
+    for t, e in zip(truth, enc, strict=True):
+        out = fusion.update(e, _vo_result(_camera(t), vo_frame, 0), CAM_IN_CHEST)
+        assert out.visual
+        _assert_pose_close(out.pose, t)
+    # exact encoder, visual lost most of the time: still the ground truth
+    fusion = OdometryFusion(start)
+    for k, (t, p) in enumerate(zip(truth, path, strict=True)):
+        lost = 10 <= k < 40 or k >= 60
+        seg = 0 if k < 10 else 1
+        frame = vo_frame if seg == 0 else make_transform(rot_z(-1.0), [5.0, 2.0, 0.1])
+        out = fusion.update(p, _vo_result(_camera(t), frame, seg, valid=not lost), CAM_IN_CHEST)
+        _assert_pose_close(out.pose, t)
+        assert out.reanchored == (k in (0, 40))
+
+
+def test_fusion_is_continuous_over_a_loss_and_reanchors():
+    path = _path(90)
+    enc = _drifting_encoder(path)
+    vo_frame = transform_from_pose2d(path[0]) @ CAM_IN_CHEST
+    fusion = OdometryFusion(path[0])
+    poses, corrections = [], []
+    for k, (t, e) in enumerate(zip(path, enc, strict=True)):
+        valid = not 30 <= k < 60
+        seg = 0 if k < 30 else 1
+        frame = vo_frame if seg == 0 else make_transform(rot_z(2.0), [-3.0, 1.0, 0.2])
+        out = fusion.update(e, _vo_result(_camera(t), frame, seg, valid), CAM_IN_CHEST)
+        poses.append(np.array(out.pose))
+        corrections.append(out.correction)
+        if k < 30:
+            _assert_pose_close(out.pose, t)
+        elif k < 60:  # Eq. 7, second case: last correction applied to the encoder
+            _assert_pose_close(out.pose, compose2d(corrections[29], e))
+    steps = np.linalg.norm(np.diff(np.array(poses)[:, :2], axis=0), axis=1)
+    assert steps.max() < 0.02  # each step ~1.5 cm (encoder scale 1.05): no jump at 30 or 60
+    # after recovery the fused pose moves with the visual odometry exactly: the offset between
+    # fused and truth is frozen at its value at the re-anchoring
+    err60 = poses[60] - np.array(path[60])
+    err89 = poses[89] - np.array(path[89])
+    assert abs(wrap_angle(err60[2] - err89[2])) < 1e-9
+
+
+def test_fusion_without_vision_is_rebased_encoder():
+    enc = _drifting_encoder(_path(10))
+    fusion = OdometryFusion((1.0, 2.0, 0.5), FusionOptions(use_visual=False))
+    for e in enc:
+        out = fusion.update(e, None, CAM_IN_CHEST)
+    _assert_pose_close(out.pose, compose2d((1.0, 2.0, 0.5), enc[-1]))
+    with pytest.raises(PerceptionInputError, match="encoder_pose"):
+        fusion.update((0.0, np.nan, 0.0), None, CAM_IN_CHEST)
