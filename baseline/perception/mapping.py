@@ -1,0 +1,298 @@
+"""2-D occupancy mapping from the head cameras' depth (Sec. 3.1).
+
+Each depth pixel (subsampled) is lifted to the world with the camera's pose (the robot's fused
+pose times the camera's pose in the chest frame from the kinematics). Points in the obstacle
+height band mark their cell as an obstacle; points on the ground mark it free. Points inside the
+footprints of the two robots and the table (placed from the fused poses, see
+:func:`pair_footprints`) are dropped, so the pair never maps itself. Both robots feed the same
+mapper, or each its own and :func:`fuse_grids` merges them.
+
+The default is deterministic, as RTAB-Map's grids in the paper: a cell is an obstacle once it
+has been hit in ``min_hits`` frames, free if it was seen as ground and never as an obstacle.
+``mode="log_odds"`` keeps a clamped log-odds per cell instead (obstacles can be cleared).
+
+Grid convention (what the planner takes): ``occupied[row, col]`` with row = y, col = x;
+``origin`` is the world (x, y) of cell (0, 0)'s lower-left corner; ``resolution`` in metres.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from baseline.perception.errors import PerceptionConfigError, PerceptionInputError
+from baseline.perception.transforms import check_transform
+
+
+@dataclass(frozen=True)
+class MappingOptions:
+    """Options of the occupancy mapper.
+
+    Attributes:
+        resolution: cell size [m].
+        obstacle_min_height: lowest point that is an obstacle [m].
+        obstacle_max_height: highest point that is an obstacle [m] (higher: ignored).
+        ground_max_height: points below this are ground (free) [m].
+        min_range: nearest usable depth [m].
+        max_range: farthest usable depth [m].
+        pixel_stride: use one pixel in ``stride x stride``.
+        mode: ``"deterministic"`` (the paper) or ``"log_odds"``.
+        min_hits: frames in which a cell must be hit to become an obstacle (deterministic).
+        log_odds_hit: log-odds added per frame with an obstacle hit in the cell.
+        log_odds_free: log-odds added per frame with only ground points in the cell (< 0).
+        log_odds_clamp: bound of the log-odds magnitude.
+    """
+
+    resolution: float = 0.05
+    obstacle_min_height: float = 0.04
+    obstacle_max_height: float = 0.8
+    ground_max_height: float = 0.02
+    min_range: float = 0.2
+    max_range: float = 3.5
+    pixel_stride: int = 2
+    mode: Literal["deterministic", "log_odds"] = "deterministic"
+    min_hits: int = 2
+    log_odds_hit: float = 0.85
+    log_odds_free: float = -0.4
+    log_odds_clamp: float = 5.0
+
+    def __post_init__(self) -> None:
+        if self.resolution <= 0:
+            raise PerceptionConfigError(f"resolution must be > 0 m, got {self.resolution}")
+        if not self.ground_max_height <= self.obstacle_min_height < self.obstacle_max_height:
+            raise PerceptionConfigError(
+                "need ground_max_height <= obstacle_min_height < obstacle_max_height, got "
+                f"{self.ground_max_height}, {self.obstacle_min_height}, {self.obstacle_max_height}"
+            )
+        if not 0 < self.min_range < self.max_range:
+            raise PerceptionConfigError(
+                f"need 0 < min_range < max_range, got {self.min_range}, {self.max_range}"
+            )
+        if self.pixel_stride < 1 or self.min_hits < 1:
+            raise PerceptionConfigError("pixel_stride and min_hits must be >= 1")
+        if self.mode not in ("deterministic", "log_odds"):
+            raise PerceptionConfigError(f"mode must be 'deterministic' or 'log_odds', got {self.mode!r}")
+        if self.log_odds_hit <= 0 or self.log_odds_free >= 0 or self.log_odds_clamp <= 0:
+            raise PerceptionConfigError("need log_odds_hit > 0, log_odds_free < 0, clamp > 0")
+
+
+@dataclass(frozen=True)
+class Footprint:
+    """An oriented rectangle on the ground whose points are not mapped (a robot, the table).
+
+    Attributes:
+        x: centre x [m].
+        y: centre y [m].
+        yaw: orientation of the length axis [rad].
+        length: extent along the length axis [m].
+        width: extent across [m].
+    """
+
+    x: float
+    y: float
+    yaw: float
+    length: float
+    width: float
+
+    def contains(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+        """Which world points ``(px, py)`` [m] lie inside the rectangle."""
+        c, s = np.cos(self.yaw), np.sin(self.yaw)
+        dx, dy = px - self.x, py - self.y
+        u, v = c * dx + s * dy, -s * dx + c * dy
+        return (np.abs(u) <= 0.5 * self.length) & (np.abs(v) <= 0.5 * self.width)
+
+
+@dataclass(frozen=True)
+class OccupancyGrid:
+    """A 2-D occupancy grid for the planner.
+
+    Attributes:
+        occupied: (ny, nx) bool, row = y, col = x.
+        known: (ny, nx) bool, cells observed at least once (free or obstacle).
+        resolution: cell size [m].
+        origin: world (x, y) of cell (0, 0)'s lower-left corner [m].
+    """
+
+    occupied: np.ndarray
+    known: np.ndarray
+    resolution: float
+    origin: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class MapUpdate:
+    """What one depth image contributed.
+
+    Attributes:
+        n_points: usable points (in range, inside the grid, outside the footprints).
+        n_obstacle: points in the obstacle band.
+        n_ground: ground points.
+        n_excluded: points dropped because they fell in a footprint.
+    """
+
+    n_points: int
+    n_obstacle: int
+    n_ground: int
+    n_excluded: int
+
+
+def pair_footprints(
+    pose_r1: Sequence[float],
+    pose_r2: Sequence[float],
+    robot_length: float = 0.22,
+    robot_width: float = 0.34,
+    table_width: float = 0.30,
+    margin: float = 0.05,
+) -> tuple[Footprint, ...]:
+    """Footprints of the two robots and the table between them, from their (fused) poses.
+
+    The table spans the two robots' chest frames (its ends sit in their hands), so its footprint
+    is the rectangle joining the two poses.
+
+    Args:
+        pose_r1: robot 1's chest pose (x, y, yaw) [m, m, rad].
+        pose_r2: robot 2's chest pose.
+        robot_length: a robot's footprint along its heading [m].
+        robot_width: a robot's footprint across, arms included [m].
+        table_width: the table's width [m].
+        margin: added on every side [m].
+
+    Returns:
+        Footprints of robot 1, robot 2 and the table.
+    """
+    (x1, y1, a1), (x2, y2, a2) = pose_r1, pose_r2
+    span = float(np.hypot(x2 - x1, y2 - y1))
+    heading = float(np.arctan2(y2 - y1, x2 - x1))
+    m2 = 2.0 * margin
+    return (
+        Footprint(x1, y1, a1, robot_length + m2, robot_width + m2),
+        Footprint(x2, y2, a2, robot_length + m2, robot_width + m2),
+        Footprint(0.5 * (x1 + x2), 0.5 * (y1 + y2), heading, span, table_width + m2),
+    )
+
+
+class OccupancyMapper:
+    """Accumulates depth images of any number of cameras into one world-frame grid.
+
+    Args:
+        shape: grid size ``(ny, nx)`` [cells].
+        origin: world (x, y) of cell (0, 0)'s lower-left corner [m].
+        options: options (defaults: :class:`MappingOptions`).
+    """
+
+    def __init__(
+        self,
+        shape: tuple[int, int],
+        origin: tuple[float, float],
+        options: MappingOptions | None = None,
+    ) -> None:
+        self.options = options if options is not None else MappingOptions()
+        ny, nx = (int(v) for v in shape)
+        if ny < 1 or nx < 1:
+            raise PerceptionConfigError(f"grid shape must be positive, got {shape}")
+        self.shape = (ny, nx)
+        self.origin = (float(origin[0]), float(origin[1]))
+        self._hits = np.zeros(self.shape, dtype=np.int32)
+        self._free = np.zeros(self.shape, dtype=np.int32)
+        self._log_odds = np.zeros(self.shape, dtype=np.float64)
+        self._pixels: tuple[np.ndarray, np.ndarray] | None = None
+
+    def update(
+        self,
+        depth: np.ndarray,
+        K: np.ndarray,
+        camera_in_world: np.ndarray,
+        exclude: Sequence[Footprint] = (),
+    ) -> MapUpdate:
+        """Add one depth image.
+
+        Args:
+            depth: planar depth (H, W) [m] (inf or NaN where nothing was hit).
+            K: intrinsics (3 x 3) [px].
+            camera_in_world: pose (4 x 4) of the OpenCV camera frame in the world (from the
+                robot's fused pose and its kinematics).
+            exclude: footprints whose points are dropped (the robots and the table).
+
+        Returns:
+            Point counts of this image.
+        """
+        opts = self.options
+        depth = np.asarray(depth, dtype=np.float64)
+        if depth.ndim != 2:
+            raise PerceptionInputError(f"depth must be (H, W), got {depth.shape}")
+        K = np.asarray(K, dtype=float)
+        if K.shape != (3, 3):
+            raise PerceptionInputError(f"K must be 3x3, got {K.shape}")
+        T = check_transform(camera_in_world, "camera_in_world")
+        u, v = self._pixel_grid(depth.shape)
+        z = depth[v, u]
+        keep = np.isfinite(z) & (z >= opts.min_range) & (z <= opts.max_range)
+        u, v, z = u[keep], v[keep], z[keep]
+        pts_c = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z])
+        pts = T[:3, :3] @ pts_c + T[:3, 3:4]
+        px, py, pz = pts
+        col = np.floor((px - self.origin[0]) / opts.resolution).astype(np.int64)
+        row = np.floor((py - self.origin[1]) / opts.resolution).astype(np.int64)
+        inside = (col >= 0) & (col < self.shape[1]) & (row >= 0) & (row < self.shape[0])
+        excluded = np.zeros(px.shape, dtype=bool)
+        for fp in exclude:
+            excluded |= fp.contains(px, py)
+        use = inside & ~excluded
+        obstacle = use & (pz >= opts.obstacle_min_height) & (pz <= opts.obstacle_max_height)
+        ground = use & (pz <= opts.ground_max_height)
+        occ_cells = np.zeros(self.shape, dtype=bool)
+        occ_cells[row[obstacle], col[obstacle]] = True
+        free_cells = np.zeros(self.shape, dtype=bool)
+        free_cells[row[ground], col[ground]] = True
+        free_cells &= ~occ_cells
+        self._hits += occ_cells
+        self._free += free_cells
+        self._log_odds += opts.log_odds_hit * occ_cells + opts.log_odds_free * free_cells
+        np.clip(self._log_odds, -opts.log_odds_clamp, opts.log_odds_clamp, out=self._log_odds)
+        return MapUpdate(
+            n_points=int(use.sum()),
+            n_obstacle=int(obstacle.sum()),
+            n_ground=int(ground.sum()),
+            n_excluded=int((inside & excluded).sum()),
+        )
+
+    def _pixel_grid(self, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        if self._pixels is None or self._pixels[0].shape != shape:
+            s = self.options.pixel_stride
+            v, u = np.mgrid[0 : shape[0] : s, 0 : shape[1] : s]
+            self._pixels = (u, v)
+        return self._pixels[0].ravel(), self._pixels[1].ravel()
+
+    def grid(self) -> OccupancyGrid:
+        """The current grid (a copy)."""
+        opts = self.options
+        if opts.mode == "deterministic":
+            occupied = self._hits >= opts.min_hits
+        else:
+            occupied = self._log_odds > 0.0
+        known = (self._hits > 0) | (self._free > 0)
+        return OccupancyGrid(occupied.copy(), known, opts.resolution, self.origin)
+
+
+def fuse_grids(grids: Sequence[OccupancyGrid]) -> OccupancyGrid:
+    """Merge grids of the same geometry (one per robot): obstacle in any, known in any.
+
+    Raises:
+        PerceptionInputError: no grid, or grids of different shape, resolution or origin.
+    """
+    if not grids:
+        raise PerceptionInputError("no grid to fuse")
+    g0 = grids[0]
+    for g in grids[1:]:
+        if g.occupied.shape != g0.occupied.shape or g.resolution != g0.resolution or g.origin != g0.origin:
+            raise PerceptionInputError(
+                "grids to fuse must share shape, resolution and origin, got "
+                f"{g.occupied.shape}/{g.resolution}/{g.origin} and "
+                f"{g0.occupied.shape}/{g0.resolution}/{g0.origin}"
+            )
+    occupied = np.logical_or.reduce([g.occupied for g in grids])
+    known = np.logical_or.reduce([g.known for g in grids])
+    return OccupancyGrid(occupied, known, g0.resolution, g0.origin)

@@ -1,0 +1,102 @@
+import numpy as np
+import pytest
+
+from baseline.perception.errors import PerceptionConfigError, PerceptionInputError
+from baseline.perception.mapping import (
+    Footprint,
+    MappingOptions,
+    OccupancyMapper,
+    fuse_grids,
+    pair_footprints,
+)
+from baseline.perception.synthetic import K, camera_pose, floor_texture, render_floor
+
+BOX = (1.0, -0.2, 1.3, 0.1, 0.3)  # x0, y0, x1, y1, height
+RES = 0.05
+ORIGIN = (-0.5, -1.5)
+SHAPE = (60, 80)  # 3 m x 4 m
+
+
+@pytest.fixture(scope="module")
+def tex():
+    return floor_texture(np.random.default_rng(0))
+
+
+def _cells(box):
+    x0, y0, x1, y1, _ = box
+    c0, c1 = int((x0 - ORIGIN[0]) / RES), int(np.ceil((x1 - ORIGIN[0]) / RES))
+    r0, r1 = int((y0 - ORIGIN[1]) / RES), int(np.ceil((y1 - ORIGIN[1]) / RES))
+    truth = np.zeros(SHAPE, bool)
+    truth[r0:r1, c0:c1] = True
+    return truth
+
+
+def _views(tex, boxes):
+    for x in (0.0, 0.1, 0.2):
+        T = camera_pose(x, 0.0, 0.0, height=0.45, pitch=0.5)
+        _, depth = render_floor(tex, T, boxes)
+        yield depth, T
+
+
+def test_box_is_mapped_and_floor_is_free(tex):
+    mapper = OccupancyMapper(SHAPE, ORIGIN)
+    for depth, T in _views(tex, (BOX,)):
+        up = mapper.update(depth, K, T)
+        assert up.n_obstacle > 0 and up.n_ground > 0
+    grid = mapper.grid()
+    truth = _cells(BOX)
+    occ = grid.occupied
+    assert occ.any()
+    near = truth.copy()  # faces lie on cell borders: allow one cell
+    near[1:] |= truth[:-1]
+    near[:-1] |= truth[1:]
+    near[:, 1:] |= near[:, :-1].copy()
+    near[:, :-1] |= near[:, 1:].copy()
+    assert (occ & near).sum() == occ.sum()  # precision: every obstacle cell is at the box
+    # the visible face of the box (front row of cells) is found
+    front_col = int((BOX[0] - ORIGIN[0]) / RES)
+    assert occ[:, front_col][truth[:, front_col]].mean() > 0.8
+    assert grid.known.sum() > 3 * occ.sum()
+    assert not (grid.occupied & ~grid.known).any()
+
+
+def test_footprints_exclude_the_pair(tex):
+    mapper = OccupancyMapper(SHAPE, ORIGIN)
+    fp = Footprint(1.15, -0.05, 0.0, 0.5, 0.5)  # covers the box
+    for depth, T in _views(tex, (BOX,)):
+        up = mapper.update(depth, K, T, exclude=[fp])
+        assert up.n_excluded > 0
+    assert not mapper.grid().occupied.any()
+    fps = pair_footprints((0.0, 0.0, 0.0), (0.96, 0.0, np.pi))
+    assert fps[2].contains(np.array([0.48]), np.array([0.0]))[0]
+    assert not fps[2].contains(np.array([0.48]), np.array([0.3]))[0]
+
+
+def test_log_odds_clears_a_removed_obstacle_and_grids_fuse(tex):
+    opts = MappingOptions(mode="log_odds")
+    mapper = OccupancyMapper(SHAPE, ORIGIN, opts)
+    for depth, T in _views(tex, (BOX,)):
+        mapper.update(depth, K, T)
+    assert mapper.grid().occupied.any()
+    for _ in range(5):
+        for depth, T in _views(tex, ()):
+            mapper.update(depth, K, T)
+    assert not mapper.grid().occupied.any()  # deterministic would keep it
+    a = OccupancyMapper(SHAPE, ORIGIN)
+    b = OccupancyMapper(SHAPE, ORIGIN)
+    views = list(_views(tex, (BOX,)))
+    for depth, T in views[:2]:
+        a.update(depth, K, T)
+    for depth, T in views[1:]:
+        b.update(depth, K, T)
+    fused = fuse_grids([a.grid(), b.grid()])
+    assert (fused.occupied == (a.grid().occupied | b.grid().occupied)).all()
+    with pytest.raises(PerceptionInputError, match="share shape"):
+        fuse_grids([a.grid(), OccupancyMapper((10, 10), ORIGIN).grid()])
+
+
+def test_options_are_validated():
+    with pytest.raises(PerceptionConfigError, match="obstacle_min_height"):
+        MappingOptions(obstacle_min_height=1.0, obstacle_max_height=0.5)
+    with pytest.raises(PerceptionConfigError, match="mode"):
+        MappingOptions(mode="bayes")
