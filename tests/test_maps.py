@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import shutil
 import tempfile
@@ -290,7 +291,7 @@ def test_named_maps_are_tight_for_the_rigid_pair():
         BoxObstacle(right.x - 0.05, right.y, right.size_x + 0.1, right.size_y, right.height),
         *spec.obstacles[2:],
     )
-    assert not pair_path_exists(MapSpec(**{**spec.__dict__, "obstacles": narrowed}))
+    assert not pair_path_exists(dataclasses.replace(spec, obstacles=narrowed))
 
 
 # --- feasibility and generator -------------------------------------------------------------------
@@ -305,6 +306,28 @@ def test_wall_across_room_is_infeasible():
     # a gap wide enough for the pair turned sideways reopens it
     parts = (BoxObstacle(2.0, 0.9, 0.2, 1.8, 0.5), BoxObstacle(2.0, 3.4, 0.2, 1.2, 0.5))
     assert pair_path_exists(_simple_map(obstacles=parts, start=Pose2D(1.0, 1.0, math.pi / 2)))
+
+
+def _interpolate(a: Pose2D, b: Pose2D, n: int) -> list[Pose2D]:
+    dth = math.remainder(b.theta - a.theta, 2 * math.pi)
+    return [
+        Pose2D(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.theta + t * dth)
+        for t in np.linspace(0.0, 1.0, n)
+    ]
+
+
+@pytest.mark.parametrize("name", ["paper_1", "paper_2", "paper_3", "paper_4", "paper_5"])
+def test_lattice_path_is_collision_free_in_continuous_motion(name):
+    # the conservative check's claim, verified with exact geometry on densely sampled motion
+    spec = load_map(name)
+    result = pair_path_search(spec)
+    x0, y0, x1, y1 = spec.room
+    for a, b in zip(result.path[:-1], result.path[1:], strict=True):
+        for pose in _interpolate(a, b, 9):
+            assert spec.footprint_collisions(pose) == [], (name, pose)
+            pts = np.concatenate(pair_footprint(pose))
+            assert pts[:, 0].min() >= x0 and pts[:, 0].max() <= x1
+            assert pts[:, 1].min() >= y0 and pts[:, 1].max() <= y1
 
 
 def test_path_poses_are_collision_free_and_connected():
@@ -430,6 +453,29 @@ def test_ros_ascii_pgm_and_negate(tmp_path):
     (tmp_path / "tiny.yaml").write_text(yaml.safe_dump({**meta, "negate": 1}))
     occupied, _, _, _ = read_ros_cells(tmp_path / "tiny.yaml")
     assert occupied.sum() == 47 and not occupied[5, 0]
+
+
+def test_ros_png_with_alpha_and_scale_mode(tmp_path):
+    cv2 = pytest.importorskip("cv2")
+    bgra = np.full((4, 5, 4), 255, dtype=np.uint8)
+    bgra[1, 2, :3] = 0  # black: occupied
+    bgra[3, 4, 3] = 0  # transparent: unknown
+    bgra[0, 0, :3] = 100  # p = 0.61: unknown in trinary (0.65), occupied in scale with 0.6
+    cv2.imwrite(str(tmp_path / "m.png"), bgra)
+    meta = {"image": "m.png", "resolution": 0.1, "origin": [1.0, 2.0, 0.0]}
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump(meta))
+    occupied, unknown, _, origin = read_ros_cells(tmp_path / "m.yaml")
+    assert origin == (1.0, 2.0)
+    assert occupied.sum() == 1 and occupied[2, 2]
+    assert unknown.sum() == 2 and unknown[0, 4] and unknown[3, 0]
+    meta.update(mode="scale", occupied_thresh=0.6)
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump(meta))
+    occupied, unknown, _, _ = read_ros_cells(tmp_path / "m.yaml")
+    assert occupied[3, 0] and unknown.sum() == 1
+    (tmp_path / "bad.png").write_bytes(b"not an image")
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump({**meta, "image": "bad.png"}))
+    with pytest.raises(MapError, match="cannot decode the map image"):
+        read_ros_cells(tmp_path / "m.yaml")
 
 
 @FUZZ

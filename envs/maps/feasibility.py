@@ -170,9 +170,7 @@ class _Lattice:
 def _build_lattice(grid: OccupancyGrid, headings: int) -> _Lattice:
     ker = _kernels(grid.resolution, headings)
     n_moves = len(_MOVES)
-    stack = np.concatenate(
-        [ker.static, ker.translate.reshape(-1, *ker.static.shape[1:]), ker.rotate]
-    )
+    stack = np.concatenate([ker.static, ker.translate.reshape(-1, *ker.static.shape[1:]), ker.rotate])
     hits = _collision_masks(grid.occupied, stack, ker.radius)
     h = headings
     free = ~hits[:h]
@@ -192,9 +190,7 @@ def _region_free(grid: OccupancyGrid, polys: list[np.ndarray], pad: float = 0.0)
             return False
         rows, cols = np.arange(r0, r1 + 1), np.arange(c0, c1 + 1)
         gx, gy = grid.cell_to_world(*np.meshgrid(rows, cols, indexing="ij"))
-        if np.any(
-            grid.occupied[r0 : r1 + 1, c0 : c1 + 1] & polygon_touch_mask(poly, gx, gy, half, pad)
-        ):
+        if np.any(grid.occupied[r0 : r1 + 1, c0 : c1 + 1] & polygon_touch_mask(poly, gx, gy, half, pad)):
             return False
     return True
 

@@ -62,7 +62,11 @@ class GeneratorOptions:
 
         for name in ("room_size", "box_size", "obstacle_height", "cylinder_radius"):
             lo_hi = getattr(self, name)
-            if len(lo_hi) != 2 or not all(math.isfinite(v) and v > 0 for v in lo_hi):
+            if (
+                not isinstance(lo_hi, (tuple, list))
+                or len(lo_hi) != 2
+                or not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0 for v in lo_hi)
+            ):
                 raise bad(name, "a pair of positive finite numbers [m]")
             if name != "room_size" and lo_hi[0] > lo_hi[1]:
                 raise bad(name, "a range (low, high) with low <= high [m]")
@@ -133,9 +137,7 @@ def _clear_of(obstacle: BoxObstacle | CylinderObstacle, zones: list[np.ndarray])
     if isinstance(obstacle, BoxObstacle):
         shape = obstacle.polygon()
         return not any(convex_overlap(shape, z) for z in zones)
-    return not any(
-        convex_circle_overlap(z, (obstacle.x, obstacle.y), obstacle.radius) for z in zones
-    )
+    return not any(convex_circle_overlap(z, (obstacle.x, obstacle.y), obstacle.radius) for z in zones)
 
 
 def _draw_map(rng: np.random.Generator, opts: GeneratorOptions, name: str) -> MapSpec | None:

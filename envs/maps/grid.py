@@ -36,13 +36,11 @@ class OccupancyGrid:
         occ = np.array(self.occupied, dtype=bool)
         if occ.ndim != 2 or min(occ.shape) < 1:
             raise MapError(
-                "OccupancyGrid.occupied must be a non-empty 2D (ny, nx) array, "
-                f"got shape {occ.shape}"
+                f"OccupancyGrid.occupied must be a non-empty 2D (ny, nx) array, got shape {occ.shape}"
             )
         if not (math.isfinite(self.resolution) and self.resolution > 0):
             raise MapError(
-                "OccupancyGrid.resolution must be a positive finite number [m], "
-                f"got {self.resolution}"
+                f"OccupancyGrid.resolution must be a positive finite number [m], got {self.resolution}"
             )
         occ.setflags(write=False)
         object.__setattr__(self, "occupied", occ)

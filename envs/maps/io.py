@@ -76,9 +76,7 @@ def _pose(where: str, data: object) -> Pose2D:
 
 def _obstacle(where: str, data: object) -> BoxObstacle | CylinderObstacle:
     if not isinstance(data, Mapping) or "type" not in data:
-        raise MapError(
-            f"{where} must be a mapping with a 'type' key (one of {', '.join(_OBSTACLE_TYPES)})"
-        )
+        raise MapError(f"{where} must be a mapping with a 'type' key (one of {', '.join(_OBSTACLE_TYPES)})")
     kind = data["type"]
     if kind == "box":
         data = _check_keys(f"{where} (box)", data, *_BOX_KEYS)
@@ -130,8 +128,7 @@ def map_from_dict(data: object) -> MapSpec:
         for i, o in enumerate(_list("map.obstacles", data.get("obstacles", [])))
     )
     moving = tuple(
-        _moving(f"map.moving[{i}]", m)
-        for i, m in enumerate(_list("map.moving", data.get("moving", [])))
+        _moving(f"map.moving[{i}]", m) for i, m in enumerate(_list("map.moving", data.get("moving", [])))
     )
     return MapSpec(
         name=name,
@@ -171,9 +168,7 @@ def map_to_dict(spec: MapSpec) -> dict[str, Any]:
     out["goal"] = pose(spec.goal)
     out["obstacles"] = [obstacle(o) for o in spec.obstacles]
     if spec.moving:
-        out["moving"] = [
-            {"index": m.index, "time_s": m.time_s, "pose": pose(m.pose)} for m in spec.moving
-        ]
+        out["moving"] = [{"index": m.index, "time_s": m.time_s, "pose": pose(m.pose)} for m in spec.moving]
     return out
 
 

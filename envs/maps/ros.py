@@ -80,9 +80,7 @@ def read_pgm(path: str | Path) -> tuple[np.ndarray, int]:
         raise MapError(f"{path}: cannot read the PGM image ({exc})") from exc
     magic = data[:2]
     if magic not in (b"P5", b"P2"):
-        raise MapError(
-            f"{path}: not a PGM image (magic {magic!r}; valid: b'P5' binary, b'P2' ASCII)"
-        )
+        raise MapError(f"{path}: not a PGM image (magic {magic!r}; valid: b'P5' binary, b'P2' ASCII)")
     try:
         tokens, end = _pgm_tokens(data[2:], 3)
         width, height, maxval = (int(t) for t in tokens)
@@ -112,8 +110,7 @@ def read_pgm(path: str | Path) -> tuple[np.ndarray, int]:
             raise MapError(f"{path}: non-integer pixel in ASCII PGM: {exc}") from exc
         if len(values) < width * height:
             raise MapError(
-                f"{path}: truncated PGM: {len(values)} pixels, expected {width * height} "
-                f"({width} x {height})"
+                f"{path}: truncated PGM: {len(values)} pixels, expected {width * height} ({width} x {height})"
             )
         image = np.array(values[: width * height], dtype=np.int64).reshape(height, width)
     if image.size and (image.min() < 0 or image.max() > maxval):
@@ -193,9 +190,7 @@ def read_ros_cells(
         raise MapError(f"{path}: 'origin' must be a list [x, y, yaw], got {origin!r}")
     ox, oy, oyaw = (_num(path, f"origin[{i}]", v) for i, v in enumerate(origin))
     if abs(oyaw) > 1e-9:
-        raise MapError(
-            f"{path}: 'origin' yaw must be 0 (rotated maps are not supported), got {oyaw}"
-        )
+        raise MapError(f"{path}: 'origin' yaw must be 0 (rotated maps are not supported), got {oyaw}")
     negate = data.get("negate", 0)
     if negate not in (0, 1) or isinstance(negate, float):
         raise MapError(f"{path}: 'negate' must be 0 or 1, got {negate!r}")
@@ -310,9 +305,7 @@ def load_ros_map(
     )
     if start is None or goal is None:
         known_free = ~(occupied | unknown)
-        start, goal = _pick_poses(
-            room, boxes, known_free, res, (ox, oy), start, goal, goal_distance
-        )
+        start, goal = _pick_poses(room, boxes, known_free, res, (ox, oy), start, goal, goal_distance)
     return MapSpec(
         name=name or path.stem,
         room=room,

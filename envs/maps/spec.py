@@ -150,9 +150,7 @@ class MovingObstacle:
 
     def __post_init__(self) -> None:
         if isinstance(self.index, bool) or not isinstance(self.index, (int, np.integer)):
-            raise MapError(
-                f"MovingObstacle.index must be an integer obstacle index, got {self.index!r}"
-            )
+            raise MapError(f"MovingObstacle.index must be an integer obstacle index, got {self.index!r}")
         object.__setattr__(self, "index", int(self.index))
         time_s = _number("MovingObstacle", "time_s", self.time_s, unit="s")
         if time_s < 0:
@@ -245,15 +243,11 @@ class MapSpec:
     def _check_room(self) -> None:
         room = self.room
         if isinstance(room, (str, bytes)) or not hasattr(room, "__len__") or len(room) != 4:
-            raise MapError(
-                f"MapSpec.room must be (x_min, y_min, x_max, y_max) [m], 4 numbers, got {room!r}"
-            )
+            raise MapError(f"MapSpec.room must be (x_min, y_min, x_max, y_max) [m], 4 numbers, got {room!r}")
         names = ("x_min", "y_min", "x_max", "y_max")
         values = tuple(_number("MapSpec.room", n, v) for n, v in zip(names, room, strict=True))
         if values[2] <= values[0] or values[3] <= values[1]:
-            raise MapError(
-                f"MapSpec.room must satisfy x_min < x_max and y_min < y_max [m], got {values}"
-            )
+            raise MapError(f"MapSpec.room must satisfy x_min < x_max and y_min < y_max [m], got {values}")
         object.__setattr__(self, "room", values)
 
     def _check_obstacles(self) -> None:
@@ -306,9 +300,7 @@ class MapSpec:
         n = len(self.obstacles)
         for k, move in enumerate(moving):
             if not isinstance(move, MovingObstacle):
-                raise MapError(
-                    f"MapSpec.moving[{k}] must be a MovingObstacle, got {type(move).__name__}"
-                )
+                raise MapError(f"MapSpec.moving[{k}] must be a MovingObstacle, got {type(move).__name__}")
             if not 0 <= move.index < n:
                 valid = f"0..{n - 1}" if n else "none: the map has no obstacles"
                 raise MapError(

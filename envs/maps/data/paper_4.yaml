@@ -2,7 +2,7 @@ name: paper_4
 description: 'Clutter: eight boxes scattered across the room; the pair weaves between them'
 room: [0.0, 0.0, 3.5, 3.5]
 start: {x: 0.75, y: 0.7, theta: 1.5707963267948966}
-goal: {x: 2.75, y: 2.9, theta: 0.0}
+goal: {x: 2.6, y: 2.1, theta: 1.5707963267948966}
 obstacles:
 - {type: box, x: 1.55, y: 0.45, size_x: 0.42, size_y: 0.42, height: 0.5, yaw: 0.0}
 - {type: box, x: 1.2, y: 1.55, size_x: 0.42, size_y: 0.42, height: 0.4, yaw: 0.3}
