@@ -173,7 +173,13 @@ def _check_obstacle(index: int, ob: Any, room: tuple[float, float, float, float]
         )
     if not all(math.isfinite(v) and v > 0 for v in sizes):
         raise SceneError(f"obstacle {index} has a non-positive or non-finite size: {ob}")
-    if ob.x - half[0] < x0 or ob.x + half[0] > x1 or ob.y - half[1] < y0 or ob.y + half[1] > y1:
+    tol = 1e-3  # obstacles may touch the walls
+    if (
+        ob.x - half[0] < x0 - tol
+        or ob.x + half[0] > x1 + tol
+        or ob.y - half[1] < y0 - tol
+        or ob.y + half[1] > y1 + tol
+    ):
         raise SceneError(f"obstacle {index} {ob} lies (partly) outside the room {room}")
 
 
