@@ -1,0 +1,1 @@
+"""Learned residual agents (stable-baselines3 + torch) on top of the scripted policy."""

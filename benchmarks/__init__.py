@@ -1,0 +1,1 @@
+"""Benchmark scripts: ``python -m benchmarks.NAME [--json PATH]`` prints the figures the README quotes."""
