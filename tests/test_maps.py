@@ -88,6 +88,7 @@ def test_pair_footprint_extent_matches_geometry():
             r"moving\[0\].*outside the room",
         ),
         ({"name": ""}, r"name must be a non-empty string"),
+        ({"obstacles": None}, r"obstacles must be a tuple of BoxObstacle/CylinderObstacle"),
     ],
 )
 def test_map_spec_validation_messages(overrides, match):

@@ -251,8 +251,12 @@ class MapSpec:
         object.__setattr__(self, "room", values)
 
     def _check_obstacles(self) -> None:
+        if not isinstance(self.obstacles, (tuple, list)):
+            raise MapError(
+                "MapSpec.obstacles must be a tuple of BoxObstacle/CylinderObstacle, "
+                f"got {type(self.obstacles).__name__}"
+            )
         obstacles = tuple(self.obstacles)
-        x0, y0, x1, y1 = self.room
         for i, obstacle in enumerate(obstacles):
             if not isinstance(obstacle, (BoxObstacle, CylinderObstacle)):
                 raise MapError(
@@ -261,7 +265,6 @@ class MapSpec:
                 )
             self._check_inside_room(f"obstacles[{i}] ({_describe(obstacle)})", obstacle.bounds())
         object.__setattr__(self, "obstacles", obstacles)
-        del x0, y0, x1, y1
 
     def _check_inside_room(self, what: str, bounds: tuple[float, float, float, float]) -> None:
         x0, y0, x1, y1 = self.room
@@ -296,6 +299,10 @@ class MapSpec:
             )
 
     def _check_moving(self) -> None:
+        if not isinstance(self.moving, (tuple, list)):
+            raise MapError(
+                f"MapSpec.moving must be a tuple of MovingObstacle, got {type(self.moving).__name__}"
+            )
         moving = tuple(self.moving)
         n = len(self.obstacles)
         for k, move in enumerate(moving):
