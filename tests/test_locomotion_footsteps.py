@@ -75,7 +75,7 @@ def test_gait_timeline_phases_and_swing():
     assert np.isclose(foot[2], 0.02)
     end = timeline.state(timeline.end_time + 0.1)
     assert end.support == "double"
-    assert np.allclose(end.zmp, 0.5 * (end.left[:2] + end.right[:2]))
+    assert np.allclose(end.zmp, 0.5 * (end.left[:2] + end.right[:2]) + [0.02, 0.0])
 
 
 def test_errors_name_the_problem():

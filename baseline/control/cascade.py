@@ -23,9 +23,7 @@ import proxsuite
 
 from baseline.errors import OptionsError, QPError
 
-_BIG = (
-    1e10  # proxsuite wants finite box bounds: unbounded coordinates (the floating base) get this.
-)
+_BIG = 1e10  # proxsuite wants finite box bounds: unbounded coordinates (the floating base) get this.
 _OK = (proxsuite.proxqp.PROXQP_SOLVED,)
 
 
@@ -118,9 +116,7 @@ class TwoLevelQP:
 
     def _solve(self, qp, fresh: bool, H, g, A, b, lb, ub, warm: bool) -> bool:
         if fresh:
-            qp.settings.initial_guess = (
-                proxsuite.proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
-            )
+            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
             qp.init(H, g, A, b, None, None, None, lb, ub)
         else:
             guess = (
@@ -176,13 +172,10 @@ class TwoLevelQP:
         if not ok1:
             if o.strict:
                 raise QPError(
-                    f"level-1 QP failed with status {self._qp1.results.info.status} "
-                    "even from a cold start"
+                    f"level-1 QP failed with status {self._qp1.results.info.status} even from a cold start"
                 )
             qdot = np.zeros(self.n)
-            return CascadeResult(
-                qdot, CascadeStatus.HOLD, *self._errors(qdot, J1, v1, J2, v2), (it1, 0)
-            )
+            return CascadeResult(qdot, CascadeStatus.HOLD, *self._errors(qdot, J1, v1, J2, v2), (it1, 0))
         qdot1 = self._qp1.results.x.copy()
         if self._qp2 is None or J1.shape[0] != self._rows1:
             self._qp2 = self._make(J1.shape[0])
@@ -205,9 +198,7 @@ class TwoLevelQP:
             errs = self._errors(qdot1, J1, v1, J2, v2)
             return CascadeResult(qdot1, CascadeStatus.LEVEL1_ONLY, *errs, (it1, it2))
         qdot = self._qp2.results.x.copy()
-        return CascadeResult(
-            qdot, CascadeStatus.SOLVED, *self._errors(qdot, J1, v1, J2, v2), (it1, it2)
-        )
+        return CascadeResult(qdot, CascadeStatus.SOLVED, *self._errors(qdot, J1, v1, J2, v2), (it1, it2))
 
     def _check(self, J1, v1, J2, v2, lower, upper) -> None:
         n = self.n

@@ -38,8 +38,7 @@ class DamperOptions:
     def __post_init__(self) -> None:
         if not 0.0 <= self.rho_s < self.rho_i:
             raise OptionsError(
-                f"DamperOptions needs 0 <= rho_s < rho_i, got rho_s={self.rho_s}, "
-                f"rho_i={self.rho_i}"
+                f"DamperOptions needs 0 <= rho_s < rho_i, got rho_s={self.rho_s}, rho_i={self.rho_i}"
             )
 
 
@@ -64,9 +63,7 @@ class VelocityDamper:
         self.q_min = np.asarray(q_min, dtype=float)
         self.q_max = np.asarray(q_max, dtype=float)
         self.qdot_max = np.asarray(qdot_max, dtype=float)
-        if not (
-            self.q_min.shape == self.q_max.shape == self.qdot_max.shape and self.q_min.ndim == 1
-        ):
+        if not (self.q_min.shape == self.q_max.shape == self.qdot_max.shape and self.q_min.ndim == 1):
             raise OptionsError("q_min, q_max and qdot_max must be 1-D arrays of one length")
         if np.any(self.qdot_max <= 0.0):
             raise OptionsError("every velocity limit qdot_max must be > 0")

@@ -95,13 +95,10 @@ class FootstepOptions:
 
     def __post_init__(self) -> None:
         if not 0.2 <= self.step_time <= 2.0:
-            raise OptionsError(
-                f"FootstepOptions.step_time must be in [0.2, 2] s, got {self.step_time}"
-            )
+            raise OptionsError(f"FootstepOptions.step_time must be in [0.2, 2] s, got {self.step_time}")
         if not 0.0 < self.double_support_ratio < 1.0:
             raise OptionsError(
-                f"FootstepOptions.double_support_ratio must be in (0, 1), got "
-                f"{self.double_support_ratio}"
+                f"FootstepOptions.double_support_ratio must be in (0, 1), got {self.double_support_ratio}"
             )
         if not 0.0 < self.min_spacing <= self.foot_spacing:
             raise OptionsError(
@@ -112,9 +109,7 @@ class FootstepOptions:
             if getattr(self, name) <= 0.0:
                 raise OptionsError(f"FootstepOptions.{name} must be > 0, got {getattr(self, name)}")
         if self.initial_wait < 0.0:
-            raise OptionsError(
-                f"FootstepOptions.initial_wait must be >= 0, got {self.initial_wait}"
-            )
+            raise OptionsError(f"FootstepOptions.initial_wait must be >= 0, got {self.initial_wait}")
         if self.keep_steps < 0 or self.max_steps < 1:
             raise OptionsError("FootstepOptions.keep_steps must be >= 0 and max_steps >= 1")
 
@@ -173,9 +168,7 @@ def _check_trajectory(times: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray,
     times = np.asarray(times, dtype=float)
     poses = np.asarray(poses, dtype=float)
     if times.ndim != 1 or poses.shape != (times.shape[0], 3) or times.shape[0] < 1:
-        raise TrajectoryError(
-            f"need times (N,) and poses (N, 3), got {times.shape} and {poses.shape}"
-        )
+        raise TrajectoryError(f"need times (N,) and poses (N, 3), got {times.shape} and {poses.shape}")
     if not (np.all(np.isfinite(times)) and np.all(np.isfinite(poses))):
         raise TrajectoryError("the pelvis trajectory holds NaN or infinite values")
     if np.any(np.diff(times) <= 0.0):
@@ -211,9 +204,7 @@ class FootstepPlanner:
         fwd, lat = c * dx + s * dy, -s * dx + c * dy
         fwd = float(np.clip(fwd, -o.max_backward, o.max_forward))
         lat = sign * float(np.clip(sign * lat, o.min_spacing, o.foot_spacing + o.max_lateral))
-        return np.array(
-            [stance.x + c * fwd - s * lat, stance.y + s * fwd + c * lat, stance.yaw + dyaw]
-        )
+        return np.array([stance.x + c * fwd - s * lat, stance.y + s * fwd + c * lat, stance.yaw + dyaw])
 
     def plan(
         self,
@@ -249,9 +240,13 @@ class FootstepPlanner:
         )
         return self._extend(list(start), times, poses, t0)
 
-    def replan(
-        self, plan: FootstepPlan, times: np.ndarray, poses: np.ndarray, now: float
-    ) -> FootstepPlan:
+    def stand(self, left: np.ndarray, right: np.ndarray, time: float) -> FootstepPlan:
+        """A plan without steps: both feet stay at ``left`` and ``right`` ``(x, y, yaw)``."""
+        fps = (Footprint(LEFT, *map(float, left), time=time), Footprint(RIGHT, *map(float, right), time=time))
+        o = self.options
+        return FootstepPlan(fps, time, o.step_time, o.double_support_ratio)
+
+    def replan(self, plan: FootstepPlan, times: np.ndarray, poses: np.ndarray, now: float) -> FootstepPlan:
         """Re-plan on a deformed trajectory, keeping the step in progress and the next ones.
 
         The footprints already stepped to, the one being stepped to at ``now`` and

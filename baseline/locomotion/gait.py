@@ -33,20 +33,19 @@ class GaitOptions:
         zmp_inset: lateral shift of the single-support ZMP from the sole centre towards the other
         foot
             [m].
-        zmp_forward: forward shift of the ZMP from the sole frame origin [m].
+        zmp_forward: forward shift of the ZMP from the sole frame origin [m]; the Nao's sole frame
+            sits under the ankle, 2 cm behind the centre of its FSR rectangle.
         settle_time: time after the last step over which the ZMP returns to the feet midpoint [s].
     """
 
     step_height: float = 0.015
     zmp_inset: float = 0.01
-    zmp_forward: float = 0.0
+    zmp_forward: float = 0.02
     settle_time: float = 0.5
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.step_height <= 0.08:
-            raise OptionsError(
-                f"GaitOptions.step_height must be in [0, 0.08] m, got {self.step_height}"
-            )
+            raise OptionsError(f"GaitOptions.step_height must be in [0, 0.08] m, got {self.step_height}")
         if self.settle_time <= 0.0:
             raise OptionsError(f"GaitOptions.settle_time must be > 0 s, got {self.settle_time}")
 
@@ -79,13 +78,11 @@ def _quintic(s: float) -> float:
 def _zmp_on(fp: Footprint, options: GaitOptions) -> np.ndarray:
     c, s = np.cos(fp.yaw), np.sin(fp.yaw)
     inset = -side_sign(fp.side) * options.zmp_inset
-    return np.array(
-        [fp.x + c * options.zmp_forward - s * inset, fp.y + s * options.zmp_forward + c * inset]
-    )
+    return np.array([fp.x + c * options.zmp_forward - s * inset, fp.y + s * options.zmp_forward + c * inset])
 
 
-def _mid(a: Footprint, b: Footprint) -> np.ndarray:
-    return 0.5 * np.array([a.x + b.x, a.y + b.y])
+def _mid(a: Footprint, b: Footprint, options: GaitOptions) -> np.ndarray:
+    return 0.5 * (_zmp_on(a, options) + _zmp_on(b, options))
 
 
 def _sole(fp: Footprint, z: float = 0.0) -> np.ndarray:
@@ -116,16 +113,14 @@ class GaitTimeline:
         k = plan.step_index(time)
         n = len(plan.steps)
         if k < 0:
-            return GaitState(_sole(fps[0]), _sole(fps[1]), "double", 0.0, _mid(fps[0], fps[1]), -1)
+            return GaitState(_sole(fps[0]), _sole(fps[1]), "double", 0.0, _mid(fps[0], fps[1], o), -1)
         if k >= n:
             last_l, last_r = plan.last_of(LEFT, len(fps)), plan.last_of(RIGHT, len(fps))
             if n == 0:
-                return GaitState(
-                    _sole(last_l), _sole(last_r), "double", 0.0, _mid(last_l, last_r), 0
-                )
+                return GaitState(_sole(last_l), _sole(last_r), "double", 0.0, _mid(last_l, last_r, o), 0)
             a = min(1.0, (time - plan.end_time) / o.settle_time)
             stance = plan.last_of(other_side(fps[-1].side), len(fps))
-            zmp = (1 - a) * _zmp_on(stance, o) + a * _mid(last_l, last_r)
+            zmp = (1 - a) * _zmp_on(stance, o) + a * _mid(last_l, last_r, o)
             return GaitState(_sole(last_l), _sole(last_r), "double", 0.0, zmp, n)
         index = 2 + k
         target = fps[index]
@@ -136,7 +131,7 @@ class GaitTimeline:
         tau = (time - plan.start_time - k * plan.step_time) / plan.step_time
         ds = plan.double_support_ratio
         # In the previous step the foot about to swing was the stance foot.
-        zmp_from = _mid(fps[0], fps[1]) if k == 0 else _zmp_on(origin, o)
+        zmp_from = _mid(fps[0], fps[1], o) if k == 0 else _zmp_on(origin, o)
         zmp_stance = _zmp_on(stance, o)
         feet = {stance_side: _sole(stance)}
         if tau < ds:

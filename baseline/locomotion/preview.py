@@ -171,9 +171,7 @@ class ZmpPreviewController:
         """
         ref = np.asarray(zmp_preview, dtype=float)
         if ref.ndim != 2 or ref.shape[1] != 2 or ref.shape[0] == 0 or not np.all(np.isfinite(ref)):
-            raise TrajectoryError(
-                f"zmp_preview must be a finite (N, 2) array, got shape {ref.shape}"
-            )
+            raise TrajectoryError(f"zmp_preview must be a finite (N, 2) array, got shape {ref.shape}")
         n = self.options.horizon + 1
         if ref.shape[0] < n:
             ref = np.vstack([ref, np.repeat(ref[-1:], n - ref.shape[0], axis=0)])

@@ -1,0 +1,390 @@
+"""``WalkingController``: one robot's observations and references in, its 25 joint targets out.
+
+Per 10 ms tick: estimate the floating base (encoders, IMU roll/pitch, FSRs; never simulator state),
+read the gait timeline (footsteps, swing feet, ZMP reference), step the ZMP preview controller for
+the CoM, hold the hands in the planned walking frame (Sec. 4.1), solve the two-level whole-body QP
+(Eq. 16-17) on the commanded configuration and integrate it. Balance feedback from the IMU (torso
+tilt and rate into the stance ankles and hips) and an optional joint PID (Sec. 6.1) are added to the
+integrated joint targets: soft servos need both to walk (NOTES.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from baseline.control.hands import HandStabilizer, mid_feet_frame
+from baseline.control.pid import JointPid, PidOptions
+from baseline.control.wbc import WbcOptions, WbcReference, WbcResult, WholeBodyController
+from baseline.errors import OptionsError, TrajectoryError
+from baseline.locomotion.estimation import BaseEstimate, BaseEstimator, EstimatorOptions
+from baseline.locomotion.footsteps import LEFT, RIGHT, FootstepOptions, FootstepPlan, FootstepPlanner
+from baseline.locomotion.gait import GaitOptions, GaitState, GaitTimeline
+from baseline.locomotion.preview import PreviewOptions, ZmpPreviewController
+
+N_JOINTS = 26
+COUPLED_INDEX = 8  # RHipYawPitch in JOINT_NAMES: not in the action (one motor with LHipYawPitch)
+_ACTUATED = np.array([i for i in range(N_JOINTS) if i != COUPLED_INDEX])
+_IDX = {"LHipRoll": 3, "LAnklePitch": 6, "LAnkleRoll": 7, "RHipRoll": 9, "RAnklePitch": 12,
+        "RAnkleRoll": 13}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class BalanceOptions:
+    """IMU balance feedback added to the stance leg's joint targets.
+
+    The torso's measured roll/pitch (wanted: upright) and rate feed the stance ankles: a forward
+    lean lifts the toes' target (moves the centre of pressure forward), a lean to one side rolls
+    the ankle against it; hip roll helps laterally.
+
+    Attributes:
+        ankle_pitch_gain: ankle pitch offset per rad of torso pitch [-].
+        ankle_roll_gain: ankle roll offset per rad of torso roll [-].
+        ankle_pitch_damping: ankle pitch offset per rad/s of pitch rate [s].
+        ankle_roll_damping: ankle roll offset per rad/s of roll rate [s].
+        hip_roll_gain: hip roll offset per rad of torso roll [-].
+        com_gain: share of the estimated CoM error (estimate minus command) taken off the CoM
+            reference, per tick [-]: the commanded body moves against the measured deviation.
+        com_damping: CoM reference offset per m/s of estimated CoM velocity error [s].
+        com_offset_limit: bound of the horizontal CoM reference offset [m].
+        max_offset: bound of every joint feedback offset [rad].
+    """
+
+    ankle_pitch_gain: float = 1.0
+    ankle_roll_gain: float = 1.0
+    ankle_pitch_damping: float = 0.05
+    ankle_roll_damping: float = 0.05
+    hip_roll_gain: float = 0.0
+    com_gain: float = 0.0
+    com_damping: float = 0.0
+    com_offset_limit: float = 0.03
+    max_offset: float = 0.15
+
+    def __post_init__(self) -> None:
+        if self.max_offset < 0.0:
+            raise OptionsError(f"BalanceOptions.max_offset must be >= 0, got {self.max_offset}")
+
+
+@dataclass(frozen=True)
+class WalkingOptions:
+    """Options of :class:`WalkingController`.
+
+    Attributes:
+        dt: control period [s].
+        footsteps: footstep planner options (step time, limits).
+        gait: swing height, ZMP placement.
+        preview_horizon_steps: preview horizon in steps (the paper: 2).
+        preview_r: jerk weight of the preview controller.
+        wbc: whole-body QP options.
+        estimator: floating-base estimator options.
+        balance: IMU balance feedback, or ``None`` for none.
+        hand_task: hold the hands in the planned walking frame (Sec. 4.1); off, the arms hold the
+            posture and follow the torso.
+        pid: joint PID options (Sec. 6.1), or ``None`` for none.
+        pid_legs: apply the PID to the legs too (otherwise arms only).
+        alpha: ``(a1, a2)`` mix of the reflection and the visual chest velocities, a1 + a2 = 1.
+    """
+
+    dt: float = 0.01
+    footsteps: FootstepOptions = field(default_factory=FootstepOptions)
+    gait: GaitOptions = field(default_factory=GaitOptions)
+    preview_horizon_steps: float = 2.0
+    preview_r: float = 1e-7
+    wbc: WbcOptions = field(default_factory=WbcOptions)
+    estimator: EstimatorOptions = field(default_factory=EstimatorOptions)
+    balance: BalanceOptions | None = field(default_factory=BalanceOptions)
+    hand_task: bool = True
+    pid: PidOptions | None = None
+    pid_legs: bool = True
+    alpha: tuple[float, float] = (0.5, 0.5)
+
+    def __post_init__(self) -> None:
+        if abs(self.wbc.dt - self.dt) > 1e-12:
+            raise OptionsError(f"WalkingOptions.dt {self.dt} differs from wbc.dt {self.wbc.dt}")
+        a1, a2 = self.alpha
+        if a1 < 0 or a2 < 0 or abs(a1 + a2 - 1.0) > 1e-9:
+            raise OptionsError(f"WalkingOptions.alpha must be >= 0 and sum to 1, got {self.alpha}")
+
+
+@dataclass(frozen=True)
+class WalkingStep:
+    """One tick of the walking controller.
+
+    Attributes:
+        action: the 25 joint targets [rad] (``ACTUATED_JOINT_NAMES`` order).
+        estimate: the floating-base estimate of this tick.
+        gait: the planned gait at this tick.
+        wbc: the whole-body QP's result.
+        com_ref: CoM reference (3,) [m].
+        support_agrees: whether the FSR contacts agree with the planned support.
+        time: controller time [s].
+    """
+
+    action: np.ndarray
+    estimate: BaseEstimate
+    gait: GaitState
+    wbc: WbcResult
+    com_ref: np.ndarray
+    support_agrees: bool
+    time: float
+
+
+def joints_from_observation(joint_pos: np.ndarray) -> np.ndarray:
+    """The 26 joint angles from the 25 encoders (RHipYawPitch mirrors LHipYawPitch)."""
+    q = np.empty(N_JOINTS)
+    q[_ACTUATED] = np.asarray(joint_pos, dtype=float)
+    q[COUPLED_INDEX] = q[2]
+    return q
+
+
+def _sole_se3(sole: np.ndarray) -> pin.SE3:
+    return pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, float(sole[3])), np.asarray(sole[:3], dtype=float))
+
+
+def _twist(a: np.ndarray, b: np.ndarray, dt: float) -> np.ndarray:
+    v = np.zeros(6)
+    v[:3] = (b[:3] - a[:3]) / dt
+    v[5] = (b[3] - a[3]) / dt
+    return v
+
+
+class WalkingController:
+    """Walking and whole-body control of one Nao.
+
+    Args:
+        model: the robot's Pinocchio model; built from ``envs.robot`` by default.
+        options: controller options; defaults to :class:`WalkingOptions`.
+        velocity_limits: joint velocity limits (26,) [rad/s]; the model data's by default.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model | None = None,
+        options: WalkingOptions | None = None,
+        velocity_limits: np.ndarray | None = None,
+    ) -> None:
+        from envs import robot
+
+        self.options = options if options is not None else WalkingOptions()
+        self.model = model if model is not None else robot.build_pinocchio_model()
+        limits = robot.joint_velocity_limits() if velocity_limits is None else velocity_limits
+        self.wbc = WholeBodyController(self.model, limits, self.options.wbc)
+        self.estimator = BaseEstimator(self.model, self.options.estimator)
+        self.planner = FootstepPlanner(self.options.footsteps)
+        self._pid: JointPid | None = None
+        if self.options.pid is not None:
+            mask = np.ones(N_JOINTS - 1, dtype=bool)
+            if not self.options.pid_legs:
+                mask[1:13] = False  # legs are action indices 2..12 (after the two head joints)
+                mask[:2] = True
+            self._pid = JointPid(N_JOINTS - 1, self.options.pid, mask)
+        self.time = 0.0
+        self._tick = 0
+
+    # ------------------------------------------------------------------ references
+    def reset(self, obs: dict) -> BaseEstimate:
+        """Start from the robot's current measurements, standing, odometry at the torso.
+
+        Args:
+            obs: the robot's observation (``joint_pos``, ``torso_rp``, ``fsr`` are used).
+        """
+        joints = joints_from_observation(obs["joint_pos"])
+        est = self.estimator.reset(joints, obs["torso_rp"], obs["fsr"])
+        self.q_cmd = est.q.copy()
+        # The commanded model starts upright: the IK works on the intended configuration.
+        self.q_cmd[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0, 0, est.torso_planar[2])).coeffs()
+        self.wbc.kin.update(self.q_cmd)
+        kin = self.wbc.kin
+        floor = min(
+            kin.pose(self.options.wbc.left_sole).translation[2],
+            kin.pose(self.options.wbc.right_sole).translation[2],
+        )
+        self.q_cmd[2] -= floor  # soles on the floor, z = 0
+        kin.update(self.q_cmd)
+        self.posture = joints.copy()
+        self.com_height = float(kin.com[2])
+        self.time = 0.0
+        self._tick = 0
+        lf = kin.pose(self.options.wbc.left_sole)
+        rf = kin.pose(self.options.wbc.right_sole)
+        self._initial_feet = (
+            np.array([*lf.translation[:2], pin.rpy.matrixToRpy(lf.rotation)[2]]),
+            np.array([*rf.translation[:2], pin.rpy.matrixToRpy(rf.rotation)[2]]),
+        )
+        self.preview = ZmpPreviewController(
+            PreviewOptions(
+                dt=self.options.dt,
+                com_height=self.com_height,
+                step_time=self.options.footsteps.step_time,
+                horizon_steps=self.options.preview_horizon_steps,
+                r=self.options.preview_r,
+            )
+        )
+        self.preview.reset(kin.com[:2])
+        self._com_ref = kin.com.copy()
+        torso = est.torso_planar
+        self.set_trajectory(np.array([0.0]), torso[None, :], stand=True)
+        sole_l = np.array([*self._initial_feet[0][:2], 0.0, self._initial_feet[0][2]])
+        sole_r = np.array([*self._initial_feet[1][:2], 0.0, self._initial_feet[1][2]])
+        self.hands = HandStabilizer(
+            mid_feet_frame(sole_l, sole_r),
+            kin.pose(self.options.wbc.left_hand).copy(),
+            kin.pose(self.options.wbc.right_hand).copy(),
+        )
+        if self._pid is not None:
+            self._pid.reset()
+        return est
+
+    def set_trajectory(self, times: np.ndarray, poses: np.ndarray, stand: bool = False) -> FootstepPlan:
+        """Follow a timed pelvis trajectory in the odometry frame, starting now.
+
+        While walking, the footprints being stepped to and the next ``keep_steps`` are kept
+        (Sec. 5.2); standing, the first step starts ``footsteps.initial_wait`` from now.
+
+        Args:
+            times: sample times (N,) [s]; ``times[0]`` is now.
+            poses: pelvis ``(x, y, yaw)`` samples (N, 3) [m, m, rad].
+            stand: ignore the trajectory and stand on the initial feet (used by :meth:`reset`).
+
+        Returns:
+            The new footstep plan.
+        """
+        times = np.asarray(times, dtype=float)
+        if times.ndim != 1 or times.size == 0:
+            raise TrajectoryError(f"times must be a non-empty 1-D array, got shape {times.shape}")
+        if stand:
+            left, right = self._initial_feet
+            plan = self.planner.stand(left, right, self.time)
+        else:
+            absolute = times - times[0] + self.time
+            if self.time < self.plan.end_time:
+                plan = self.planner.replan(self.plan, absolute, poses, self.time)
+            else:
+                plan = self.planner.plan(absolute, poses, initial=self._current_feet())
+        self.plan = plan
+        self.timeline = GaitTimeline(plan, self.options.gait)
+        self._trajectory = (times, poses)
+        dt = self.options.dt
+        count = int(np.ceil((self.timeline.end_time - self.time) / dt)) + self.preview.options.horizon + 2
+        self._zmp_t0 = self._tick
+        self._zmp = self.timeline.zmp_reference(self.time, count, dt)
+        return plan
+
+    def _current_feet(self) -> tuple[np.ndarray, np.ndarray]:
+        g = self.timeline.state(self.time)
+        return np.array([g.left[0], g.left[1], g.left[3]]), np.array([g.right[0], g.right[1], g.right[3]])
+
+    @property
+    def done(self) -> bool:
+        """Whether the current plan has been walked and the CoM has settled."""
+        return self.time >= self.timeline.end_time + 0.5
+
+    # ------------------------------------------------------------------ control tick
+    def step(
+        self,
+        obs: dict,
+        chest_reflection: np.ndarray | None = None,
+        chest_visual: np.ndarray | None = None,
+    ) -> WalkingStep:
+        """One control tick.
+
+        Args:
+            obs: the robot's observation.
+            chest_reflection: ``r_s``, chest ``(vx, vy, wz)`` from the reflection stage [m/s, rad/s].
+            chest_visual: ``r_v``, chest ``(vx, vy, wz)`` from the visual feedback stage.
+
+        Returns:
+            The action and the tick's diagnostics.
+        """
+        o = self.options
+        dt = o.dt
+        joints = joints_from_observation(obs["joint_pos"])
+        est = self.estimator.update(joints, obs["torso_rp"], obs["fsr"])
+        t, t_next = self.time, self.time + dt
+        gait, gait_next = self.timeline.state(t), self.timeline.state(t_next)
+        k = self._tick - self._zmp_t0
+        window = self._zmp[min(k, len(self._zmp) - 1) :]
+        prev_com = self._com_ref.copy()
+        ps = self.preview.step(window)
+        self._com_ref = np.array([ps.com[0], ps.com[1], self.com_height])
+        com_offset = self._com_feedback(est)
+        frame, frame_next = (
+            mid_feet_frame(gait.left, gait.right),
+            mid_feet_frame(gait_next.left, gait_next.right),
+        )
+        lh, rh = self.hands.targets(frame)
+        hand_twist = HandStabilizer.twist(frame, frame_next, 0.5 * (lh.translation + rh.translation), dt)
+        a1, a2 = o.alpha
+        chest = _twist(np.array([*frame.translation, 0.0]), np.array([*frame_next.translation, 0.0]), dt)
+        chest_v = np.array([chest[0], chest[1], hand_twist[5]])
+        if chest_reflection is not None:
+            chest_v = chest_v + a1 * np.asarray(chest_reflection, dtype=float)
+        if chest_visual is not None:
+            chest_v = chest_v + a2 * np.asarray(chest_visual, dtype=float)
+        ref = WbcReference(
+            com=prev_com + com_offset,
+            com_vel=(self._com_ref - prev_com) / dt,
+            left_sole=_sole_se3(gait.left),
+            right_sole=_sole_se3(gait.right),
+            left_sole_twist=_twist(gait.left, gait_next.left, dt),
+            right_sole_twist=_twist(gait.right, gait_next.right, dt),
+            torso_rotation=frame.rotation,
+            left_hand=lh,
+            right_hand=rh,
+            hand_twist=hand_twist,
+            chest_velocity=chest_v,
+            posture=self.posture,
+        )
+        res = self.wbc.step(self.q_cmd, ref, hand_task=o.hand_task)
+        self.q_cmd = res.q
+        action = self.q_cmd[7:][_ACTUATED].copy()
+        if self._pid is not None:
+            action = self._pid.step(action, obs["joint_pos"])
+        if o.balance is not None:
+            action += self._balance(obs, gait.support)
+        agrees = self._agrees(gait.support, est.contact)
+        self.time = t_next
+        self._tick += 1
+        return WalkingStep(action, est, gait, res, self._com_ref.copy(), agrees, t)
+
+    def _com_feedback(self, est: BaseEstimate) -> np.ndarray:
+        """Horizontal CoM reference offset against the estimated CoM deviation."""
+        b = self.options.balance
+        offset = np.zeros(3)
+        if b is None or (b.com_gain == 0.0 and b.com_damping == 0.0):
+            return offset
+        # Deviation of the estimated CoM from the commanded one, both relative to the support sole.
+        err = est.com[:2] - self.wbc.kin.com[:2]
+        prev = getattr(self, "_com_err", err)
+        rate = (err - prev) / self.options.dt
+        self._com_err_rate = 0.7 * getattr(self, "_com_err_rate", rate) + 0.3 * rate
+        self._com_err = err
+        raw = -(b.com_gain * err + b.com_damping * self._com_err_rate)
+        lim = b.com_offset_limit
+        offset[:2] = np.clip(raw, -lim, lim)
+        return offset
+
+    def _balance(self, obs: dict, support: str) -> np.ndarray:
+        b = self.options.balance
+        roll, pitch = float(obs["torso_rp"][0]), float(obs["torso_rp"][1])
+        gyro = np.asarray(obs["gyro"], dtype=float)
+        d_pitch = b.ankle_pitch_gain * pitch + b.ankle_pitch_damping * gyro[1]
+        d_roll = b.ankle_roll_gain * roll + b.ankle_roll_damping * gyro[0]
+        d_hip = b.hip_roll_gain * roll
+        lim = b.max_offset
+        d_pitch, d_roll, d_hip = (float(np.clip(x, -lim, lim)) for x in (d_pitch, d_roll, d_hip))
+        offset = np.zeros(N_JOINTS)
+        sides = {"double": (LEFT, RIGHT), LEFT: (LEFT,), RIGHT: (RIGHT,)}[support]
+        for side in sides:
+            s = "L" if side == LEFT else "R"
+            offset[_IDX[s + "AnklePitch"]] += d_pitch
+            offset[_IDX[s + "AnkleRoll"]] += d_roll
+            offset[_IDX[s + "HipRoll"]] += d_hip
+        return offset[_ACTUATED]
+
+    @staticmethod
+    def _agrees(support: str, contact: tuple[bool, bool]) -> bool:
+        want = {"double": (True, True), LEFT: (True, False), RIGHT: (False, True)}[support]
+        return want == contact

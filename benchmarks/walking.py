@@ -1,0 +1,242 @@
+"""Walking runs in full-dynamics MuJoCo: one Nao alone, or the pair carrying the table.
+
+The simulation side (``SimRobots``) drives MuJoCo only through the servo targets (``data.ctrl``) and
+returns observations with the fields and order of ``cotransport_v0`` (joint encoders, IMU, FSRs);
+ground truth is read only for the metrics. The controller side is
+``baseline.locomotion.walking.WalkingController``.
+
+    python -m benchmarks.walking --json runs/walking.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from baseline.locomotion.walking import WalkingController, WalkingOptions
+from envs.robot import NaoModelOptions
+from envs.scene import SceneOptions, build_scene, weld_residuals
+
+
+def _quat_rp(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+class SimRobots:
+    """One or two Naos in MuJoCo behind the env's action/observation interface.
+
+    Args:
+        robots: 1 (alone, no table) or 2 (carrying the table).
+        robot: servo options of the Naos.
+        substeps: physics steps per 10 ms tick.
+        timestep: physics step [s].
+    """
+
+    def __init__(
+        self,
+        robots: int = 1,
+        robot: NaoModelOptions | None = None,
+        substeps: int = 5,
+        timestep: float = 0.002,
+        table_mass: float = 0.4,
+    ) -> None:
+        opts = SceneOptions(
+            robots=robots,
+            table=robots == 2,
+            walls=False,
+            timestep=timestep,
+            robot=robot if robot is not None else NaoModelOptions(),
+            table_mass=table_mass,
+            room=(-3.0, -3.0, 3.0, 3.0),
+        )
+        self.scene = build_scene(opts)
+        self.model = self.scene.model
+        self.data = mujoco.MjData(self.model)
+        self.substeps = substeps
+        self.agents = ["r1", "r2"][:robots]
+        m = self.model
+        self._adr = [
+            {n: int(m.sensor_adr[m.sensor(p + n).id]) for n in ("gyro", "accel", "torso_quat", "LFsrFL")}
+            for p in self.scene.prefixes
+        ]
+        self._torso = [m.body(p + "torso").id for p in self.scene.prefixes]
+        self.reset()
+
+    def reset(self) -> dict:
+        """Initial state; returns the observations."""
+        self.scene.reset(self.data)
+        self._targets = [self.data.ctrl[a].copy() for a in self.scene.actuators]
+        return self.observe()
+
+    def observe(self) -> dict:
+        """Observations per agent (cotransport_v0 fields, no camera)."""
+        out = {}
+        sd = self.data.sensordata
+        for i, agent in enumerate(self.agents):
+            a = self._adr[i]
+            w, x, y, z = sd[a["torso_quat"] : a["torso_quat"] + 4]
+            roll, pitch, _ = _quat_rp(w, x, y, z)
+            out[agent] = {
+                "joint_pos": self.data.qpos[self.scene.actuated_qpos[i]].copy(),
+                "joint_vel": self.data.qvel[self.scene.actuated_dof[i]].copy(),
+                "gyro": sd[a["gyro"] : a["gyro"] + 3].copy(),
+                "accel": sd[a["accel"] : a["accel"] + 3].copy(),
+                "torso_rp": np.array([roll, pitch]),
+                "fsr": sd[a["LFsrFL"] : a["LFsrFL"] + 8].copy(),
+            }
+        return out
+
+    def step(self, actions: dict) -> dict:
+        """One 10 ms tick: targets ramped linearly over the substeps (as the env does)."""
+        new = [np.asarray(actions[a], dtype=float) for a in self.agents]
+        for k in range(self.substeps):
+            w = (k + 1) / self.substeps
+            for i, acts in enumerate(self.scene.actuators):
+                self.data.ctrl[acts] = self._targets[i] + w * (new[i] - self._targets[i])
+            mujoco.mj_step(self.model, self.data)
+        self._targets = new
+        return self.observe()
+
+    def torso_pose(self, i: int = 0) -> np.ndarray:
+        """Ground-truth torso ``(x, y, z, roll, pitch, yaw)`` (metrics only)."""
+        b = self._torso[i]
+        w, x, y, z = self.data.xquat[b]
+        return np.array([*self.data.xpos[b], *_quat_rp(w, x, y, z)])
+
+    def fallen(self, i: int = 0) -> bool:
+        """Torso under 0.2 m or tilted over 0.7 rad (the env's fall test)."""
+        p = self.torso_pose(i)
+        return bool(p[2] < 0.2 or abs(p[3]) > 0.7 or abs(p[4]) > 0.7)
+
+    def weld_gaps(self) -> np.ndarray:
+        """Hand-to-handle weld gaps [m] (pair only)."""
+        return weld_residuals(self.scene, self.data) if self.scene.weld_ids else np.zeros(0)
+
+
+@dataclass
+class WalkResult:
+    """Outcome of one single-robot walk (ground truth, for metrics)."""
+
+    name: str
+    fallen: bool
+    time: float
+    goal: list[float]
+    final: list[float]
+    position_error: float
+    yaw_error: float
+    odometry: list[float]
+    qp_fallbacks: int
+    wall_time: float
+    log: dict = field(default_factory=dict, repr=False)
+
+
+def straight_trajectory(goal: tuple[float, float, float], speed: float = 0.1, turn_rate: float = 0.3):
+    """A timed pelvis trajectory from the origin to ``goal`` (x, y, yaw) at the given rates."""
+    dist = math.hypot(goal[0], goal[1])
+    duration = max(dist / speed, abs(goal[2]) / turn_rate, 0.5)
+    times = np.linspace(0.0, duration, 50)
+    s = times / duration
+    poses = np.outer(s, np.asarray(goal, dtype=float))
+    return times, poses
+
+
+def walk_single(
+    goal: tuple[float, float, float],
+    options: WalkingOptions | None = None,
+    robot: NaoModelOptions | None = None,
+    name: str = "walk",
+    extra_time: float = 1.5,
+    max_time: float = 60.0,
+    log: bool = False,
+) -> WalkResult:
+    """Walk one Nao from its start to ``goal`` (torso frame at the start) and measure the error."""
+    sim = SimRobots(1, robot)
+    obs = sim.reset()
+    ctrl = WalkingController(options=options)
+    ctrl.reset(obs["r1"])
+    start = sim.torso_pose(0)
+    times, poses = straight_trajectory(goal)
+    ctrl.set_trajectory(times, poses)
+    t_end = min(ctrl.timeline.end_time + extra_time, max_time)
+    fallbacks = 0
+    fallen = False
+    trace: dict[str, list] = {"t": [], "torso": [], "com_ref": [], "est_com": [], "cop": []}
+    wall = time.perf_counter()
+    while ctrl.time < t_end:
+        out = ctrl.step(obs["r1"])
+        fallbacks += out.wbc.qp.status.value != "solved"
+        obs = sim.step({"r1": out.action})
+        if log:
+            trace["t"].append(ctrl.time)
+            trace["torso"].append(sim.torso_pose(0).tolist())
+            trace["com_ref"].append(out.com_ref.tolist())
+            trace["est_com"].append(out.estimate.com.tolist())
+            trace["cop"].append(out.estimate.cop.tolist())
+        if sim.fallen(0):
+            fallen = True
+            break
+    wall = time.perf_counter() - wall
+    final = sim.torso_pose(0)
+    # Express the final pose in the start frame (the trajectory's frame).
+    c, s = math.cos(start[5]), math.sin(start[5])
+    dx, dy = final[0] - start[0], final[1] - start[1]
+    rel = np.array([c * dx + s * dy, -s * dx + c * dy, final[5] - start[5]])
+    rel[2] = (rel[2] + math.pi) % (2 * math.pi) - math.pi
+    pos_err = float(math.hypot(rel[0] - goal[0], rel[1] - goal[1]))
+    yaw_err = float(abs((rel[2] - goal[2] + math.pi) % (2 * math.pi) - math.pi))
+    return WalkResult(
+        name,
+        fallen,
+        ctrl.time,
+        list(goal),
+        rel.tolist(),
+        pos_err,
+        yaw_err,
+        out.estimate.torso_planar.tolist(),
+        int(fallbacks),
+        wall,
+        trace,
+    )
+
+
+SINGLE_WALKS = {
+    "forward_1m": (1.0, 0.0, 0.0),
+    "backward_0.5m": (-0.5, 0.0, 0.0),
+    "sideways_0.3m": (0.0, 0.3, 0.0),
+    "turn_90deg": (0.0, 0.0, math.pi / 2),
+}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", help="write the figures to this JSON file")
+    parser.add_argument("--only", nargs="*", default=None, help="subset of the walks")
+    args = parser.parse_args()
+    rows = []
+    for name, goal in SINGLE_WALKS.items():
+        if args.only and name not in args.only:
+            continue
+        r = walk_single(goal, name=name)
+        rows.append(r)
+        print(
+            f"{name:15s} fallen={r.fallen!s:5s} t={r.time:5.1f}s pos_err={100 * r.position_error:5.1f} cm "
+            f"yaw_err={math.degrees(r.yaw_error):5.1f} deg qp_fallbacks={r.qp_fallbacks} "
+            f"wall={r.wall_time:5.1f}s",
+            flush=True,
+        )
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump([{k: v for k, v in r.__dict__.items() if k != "log"} for r in rows], f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
