@@ -33,14 +33,12 @@ class MaskOptions:
     """
 
     background_grey: int = 128
-    edge_blur_px: int = 7
-    erode_px: int = 3
+    edge_blur_px: int = 3
+    erode_px: int = 2
 
     def __post_init__(self) -> None:
         if not 0 <= self.background_grey <= 255:
-            raise PerceptionConfigError(
-                f"background_grey must be in [0, 255], got {self.background_grey}"
-            )
+            raise PerceptionConfigError(f"background_grey must be in [0, 255], got {self.background_grey}")
         if self.edge_blur_px < 0 or self.erode_px < 0:
             raise PerceptionConfigError(
                 f"edge_blur_px and erode_px must be >= 0, got {self.edge_blur_px}, {self.erode_px}"
@@ -109,9 +107,7 @@ class MaskBuilder:
     def __init__(self, options: MaskOptions | None = None) -> None:
         self.options = options if options is not None else MaskOptions()
 
-    def build(
-        self, image: np.ndarray, segmentation: np.ndarray, geom_ids: Iterable[int]
-    ) -> ReferenceMask:
+    def build(self, image: np.ndarray, segmentation: np.ndarray, geom_ids: Iterable[int]) -> ReferenceMask:
         """Cut the other robot out of ``image``.
 
         Args:
@@ -125,9 +121,7 @@ class MaskBuilder:
         grey = to_grey(image)
         mask = robot_mask(segmentation, geom_ids)
         if mask.shape != grey.shape:
-            raise PerceptionInputError(
-                f"segmentation {mask.shape} and image {grey.shape} sizes differ"
-            )
+            raise PerceptionInputError(f"segmentation {mask.shape} and image {grey.shape} sizes differ")
         if not mask.any():
             raise PerceptionInputError("the other robot is not visible: its mask is empty")
         opts = self.options

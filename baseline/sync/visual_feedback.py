@@ -53,6 +53,8 @@ class VisualFeedbackOptions:
         block_size: GFTT neighbourhood for the corner measure [px].
         lk_window_px: Lucas-Kanade window side [px].
         lk_levels: Lucas-Kanade pyramid levels above the base image.
+        lk_iterations: Lucas-Kanade iterations per pyramid level.
+        lk_epsilon: Lucas-Kanade convergence threshold [px].
         lk_max_error: largest Lucas-Kanade residual (mean absolute grey difference) of a match.
         fb_max_px: largest forward-backward tracking error of a match [px] (a point tracked
             into the current image and back must land this close to where it started); catches
@@ -79,13 +81,15 @@ class VisualFeedbackOptions:
     block_size: int = 7
     lk_window_px: int = 15
     lk_levels: int = 3
+    lk_iterations: int = 30
+    lk_epsilon: float = 0.01
     lk_max_error: float = 40.0
     fb_max_px: float | None = None
     estimator: Literal["homography", "pnp"] = "homography"
     method: Literal["ransac", "lmeds"] = "ransac"
     ransac_threshold_px: float = 1.0
     singular_tolerance: float = 0.10
-    min_inliers: int = 8
+    min_inliers: int = 6
     reset_to_prediction: bool = True
     gain: float = 1.0
     max_linear_speed: float = 0.05
@@ -93,9 +97,7 @@ class VisualFeedbackOptions:
 
     def __post_init__(self) -> None:
         if not 0.0 < self.quality_level < 1.0:
-            raise PerceptionConfigError(
-                f"quality_level must be in (0, 1), got {self.quality_level}"
-            )
+            raise PerceptionConfigError(f"quality_level must be in (0, 1), got {self.quality_level}")
         if self.min_distance_px < 0 or self.max_features < 4:
             raise PerceptionConfigError(
                 "min_distance_px must be >= 0 and max_features >= 4, got "
@@ -103,13 +105,10 @@ class VisualFeedbackOptions:
             )
         if self.lk_window_px < 3 or self.lk_levels < 0:
             raise PerceptionConfigError(
-                f"lk_window_px must be >= 3 and lk_levels >= 0, got {self.lk_window_px}, "
-                f"{self.lk_levels}"
+                f"lk_window_px must be >= 3 and lk_levels >= 0, got {self.lk_window_px}, {self.lk_levels}"
             )
         if self.estimator not in ("homography", "pnp"):
-            raise PerceptionConfigError(
-                f"estimator must be 'homography' or 'pnp', got {self.estimator!r}"
-            )
+            raise PerceptionConfigError(f"estimator must be 'homography' or 'pnp', got {self.estimator!r}")
         if self.method not in ("ransac", "lmeds"):
             raise PerceptionConfigError(f"method must be 'ransac' or 'lmeds', got {self.method!r}")
         if not 0.0 < self.singular_tolerance < 1.0:
@@ -308,33 +307,31 @@ class VisualFeedback:
         self.reference_points = corners.reshape(-1, 2).astype(np.float32)
         self.plane_points = self._lift_to_plane(self.reference_points, plane)
         if opts.estimator == "pnp":
-            self.points_3d = self._lift_with_depth(
-                self.reference_points, reference_depth, reference.mask
-            )
+            self.points_3d = self._lift_with_depth(self.reference_points, reference_depth, reference.mask)
             self._ref_pose = np.eye(4)
         else:
             self.points_3d = np.zeros((0, 3))
             self._ref_pose = plane.plane_in_camera
         self._plane_ref_inv = invert(self._ref_pose)
         self._last = self.reference_points.copy()
-        self._lk_criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 20, 0.03)
+        self._lk_criteria = (
+            cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT,
+            opts.lk_iterations,
+            opts.lk_epsilon,
+        )
 
     @property
     def n_features(self) -> int:
         """Number of reference features (the paper had 41)."""
         return len(self.reference_points)
 
-    def _lift_with_depth(
-        self, pixels: np.ndarray, depth: np.ndarray | None, mask: np.ndarray
-    ) -> np.ndarray:
+    def _lift_with_depth(self, pixels: np.ndarray, depth: np.ndarray | None, mask: np.ndarray) -> np.ndarray:
         """3-D points (N, 3) [m] of the reference pixels, each at its own depth (Eq. 11)."""
         if depth is None:
             raise PerceptionInputError("the 'pnp' estimator needs the reference depth image")
         depth = np.asarray(depth, dtype=float)
         if depth.shape != self._shape:
-            raise PerceptionInputError(
-                f"reference depth {depth.shape} and image {self._shape} sizes differ"
-            )
+            raise PerceptionInputError(f"reference depth {depth.shape} and image {self._shape} sizes differ")
         h, w = self._shape
         d = np.empty(len(pixels))
         for k, (u, v) in enumerate(np.rint(pixels).astype(int)):
@@ -407,9 +404,7 @@ class VisualFeedback:
         opts = self.options
         grey = to_grey(image)
         if grey.shape != self._shape:
-            raise PerceptionInputError(
-                f"image size {grey.shape} differs from the reference {self._shape}"
-            )
+            raise PerceptionInputError(f"image size {grey.shape} differs from the reference {self._shape}")
         n = self.n_features
         win = (opts.lk_window_px, opts.lk_window_px)
         tracked, status, err = cv2.calcOpticalFlowPyrLK(
@@ -486,9 +481,7 @@ class VisualFeedback:
         inliers = np.zeros(len(ok), dtype=bool)
         if opts.estimator == "homography":
             method = cv2.RANSAC if opts.method == "ransac" else cv2.LMEDS
-            H, inl = cv2.findHomography(
-                self.plane_points[ok], tracked[ok], method, opts.ransac_threshold_px
-            )
+            H, inl = cv2.findHomography(self.plane_points[ok], tracked[ok], method, opts.ransac_threshold_px)
             if H is None:
                 return _Estimate(False, True, np.eye(4), inliers, nan3, "no homography found", None)
             inliers[idx] = inl.reshape(-1).astype(bool)
@@ -539,9 +532,7 @@ class VisualFeedback:
             reset = self.reference_points
         self._last = np.where(est.inliers[:, None], tracked, reset).astype(np.float32)
 
-    def _velocities(
-        self, motion: np.ndarray, valid: bool
-    ) -> tuple[Pose2D, ChestVelocity, ChestVelocity]:
+    def _velocities(self, motion: np.ndarray, valid: bool) -> tuple[Pose2D, ChestVelocity, ChestVelocity]:
         """Displacement of the observed robot and the two halves of the relative velocity."""
         if not valid:
             zero = ChestVelocity(0.0, 0.0, 0.0)
