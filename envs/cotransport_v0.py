@@ -73,7 +73,7 @@ from __future__ import annotations
 import math
 import os
 import warnings
-from typing import Any
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -85,12 +85,55 @@ from envs import geometry as geo
 from envs.config import RENDER_MODES, CotransportOptions
 from envs.errors import ActionError, ConfigError
 from envs.robot import ACTUATED_JOINT_NAMES, CAMERA_WIDTH, joint_limits
-from envs.scene import Scene, SceneOptions, build_scene, robot_start_poses, weld_residuals
+from envs.scene import Scene, SceneOptions, build_scene, robot_start_poses
 from envs.sensors import CameraRig, LegOdometry, planar_from_matrix, relative, wrap_angle
 
 AGENTS = ("r1", "r2")
 """Agent names: the paper's robot 1 (walks forward at the start) and robot 2."""
 N_ACTIONS = len(ACTUATED_JOINT_NAMES)
+PROPRIO_SLICES = (
+    ("joint_pos", slice(0, 25)),
+    ("joint_vel", slice(25, 50)),
+    ("gyro", slice(50, 53)),
+    ("accel", slice(53, 56)),
+    ("torso_rp", slice(56, 58)),
+    ("fsr", slice(58, 66)),
+    ("odometry", slice(66, 69)),
+    ("goal", slice(69, 72)),
+)
+PROPRIO_SIZE = 72
+REWARD_TERMS = ("progress", "sync", "tilt", "collision", "fall", "effort")
+"""Names of the reward terms, in ``infos[agent]["reward_terms"]``."""
+
+
+class GroundTruth(NamedTuple):
+    """Privileged metrics of one instant (for rewards and infos, never for a policy).
+
+    Attributes:
+        torso_poses: planar world pose of each robot's torso [m, rad].
+        table_pose: planar world pose of the table centre (the torso for a single robot).
+        distance_to_goal: table-centre distance to the goal [m].
+        yaw_to_goal: absolute table yaw error to the goal [rad].
+        sync_error: robot 2's pose in robot 1's frame minus the nominal (x, y, yaw) [m, rad].
+        robot_collision: per robot, touching an obstacle or a wall.
+        table_collision: the table touches an obstacle or a wall.
+        fallen: per robot, torso too low or too tilted.
+        table_tilt: angle of the table's normal from the vertical [rad].
+        hand_drift: largest hand-weld gap [m].
+    """
+
+    torso_poses: list[np.ndarray]
+    table_pose: np.ndarray
+    distance_to_goal: float
+    yaw_to_goal: float
+    sync_error: np.ndarray
+    robot_collision: list[bool]
+    table_collision: bool
+    fallen: list[bool]
+    table_tilt: float
+    hand_drift: float
+
+
 STATE_BOUND = 1.0e4
 
 
@@ -182,6 +225,15 @@ class CotransportEnv(ParallelEnv):
             a: spaces.Box(self._act_low, self._act_high, dtype=np.float32) for a in self.possible_agents
         }
         self._obs_spaces = {a: self._make_obs_space() for a in self.possible_agents}
+        space = self._obs_spaces[self.possible_agents[0]]
+        self._proprio_low = np.concatenate([space[k].low.astype(np.float64) for k, _ in PROPRIO_SLICES])
+        self._proprio_high = np.concatenate([space[k].high.astype(np.float64) for k, _ in PROPRIO_SLICES])
+        self._noisy = (
+            opts.faults.encoder_noise_std > 0
+            or opts.gyro_noise_std > 0
+            or opts.accel_noise_std > 0
+            or opts.angle_noise_std > 0
+        )
         nstate = n * (13 + 52) + (13 if n == 2 else 0)
         self.state_space = spaces.Box(-STATE_BOUND, STATE_BOUND, shape=(nstate,), dtype=np.float64)
 
@@ -197,6 +249,8 @@ class CotransportEnv(ParallelEnv):
         self._head_yaw_dof = [int(model.jnt_dofadr[model.joint(x + "HeadYaw").id]) for x in p]
         self._cameras = [model.camera(x + "head_camera").id for x in p]
         self._table = model.body("table").id if n == 2 else -1
+        welds = list(self.scene.weld_ids)
+        self._weld_bodies = (model.eq_obj1id[welds], model.eq_obj2id[welds], model.eq_data[welds, 3:6].copy())
         # Per-geom owner: 0 none, 1 robot 1, 2 robot 2, 3 table; obstacle / wall flags.
         owner = np.zeros(model.ngeom, dtype=np.int8)
         for i, g in enumerate(self.scene.robot_geoms):
@@ -220,6 +274,8 @@ class CotransportEnv(ParallelEnv):
         g = self.map.goal
         self._goal_world = np.array([g.x, g.y, g.theta])
         self._camera_period = 1.0 / opts.camera_rate_hz
+        self._goal_odom = [relative(self._start_poses[i], self._goal_world) for i in range(n)]
+        self._all_actuators = np.concatenate(self.scene.actuators)
 
     def _collect_moves(self) -> list[tuple[float, int, float, float, float]]:
         moves = [(m.time_s, m.index, m.pose.x, m.pose.y, m.pose.theta) for m in self.map.moving]
@@ -294,8 +350,6 @@ class CotransportEnv(ParallelEnv):
         self.num_cycles = 0
         self._next_move = 0
         self._targets = [self.data.ctrl[a].copy() for a in self.scene.actuators]
-        self._grasp_broken = False
-        self._prev_distance = self._distance_to_goal()[0]
         self._next_frame_time = 0.0
         self._frames: list[Any] = [None] * len(self.possible_agents)
         self._last_qpos = [self.data.qpos[q].copy() for q in self.scene.actuated_qpos]
@@ -303,7 +357,9 @@ class CotransportEnv(ParallelEnv):
         for i in range(len(self.possible_agents)):
             self._odometry[i].reset(self._measured_joints(i, first=True))
         observations = self._observe()
-        infos = self._infos(self._zero_terms(), "")
+        truth = self._ground_truth()
+        self._prev_distance = truth.distance_to_goal
+        infos = self._infos(truth, self._zero_terms(), "")
         return observations, infos
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
@@ -326,19 +382,25 @@ class CotransportEnv(ParallelEnv):
         self._apply_faults()
         previous = self._targets
         model, data = self.model, self.data
-        for k in range(opts.substeps):
-            w = (k + 1) / opts.substeps if opts.interpolate_targets else 1.0
-            for i, acts in enumerate(self.scene.actuators):
-                data.ctrl[acts] = previous[i] + w * (targets[i] - previous[i])
-            mujoco.mj_step(model, data)
+        start = np.concatenate(previous)
+        delta = np.concatenate(targets) - start
+        actuators = self._all_actuators
+        if opts.interpolate_targets:
+            for k in range(opts.substeps):
+                data.ctrl[actuators] = start + ((k + 1) / opts.substeps) * delta
+                mujoco.mj_step(model, data)
+        else:
+            data.ctrl[actuators] = start + delta
+            mujoco.mj_step(model, data, nstep=opts.substeps)
         self._targets = targets
         self.num_cycles += 1
         observations = self._observe()
-        terms, cause = self._reward_terms_and_end()
+        truth = self._ground_truth()
+        terms, cause = self._reward_terms_and_end(truth)
         reward = float(sum(terms.values()))
         terminated = cause != ""
         truncated = not terminated and self.num_cycles >= opts.max_cycles
-        infos = self._infos(terms, cause)
+        infos = self._infos(truth, terms, cause)
         agents = self.agents
         rewards = dict.fromkeys(agents, reward)
         terminations = dict.fromkeys(agents, terminated)
@@ -400,7 +462,7 @@ class CotransportEnv(ParallelEnv):
         std = self.options.faults.encoder_noise_std
         if std > 0:
             q = q + self._rng.normal(0.0, std, size=q.shape)
-        q = np.clip(q, self._act_low, self._act_high)
+        q = np.minimum(np.maximum(q, self._act_low), self._act_high)
         full = np.empty(26)
         full[:8], full[8], full[9:] = q[:8], q[2], q[8:]
         self._last_joints[i] = q
@@ -421,36 +483,24 @@ class CotransportEnv(ParallelEnv):
             if agent not in self.agents:
                 continue
             full = self._measured_joints(i)
-            q = self._last_joints[i]
-            qd = data.qvel[self.scene.actuated_dof[i]]
-            if opts.faults.encoder_noise_std > 0:
-                qd = qd + self._rng.normal(0.0, opts.faults.encoder_noise_std / opts.control_dt, qd.shape)
-            gyro = sd[self._gyro[i] : self._gyro[i] + 3].copy()
-            accel = sd[self._accel[i] : self._accel[i] + 3].copy()
-            quat = sd[self._quat[i] : self._quat[i] + 4]
-            w, x, y, z = quat
-            roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-            pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-            rp = np.array([roll, pitch])
-            if opts.gyro_noise_std > 0:
-                gyro += self._rng.normal(0.0, opts.gyro_noise_std, 3)
-            if opts.accel_noise_std > 0:
-                accel += self._rng.normal(0.0, opts.accel_noise_std, 3)
-            if opts.angle_noise_std > 0:
-                rp += self._rng.normal(0.0, opts.angle_noise_std, 2)
-            fsr = sd[self._fsr[i] : self._fsr[i] + 8]
-            odom = self._odometry[i].update(full, fsr[:4].sum(), fsr[4:].sum())
-            goal = self._goal_in_odometry(i)
-            obs = {
-                "joint_pos": q.astype(np.float32),
-                "joint_vel": np.clip(qd, -100, 100).astype(np.float32),
-                "gyro": np.clip(gyro, -50, 50).astype(np.float32),
-                "accel": np.clip(accel, -300, 300).astype(np.float32),
-                "torso_rp": rp.astype(np.float32),
-                "fsr": np.clip(fsr, 0, 200).astype(np.float32),
-                "odometry": np.array([*np.clip(odom[:2], -1e3, 1e3), odom[2]], dtype=np.float32),
-                "goal": np.array([*np.clip(goal[:2], -1e3, 1e3), goal[2]], dtype=np.float32),
-            }
+            buf = np.empty(PROPRIO_SIZE)
+            buf[0:25] = self._last_joints[i]
+            buf[25:50] = data.qvel[self.scene.actuated_dof[i]]
+            g, a = self._gyro[i], self._accel[i]
+            buf[50:53] = sd[g : g + 3]
+            buf[53:56] = sd[a : a + 3]
+            w, x, y, z = sd[self._quat[i] : self._quat[i] + 4]
+            buf[56] = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+            buf[57] = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+            f = self._fsr[i]
+            buf[58:66] = sd[f : f + 8]
+            if self._noisy:
+                self._add_noise(buf)
+            buf[66:69] = self._odometry[i].update(full, buf[58:62].sum(), buf[62:66].sum())
+            buf[69:72] = self._goal_odom[i]
+            np.minimum(np.maximum(buf, self._proprio_low, out=buf), self._proprio_high, out=buf)
+            v = buf.astype(np.float32)
+            obs = {key: v[sl] for key, sl in PROPRIO_SLICES}
             if opts.cameras:
                 if fresh:
                     self._frames[i] = self._capture(i)
@@ -459,9 +509,18 @@ class CotransportEnv(ParallelEnv):
             out[agent] = obs
         return out
 
-    def _goal_in_odometry(self, i: int) -> np.ndarray:
-        # The odometry frame is the robot's torso pose at reset; the goal is the table centre's.
-        return relative(self._start_poses[i], self._goal_world)
+    def _add_noise(self, buf: np.ndarray) -> None:
+        opts = self.options
+        rng = self._rng
+        std = opts.faults.encoder_noise_std
+        if std > 0:
+            buf[25:50] += rng.normal(0.0, std / opts.control_dt, 25)
+        if opts.gyro_noise_std > 0:
+            buf[50:53] += rng.normal(0.0, opts.gyro_noise_std, 3)
+        if opts.accel_noise_std > 0:
+            buf[53:56] += rng.normal(0.0, opts.accel_noise_std, 3)
+        if opts.angle_noise_std > 0:
+            buf[56:58] += rng.normal(0.0, opts.angle_noise_std, 2)
 
     def _capture(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         opts = self.options
@@ -519,113 +578,125 @@ class CotransportEnv(ParallelEnv):
         b = self._table
         return planar_from_matrix(self.data.xpos[b], self.data.xmat[b].reshape(3, 3))
 
-    def _distance_to_goal(self) -> tuple[float, float]:
-        pose = self._table_planar()
-        d = float(np.hypot(*(pose[:2] - self._goal_world[:2])))
-        return d, float(abs(wrap_angle(pose[2] - self._goal_world[2])))
+    def _weld_gaps(self) -> np.ndarray:
+        """Hand weld gaps [m] (vectorised ``weld_residuals``)."""
+        if self._table < 0:
+            return np.zeros(0)
+        data = self.data
+        b1, b2, rel = self._weld_bodies
+        rot = data.xmat[b1].reshape(-1, 3, 3)
+        want = data.xpos[b1] + np.einsum("kij,kj->ki", rot, rel)
+        return np.sqrt(((data.xpos[b2] - want) ** 2).sum(axis=1))
+
+    def _ground_truth(self) -> GroundTruth:
+        data = self.data
+        torsos = [self._torso_planar(i) for i in range(len(self.possible_agents))]
+        table = self._table_planar() if self._table >= 0 else torsos[0]
+        goal = self._goal_world
+        distance = math.hypot(table[0] - goal[0], table[1] - goal[1])
+        yaw_error = abs(float(wrap_angle(table[2] - goal[2])))
+        if len(torsos) == 2:
+            rel = relative(torsos[0], torsos[1])
+            sync = np.array(
+                [rel[0] - 2 * geo.PELVIS_TO_TABLE_CENTRE, rel[1], float(wrap_angle(rel[2] - math.pi))]
+            )
+        else:
+            sync = np.zeros(3)
+        robot_hit, table_hit = self._collisions()
+        fallen = []
+        for b in self._torso:
+            tilt = math.acos(max(-1.0, min(1.0, data.xmat[b][8])))
+            fallen.append(bool(data.xpos[b][2] < self.options.fall_height or tilt > self.options.fall_tilt))
+        table_tilt = math.acos(max(-1.0, min(1.0, data.xmat[self._table][8]))) if self._table >= 0 else 0.0
+        gaps = self._weld_gaps()
+        return GroundTruth(
+            torso_poses=torsos,
+            table_pose=table,
+            distance_to_goal=distance,
+            yaw_to_goal=yaw_error,
+            sync_error=sync,
+            robot_collision=robot_hit,
+            table_collision=table_hit,
+            fallen=fallen,
+            table_tilt=table_tilt,
+            hand_drift=float(gaps.max()) if gaps.size else 0.0,
+        )
 
     def sync_error(self) -> np.ndarray:
         """Ground truth: robot 2's planar pose in robot 1's frame minus the nominal (x, y, yaw)."""
-        if len(self.possible_agents) < 2:
-            return np.zeros(3)
-        rel = relative(self._torso_planar(0), self._torso_planar(1))
-        nominal = np.array([2 * geo.PELVIS_TO_TABLE_CENTRE, 0.0, math.pi])
-        return np.array([rel[0] - nominal[0], rel[1] - nominal[1], float(wrap_angle(rel[2] - nominal[2]))])
+        return self._ground_truth().sync_error
 
     def _collisions(self) -> tuple[list[bool], bool]:
         ncon = self.data.ncon
         robots = [False] * len(self.possible_agents)
-        table = False
         if ncon == 0:
-            return robots, table
+            return robots, False
         geoms = self.data.contact.geom[:ncon]
         solid = self._geom_solid[geoms]
-        owner = self._geom_owner[geoms]
         hit = solid[:, 0] | solid[:, 1]
         if not hit.any():
-            return robots, table
+            return robots, False
+        owner = self._geom_owner[geoms]
         other = np.where(solid[:, 0], owner[:, 1], owner[:, 0])[hit]
         for i in range(len(robots)):
             robots[i] = bool(np.any(other == i + 1))
-        table = bool(np.any(other == 3))
-        return robots, table
-
-    def _fallen(self) -> list[bool]:
-        out = []
-        for b in self._torso:
-            z = self.data.xpos[b][2]
-            tilt = math.acos(max(-1.0, min(1.0, self.data.xmat[b][8])))
-            out.append(bool(z < self.options.fall_height or tilt > self.options.fall_tilt))
-        return out
-
-    def _table_tilt(self) -> float:
-        if self._table < 0:
-            return 0.0
-        return math.acos(max(-1.0, min(1.0, self.data.xmat[self._table][8])))
+        return robots, bool(np.any(other == 3))
 
     def _zero_terms(self) -> dict[str, float]:
-        return dict.fromkeys(("progress", "sync", "tilt", "collision", "fall", "effort"), 0.0)
+        return dict.fromkeys(REWARD_TERMS, 0.0)
 
-    def _reward_terms_and_end(self) -> tuple[dict[str, float], str]:
+    def _reward_terms_and_end(self, truth: GroundTruth) -> tuple[dict[str, float], str]:
         scales = self.options.reward
-        distance, yaw_error = self._distance_to_goal()
-        robot_hit, table_hit = self._collisions()
-        fallen = self._fallen()
-        sync = self.sync_error()
         force = self.data.actuator_force
+        collided = any(truth.robot_collision) or truth.table_collision
         terms = {
-            "progress": scales.progress * (self._prev_distance - distance),
-            "sync": -scales.sync * float(np.hypot(sync[0], sync[1])),
-            "tilt": -scales.tilt * self._table_tilt(),
-            "collision": -scales.collision * float(any(robot_hit) or table_hit),
-            "fall": -scales.fall * float(any(fallen)),
+            "progress": scales.progress * (self._prev_distance - truth.distance_to_goal),
+            "sync": -scales.sync * math.hypot(truth.sync_error[0], truth.sync_error[1]),
+            "tilt": -scales.tilt * truth.table_tilt,
+            "collision": -scales.collision * float(collided),
+            "fall": -scales.fall * float(any(truth.fallen)),
             "effort": -scales.effort * float(force @ force),
         }
-        self._prev_distance = distance
+        self._prev_distance = truth.distance_to_goal
         cause = ""
-        if any(fallen):
+        if any(truth.fallen):
             cause = "fall"
-        elif (
-            self._table >= 0
-            and weld_residuals(self.scene, self.data).max() > self.options.grasp_break_distance
-        ):
+        elif self._table >= 0 and truth.hand_drift > self.options.grasp_break_distance:
             cause = "grasp_broken"
-            self._grasp_broken = True
             self.data.eq_active[list(self.scene.weld_ids)] = 0
-        elif self.options.terminate_on_collision and (any(robot_hit) or table_hit):
+        elif self.options.terminate_on_collision and collided:
             cause = "collision"
-        elif distance < self.options.goal_tolerance and yaw_error < self.options.goal_yaw_tolerance:
+        elif (
+            truth.distance_to_goal < self.options.goal_tolerance
+            and truth.yaw_to_goal < self.options.goal_yaw_tolerance
+        ):
             cause = "goal_reached"
-        if not np.all(np.isfinite(self.data.qpos)):
+        if not np.isfinite(self.data.qpos).all():
             cause = "simulation_diverged"
         return terms, cause
 
-    def _infos(self, terms: dict[str, float], cause: str) -> dict[str, dict[str, Any]]:
-        distance, yaw_error = self._distance_to_goal()
-        robot_hit, table_hit = self._collisions()
-        fallen = self._fallen()
+    def _infos(self, truth: GroundTruth, terms: dict[str, float], cause: str) -> dict[str, dict[str, Any]]:
         common = {
             "time": float(self.data.time),
-            "sync_error": self.sync_error(),
-            "table_tilt": self._table_tilt(),
-            "hand_drift": float(weld_residuals(self.scene, self.data).max()) if self._table >= 0 else 0.0,
-            "distance_to_goal": distance,
-            "yaw_to_goal": yaw_error,
-            "table_collision": table_hit,
-            "table_pose": self._table_planar(),
+            "sync_error": truth.sync_error,
+            "table_tilt": truth.table_tilt,
+            "hand_drift": truth.hand_drift,
+            "distance_to_goal": truth.distance_to_goal,
+            "yaw_to_goal": truth.yaw_to_goal,
+            "table_collision": truth.table_collision,
+            "table_pose": truth.table_pose,
             "termination": cause,
-            "reward_terms": dict(terms),
+            "reward_terms": terms,
         }
         out = {}
         for i, agent in enumerate(self.possible_agents):
-            if agent not in self.agents:
-                continue
-            out[agent] = {
-                **common,
-                "robot_collision": robot_hit[i],
-                "fallen": fallen[i],
-                "torso_pose": self._torso_planar(i),
-            }
+            if agent in self.agents:
+                out[agent] = {
+                    **common,
+                    "robot_collision": truth.robot_collision[i],
+                    "fallen": truth.fallen[i],
+                    "torso_pose": truth.torso_poses[i],
+                }
         return out
 
     def state(self) -> np.ndarray:

@@ -16,20 +16,28 @@ from envs.robot import JOINT_NAMES, standalone_robot_mjcf
 
 
 def wrap_angle(a: float | np.ndarray) -> Any:
-    """Wraps an angle to ``[-pi, pi)`` [rad]."""
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+    """Wraps an angle to ``[-pi, pi)`` [rad] (floats stay floats, arrays stay arrays)."""
+    if isinstance(a, float | int):
+        return (a + math.pi) % _TWO_PI - math.pi
+    return (np.asarray(a) + np.pi) % _TWO_PI - np.pi
+
+
+_TWO_PI = 2.0 * math.pi
 
 
 def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Planar pose composition ``a * b`` (``b`` expressed in ``a``'s frame)."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], float(wrap_angle(a[2] + b[2]))])
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    c, s = math.cos(a2), math.sin(a2)
+    return np.array([a0 + c * b0 - s * b1, a1 + s * b0 + c * b1, wrap_angle(a2 + b2)])
 
 
 def inverse(a: np.ndarray) -> np.ndarray:
     """Inverse of a planar pose."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return np.array([-c * a[0] - s * a[1], s * a[0] - c * a[1], float(wrap_angle(-a[2]))])
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    c, s = math.cos(a2), math.sin(a2)
+    return np.array([-c * a0 - s * a1, s * a0 - c * a1, wrap_angle(-a2)])
 
 
 def relative(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -39,7 +47,7 @@ def relative(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def planar_from_matrix(pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
     """Projects a 3-D pose onto the floor: ``(x, y, yaw of the x axis)``."""
-    return np.array([pos[0], pos[1], math.atan2(rot[1, 0], rot[0, 0])])
+    return np.array([float(pos[0]), float(pos[1]), math.atan2(rot[1, 0], rot[0, 0])])
 
 
 class LegKinematics:

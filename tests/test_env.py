@@ -378,3 +378,11 @@ def test_flatten_wrapper():
     assert e.observation_space("r1").contains(obs["r1"])
     obs, *_ = e.step({a: np.asarray(e.unwrapped._targets[i], np.float32) for i, a in enumerate(e.agents)})
     assert e.observation_space("r2").contains(obs["r2"])
+
+
+def test_shipped_configs_load():
+    from pathlib import Path
+
+    for path in sorted(Path(__file__).parents[1].glob("configs/env/*.yaml")):
+        options = CotransportOptions.from_yaml(path)
+        assert options.map == "paper_1"

@@ -1,0 +1,92 @@
+"""Env speed: ``cotransport_v0`` steps per second with cameras off and on, against raw physics.
+
+    python -m benchmarks.env_speed [--json PATH] [--steps 1000] [--map paper_1]
+
+Raw physics = ``mj_step`` x ``substeps`` on the same compiled model, in the same run, with the same
+servo targets (the standing pair). Overhead = env time per step / raw time per step - 1.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from benchmarks.common import parser, print_table, write_json  # noqa: E402
+from envs import cotransport_v0  # noqa: E402
+from envs.robot import nominal_posture  # noqa: E402
+
+
+def time_env(env, steps: int) -> float:
+    """Seconds per env step, holding the nominal posture."""
+    action = np.delete(nominal_posture(), 8)
+    obs, _ = env.reset(seed=0)
+    actions = {a: action for a in env.agents}
+    for _ in range(20):  # warm-up (renderer creation)
+        env.step(actions)
+    start = time.perf_counter()
+    for _ in range(steps):
+        env.step(actions)
+    return (time.perf_counter() - start) / steps
+
+
+def time_raw(env, steps: int) -> float:
+    """Seconds per ``substeps`` raw ``mj_step`` calls on the env's own model."""
+    model, data = env.model, mujoco.MjData(env.model)
+    env.scene.reset(data)
+    substeps = env.options.substeps
+    start = time.perf_counter()
+    for _ in range(steps):
+        for _ in range(substeps):
+            mujoco.mj_step(model, data)
+    return (time.perf_counter() - start) / steps
+
+
+def main() -> None:
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--steps", type=int, default=1000)
+    p.add_argument("--map", default="paper_1")
+    args = p.parse_args()
+    off = cotransport_v0.parallel_env(map=args.map, cameras=False, max_cycles=10**6)
+    on = cotransport_v0.parallel_env(map=args.map, cameras=True, max_cycles=10**6)
+    # Interleave the measurements so that machine noise hits all of them alike.
+    raw, t_off, t_on = [], [], []
+    for _ in range(3):
+        raw.append(time_raw(off, args.steps))
+        t_off.append(time_env(off, args.steps))
+        t_on.append(time_env(on, args.steps))
+    raw_s, off_s, on_s = min(raw), min(t_off), min(t_on)
+    dt = off.options.control_dt
+    rows = [
+        ["raw mj_step x substeps", 1 / raw_s, dt / raw_s, 0.0, raw_s * 1e6],
+        ["env, cameras off", 1 / off_s, dt / off_s, off_s / raw_s - 1, off_s * 1e6],
+        [f"env, cameras on ({on.options.camera_rate_hz:g} Hz)", 1 / on_s, dt / on_s, on_s / raw_s - 1, on_s * 1e6],
+    ]
+    print_table(
+        f"cotransport_v0 speed on {args.map} (best of 3 x {args.steps} steps, one core)",
+        ["case", "steps/s", "real-time factor", "overhead vs raw", "us/step"],
+        rows,
+    )
+    print(f"\ncameras on / cameras off: {on_s / off_s:.2f}x the time per step")
+    write_json(
+        args.json,
+        {
+            "map": args.map,
+            "steps": args.steps,
+            "raw_us_per_step": raw_s * 1e6,
+            "env_cameras_off_us_per_step": off_s * 1e6,
+            "env_cameras_on_us_per_step": on_s * 1e6,
+            "overhead_cameras_off": off_s / raw_s - 1,
+            "cameras_on_over_off": on_s / off_s,
+            "real_time_factor_cameras_off": dt / off_s,
+            "real_time_factor_cameras_on": dt / on_s,
+        },
+    )
+
+
+if __name__ == "__main__":
+    main()
