@@ -296,3 +296,40 @@ def fuse_grids(grids: Sequence[OccupancyGrid]) -> OccupancyGrid:
     occupied = np.logical_or.reduce([g.occupied for g in grids])
     known = np.logical_or.reduce([g.known for g in grids])
     return OccupancyGrid(occupied, known, g0.resolution, g0.origin)
+
+
+def footprint_pixel_mask(
+    depth: np.ndarray,
+    K: np.ndarray,
+    camera_in_ground: np.ndarray,
+    footprints: Sequence[Footprint],
+    min_height: float = 0.02,
+) -> np.ndarray:
+    """Pixels that do *not* see the robots or the table: True where features may be taken.
+
+    A geometric mask from the known relative positions: each pixel is lifted with its depth into a
+    ground frame (z up from the floor, for example the robot's chest frame dropped to the floor)
+    and masked out when it falls inside one of the footprints above ``min_height``.
+
+    Args:
+        depth: planar depth (H, W) [m] (0, inf or NaN where nothing was hit).
+        K: intrinsics (3 x 3) [px].
+        camera_in_ground: pose (4 x 4) of the OpenCV camera frame in that ground frame.
+        footprints: footprints in the same ground frame.
+        min_height: points at or below this height are floor and kept [m].
+
+    Returns:
+        (H, W) bool mask.
+    """
+    depth = np.asarray(depth, dtype=np.float64)
+    T = check_transform(camera_in_ground, "camera_in_ground")
+    h, w = depth.shape
+    v, u = np.mgrid[0:h, 0:w]
+    z = np.where(np.isfinite(depth), depth, 0.0)
+    pts = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z]).reshape(3, -1)
+    px, py, pz = T[:3, :3] @ pts + T[:3, 3:4]
+    hidden = np.zeros(px.shape, dtype=bool)
+    for fp in footprints:
+        hidden |= fp.contains(px, py)
+    hidden &= pz > min_height
+    return ~hidden.reshape(h, w)
