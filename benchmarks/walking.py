@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from baseline.locomotion.walking import WalkingController, WalkingOptions
+from baseline.locomotion.walking import WALKING_SERVOS, WalkingController, WalkingOptions
 from envs.robot import NaoModelOptions
 from envs.scene import SceneOptions, build_scene, weld_residuals
 
@@ -54,7 +54,7 @@ class SimRobots:
             table=robots == 2,
             walls=False,
             timestep=timestep,
-            robot=robot if robot is not None else NaoModelOptions(),
+            robot=robot if robot is not None else WALKING_SERVOS,
             table_mass=table_mass,
             room=(-3.0, -3.0, 3.0, 3.0),
         )
@@ -137,6 +137,7 @@ class WalkResult:
     qp_fallbacks: int
     wall_time: float
     log: dict = field(default_factory=dict, repr=False)
+    corrections: int = 0
 
 
 def straight_trajectory(goal: tuple[float, float, float], speed: float = 0.1, turn_rate: float = 0.3):
@@ -157,6 +158,7 @@ def walk_single(
     extra_time: float = 1.5,
     max_time: float = 60.0,
     log: bool = False,
+    max_corrections: int = 2,
 ) -> WalkResult:
     """Walk one Nao from its start to ``goal`` (torso frame at the start) and measure the error."""
     sim = SimRobots(1, robot)
@@ -171,7 +173,23 @@ def walk_single(
     fallen = False
     trace: dict[str, list] = {"t": [], "torso": [], "com_ref": [], "est_com": [], "cop": []}
     wall = time.perf_counter()
+    corrections = 0
+    out = None
     while ctrl.time < t_end:
+        if out is not None and ctrl.done and corrections < max_corrections:
+            # Closed loop on the leg odometry: walk off the remaining estimated error.
+            est = out.estimate.torso_planar
+            err = np.asarray(goal) - est
+            err[2] = (err[2] + math.pi) % (2 * math.pi) - math.pi
+            if math.hypot(err[0], err[1]) < 0.01 and abs(err[2]) < math.radians(1.5):
+                break
+            target = ctrl.command_from_odometry(np.asarray(goal, dtype=float), out.estimate)
+            here = ctrl.commanded_torso()
+            dist = math.hypot(*(target[:2] - here[:2]))
+            duration = max(dist / 0.05, abs(target[2] - here[2]) / 0.2, 1.0)
+            ctrl.set_trajectory(np.array([0.0, duration]), np.vstack([here, target]))
+            t_end = min(ctrl.timeline.end_time + extra_time, max_time)
+            corrections += 1
         out = ctrl.step(obs["r1"])
         fallbacks += out.wbc.qp.status.value != "solved"
         obs = sim.step({"r1": out.action})
@@ -229,8 +247,8 @@ def main() -> None:
         rows.append(r)
         print(
             f"{name:15s} fallen={r.fallen!s:5s} t={r.time:5.1f}s pos_err={100 * r.position_error:5.1f} cm "
-            f"yaw_err={math.degrees(r.yaw_error):5.1f} deg qp_fallbacks={r.qp_fallbacks} "
-            f"wall={r.wall_time:5.1f}s",
+            f"yaw_err={math.degrees(r.yaw_error):5.1f} deg corrections={r.corrections} "
+            f"qp_fallbacks={r.qp_fallbacks} wall={r.wall_time:5.1f}s",
             flush=True,
         )
     if args.json:

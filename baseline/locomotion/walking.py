@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from baseline.control.feedforward import ComplianceCompensation, FeedforwardOptions
 from baseline.control.hands import HandStabilizer, mid_feet_frame
 from baseline.control.pid import JointPid, PidOptions
 from baseline.control.wbc import WbcOptions, WbcReference, WbcResult, WholeBodyController
@@ -23,6 +24,15 @@ from baseline.locomotion.estimation import BaseEstimate, BaseEstimator, Estimato
 from baseline.locomotion.footsteps import LEFT, RIGHT, FootstepOptions, FootstepPlan, FootstepPlanner
 from baseline.locomotion.gait import GaitOptions, GaitState, GaitTimeline
 from baseline.locomotion.preview import PreviewOptions, ZmpPreviewController
+from envs.robot import JOINT_NAMES, NaoModelOptions, joint_group
+
+WALKING_SERVOS = NaoModelOptions(leg_damping=2.0, arm_damping=0.5)
+"""Servo model the controller assumes by default: the env's gains with damped legs and arms.
+
+With ``leg_damping`` 0.3 a leg servo (kp 120, armature 0.01) rings at about 17 Hz with a damping
+ratio of 0.14 and the feet chatter on the floor; 2.0 is near critical damping (a real Nao's geared
+motors are heavily damped by back-EMF). Pass the env's actual ``NaoModelOptions`` if it differs.
+"""
 
 N_JOINTS = 26
 COUPLED_INDEX = 8  # RHipYawPitch in JOINT_NAMES: not in the action (one motor with LHipYawPitch)
@@ -79,11 +89,14 @@ class WalkingOptions:
         preview_r: jerk weight of the preview controller.
         wbc: whole-body QP options.
         estimator: floating-base estimator options.
-        balance: IMU balance feedback, or ``None`` for none.
+        balance: IMU / CoM balance feedback, or ``None`` (the default: with damped servos the
+            compliance compensation walks better without it; see the module notes).
         hand_task: hold the hands in the planned walking frame (Sec. 4.1); off, the arms hold the
             posture and follow the torso.
         pid: joint PID options (Sec. 6.1), or ``None`` for none.
         pid_legs: apply the PID to the legs too (otherwise arms only).
+        compliance: servo-sag compensation from the expected joint torques, or ``None``.
+        servo: the servo gains the compensation assumes (the robot's spec, not simulator state).
         alpha: ``(a1, a2)`` mix of the reflection and the visual chest velocities, a1 + a2 = 1.
     """
 
@@ -94,10 +107,12 @@ class WalkingOptions:
     preview_r: float = 1e-7
     wbc: WbcOptions = field(default_factory=WbcOptions)
     estimator: EstimatorOptions = field(default_factory=EstimatorOptions)
-    balance: BalanceOptions | None = field(default_factory=BalanceOptions)
+    balance: BalanceOptions | None = None
     hand_task: bool = True
     pid: PidOptions | None = None
-    pid_legs: bool = True
+    pid_legs: bool = False
+    compliance: FeedforwardOptions | None = field(default_factory=FeedforwardOptions)
+    servo: NaoModelOptions = field(default_factory=lambda: WALKING_SERVOS)
     alpha: tuple[float, float] = (0.5, 0.5)
 
     def __post_init__(self) -> None:
@@ -129,6 +144,17 @@ class WalkingStep:
     com_ref: np.ndarray
     support_agrees: bool
     time: float
+
+
+def servo_gains(options: NaoModelOptions) -> tuple[np.ndarray, np.ndarray]:
+    """Position gains and joint damping (26,) of the servos, ``JOINT_NAMES`` order."""
+    kp = {"leg": options.leg_kp, "arm": options.arm_kp, "head": options.head_kp,
+          "hand": options.hand_kp}  # fmt: skip
+    groups = [joint_group(n) for n in JOINT_NAMES]
+    gains = np.array([kp[g] for g in groups])
+    gains[COUPLED_INDEX] = 0.0  # driven through the coupling by LHipYawPitch's servo
+    damping = np.array([options.leg_damping if g == "leg" else options.arm_damping for g in groups])
+    return gains, damping
 
 
 def joints_from_observation(joint_pos: np.ndarray) -> np.ndarray:
@@ -180,6 +206,13 @@ class WalkingController:
                 mask[1:13] = False  # legs are action indices 2..12 (after the two head joints)
                 mask[:2] = True
             self._pid = JointPid(N_JOINTS - 1, self.options.pid, mask)
+        self._compliance: ComplianceCompensation | None = None
+        if self.options.compliance is not None:
+            kp, damping = servo_gains(self.options.servo)
+            self._compliance = ComplianceCompensation(
+                self.model, kp, damping, (COUPLED_INDEX, 2), self.options.compliance
+            )
+        self._qdot_prev = np.zeros(self.model.nv)
         self.time = 0.0
         self._tick = 0
 
@@ -272,6 +305,25 @@ class WalkingController:
         self._zmp = self.timeline.zmp_reference(self.time, count, dt)
         return plan
 
+    def command_from_odometry(self, pose: np.ndarray, estimate: BaseEstimate) -> np.ndarray:
+        """Map an odometry-frame pose ``(x, y, yaw)`` into the commanded (planning) frame.
+
+        The commanded configuration is integrated open loop; the estimate says where the robot
+        really is (up to odometry drift). The planar transform between the two torso poses moves a
+        goal given in odometry into the frame in which footprints are planned.
+        """
+        cmd = self.commanded_torso()
+        est = estimate.torso_planar
+        dyaw = cmd[2] - est[2]
+        c, s = np.cos(dyaw), np.sin(dyaw)
+        d = np.asarray(pose, dtype=float)[:2] - est[:2]
+        return np.array([cmd[0] + c * d[0] - s * d[1], cmd[1] + s * d[0] + c * d[1], pose[2] + dyaw])
+
+    def commanded_torso(self) -> np.ndarray:
+        """Planar ``(x, y, yaw)`` of the commanded torso (planning frame)."""
+        quat = pin.Quaternion(self.q_cmd[6], *self.q_cmd[3:6])
+        return np.array([self.q_cmd[0], self.q_cmd[1], pin.rpy.matrixToRpy(quat.toRotationMatrix())[2]])
+
     def _current_feet(self) -> tuple[np.ndarray, np.ndarray]:
         g = self.timeline.state(self.time)
         return np.array([g.left[0], g.left[1], g.left[3]]), np.array([g.right[0], g.right[1], g.right[3]])
@@ -342,6 +394,11 @@ class WalkingController:
         action = self.q_cmd[7:][_ACTUATED].copy()
         if self._pid is not None:
             action = self._pid.step(action, obs["joint_pos"])
+        if self._compliance is not None:
+            accel = (res.qdot - self._qdot_prev) / dt
+            share = self._left_share(gait)
+            action += self._compliance.offsets(self.q_cmd, res.qdot, accel, share)[_ACTUATED]
+        self._qdot_prev = res.qdot
         if o.balance is not None:
             action += self._balance(obs, gait.support)
         agrees = self._agrees(gait.support, est.contact)
@@ -383,6 +440,17 @@ class WalkingController:
             offset[_IDX[s + "AnkleRoll"]] += d_roll
             offset[_IDX[s + "HipRoll"]] += d_hip
         return offset[_ACTUATED]
+
+    @staticmethod
+    def _left_share(gait: GaitState) -> float:
+        """Planned share of the weight on the left sole (the ZMP between the soles)."""
+        if gait.support != "double":
+            return 1.0 if gait.support == LEFT else 0.0
+        axis = gait.left[:2] - gait.right[:2]
+        n2 = float(axis @ axis)
+        if n2 < 1e-9:
+            return 0.5
+        return float(np.clip((gait.zmp - gait.right[:2]) @ axis / n2, 0.0, 1.0))
 
     @staticmethod
     def _agrees(support: str, contact: tuple[bool, bool]) -> bool:
