@@ -1,0 +1,780 @@
+"""Lattice ARA* planner for the robot-table-robot system (Sec. 2, 5.2 of the paper).
+
+Search direction: forward, from the start state towards the goal, with the 2-D Dijkstra grid seeded
+at the goal (see :mod:`baseline.planning.heuristic`). The grid depends only on the costmap and the
+goal, so it is cached and reused by every replan towards the same goal on the same map.
+
+Edge cost (Eq. 4): ``g(s, s') * max cell cost over the cells swept by the whole footprint``, with
+``g`` of Eq. 3 (primitive time with its difficulty factor) and the cell costs of Eq. 5; an edge
+touching a lethal cell, or leaving the map, does not exist.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+import numpy as np
+from scipy import ndimage
+
+from baseline.planning import _kernel as kern
+from baseline.planning.costmap import Costmap
+from baseline.planning.errors import (
+    GoalInCollision,
+    InvalidOptions,
+    OutOfMap,
+    StartInCollision,
+)
+from baseline.planning.footprint import FootprintOptions, config_from_pair_pose
+from baseline.planning.heuristic import OCTILE_OVER_EUCLID, grid_dijkstra
+from baseline.planning.lattice import LatticeOptions, PrimitiveTable, build_primitive_table
+from baseline.planning.replanning import ReplanResult, first_collision
+from baseline.planning.search import SearchIteration
+from baseline.planning.trajectory import (
+    DiscreteState,
+    Trajectory,
+    TrajectoryOptions,
+    concatenate,
+    time_path,
+)
+
+
+class PlanStatus(str, Enum):
+    """Outcome of :meth:`LatticePlanner.plan`.
+
+    FOUND: a path was found (``epsilon`` tells how close to optimal it is proven to be).
+    NO_PATH: the reachable lattice holds no goal state.
+    TIMEOUT: the time limit passed before a first solution.
+    """
+
+    FOUND = "found"
+    NO_PATH = "no_path"
+    TIMEOUT = "timeout"
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """Options of :class:`LatticePlanner`.
+
+    Attributes:
+        lattice: discretisation, primitives and Eq. 3 speeds.
+        footprint: system dimensions.
+        trajectory: speed limits used to time the returned path.
+        initial_epsilon: epsilon of the first ARA* iteration (>= 1).
+        epsilon_step: decrease of epsilon between iterations (> 0).
+        time_limit: wall-clock budget of a plan, heuristic excluded [s].
+        goal_tolerance: largest offset of robot 1's cell from the goal's, per axis [m]; heading
+            and relative angles must match exactly.
+        expansions_per_check: expansions between two checks of the clock.
+        heuristic_clearance_margin: the heuristic weighs a cell with the largest cell cost
+            within ``pelvis_clearance - margin`` of it [m] (see ``heuristic``).
+    """
+
+    lattice: LatticeOptions = field(default_factory=LatticeOptions)
+    footprint: FootprintOptions = field(default_factory=FootprintOptions)
+    trajectory: TrajectoryOptions = field(default_factory=TrajectoryOptions)
+    initial_epsilon: float = 3.0
+    epsilon_step: float = 0.5
+    time_limit: float = 5.0
+    goal_tolerance: float = 0.05
+    expansions_per_check: int = 2000
+    heuristic_clearance_margin: float = 0.06
+
+    def __post_init__(self) -> None:
+        if not self.initial_epsilon >= 1.0:
+            raise InvalidOptions(f"initial_epsilon must be >= 1, got {self.initial_epsilon}")
+        if not self.epsilon_step > 0.0:
+            raise InvalidOptions(f"epsilon_step must be > 0, got {self.epsilon_step}")
+        if not self.time_limit > 0.0:
+            raise InvalidOptions(f"time_limit must be > 0, got {self.time_limit}")
+        if self.goal_tolerance < 0.0 or self.heuristic_clearance_margin < 0.0:
+            raise InvalidOptions("goal_tolerance and heuristic_clearance_margin must be >= 0")
+        if self.expansions_per_check < 1:
+            raise InvalidOptions("expansions_per_check must be >= 1")
+
+
+@dataclass(frozen=True)
+class IterationStats:
+    """Statistics of one ARA* iteration.
+
+    Attributes:
+        epsilon: heuristic inflation of the iteration.
+        bound: proven suboptimality bound of the solution after it (<= epsilon).
+        cost: cost of the solution after it [s].
+        expansions: expansions during the iteration.
+        total_expansions: expansions since the start of the plan.
+        time: search time at the end of the iteration, heuristic excluded [s].
+    """
+
+    epsilon: float
+    bound: float
+    cost: float
+    expansions: int
+    total_expansions: int
+    time: float
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    """Result of a plan.
+
+    Attributes:
+        status: FOUND, NO_PATH or TIMEOUT.
+        path: lattice states from start to goal (empty unless FOUND).
+        primitives: primitive indices between consecutive states.
+        labels: primitive labels between consecutive states.
+        cost: path cost of Eq. 4 [s] (``inf`` unless FOUND).
+        epsilon: proven suboptimality bound of the path (1 means optimal; ``inf`` unless FOUND).
+        iterations: per-iteration statistics.
+        expansions: total expansions.
+        states_created: lattice states created.
+        search_time: search time, heuristic excluded [s].
+        heuristic_time: time spent computing the Dijkstra grid (0 when reused) [s].
+        heuristic_reused: whether the grid came from the cache.
+        start: the start lattice state.
+        goal: the goal lattice state.
+        trajectory: the timed trajectory (None unless FOUND).
+    """
+
+    status: PlanStatus
+    path: tuple[DiscreteState, ...]
+    primitives: tuple[int, ...]
+    labels: tuple[str, ...]
+    cost: float
+    epsilon: float
+    iterations: tuple[IterationStats, ...]
+    expansions: int
+    states_created: int
+    search_time: float
+    heuristic_time: float
+    heuristic_reused: bool
+    start: DiscreteState
+    goal: DiscreteState
+    trajectory: Trajectory | None
+
+    @property
+    def found(self) -> bool:
+        """Whether a path was found."""
+        return self.status is PlanStatus.FOUND
+
+    @property
+    def optimal(self) -> bool:
+        """Whether the path is proven optimal on the lattice (epsilon = 1)."""
+        return self.found and self.epsilon <= 1.0 + 1e-12
+
+    @property
+    def first_solution_time(self) -> float:
+        """Search time to the first solution [s] (``nan`` if none)."""
+        return self.iterations[0].time if self.iterations else float("nan")
+
+    @property
+    def first_solution_expansions(self) -> int:
+        """Expansions to the first solution (``-1`` if none)."""
+        return self.iterations[0].total_expansions if self.iterations else -1
+
+    @property
+    def optimal_time(self) -> float:
+        """Search time until epsilon = 1 [s] (``nan`` if not reached)."""
+        for it in self.iterations:
+            if it.bound <= 1.0 + 1e-12:
+                return it.time
+        return float("nan")
+
+
+PoseLike = Any
+"""A pair pose: ``(x, y, yaw)`` or an object with ``x``, ``y``, ``theta`` (table centre)."""
+
+
+def _pose_tuple(pose: PoseLike) -> tuple[float, float, float]:
+    if hasattr(pose, "theta"):
+        return float(pose.x), float(pose.y), float(pose.theta)
+    x, y, yaw = pose
+    return float(x), float(y), float(yaw)
+
+
+class _SearchArrays:
+    """Growable arrays of one search (ids are dense, ``0 .. n - 1``)."""
+
+    def __init__(self, n_slots: int, capacity: int = 1 << 14) -> None:
+        self.n_slots = n_slots
+        self.skey = np.full(capacity, -1, dtype=np.int64)
+        self.sg = np.full(capacity, np.inf)
+        self.sh = np.zeros(capacity)
+        self.sparent = np.full(capacity, -1, dtype=np.int64)
+        self.sslot = np.full(capacity, -1, dtype=np.int64)
+        self.sflag = np.zeros(capacity, dtype=np.uint8)
+        self.sfp = np.full(capacity, -1.0)
+        self.sc_id = np.full(capacity * n_slots, -2, dtype=np.int64)
+        self.sc_cost = np.zeros(capacity * n_slots)
+        self.ht_keys = np.full(4 * capacity, -1, dtype=np.int64)
+        self.ht_vals = np.full(4 * capacity, -1, dtype=np.int64)
+        self.hf = np.zeros(2 * capacity)
+        self.hh = np.zeros(2 * capacity)
+        self.hid = np.zeros(2 * capacity, dtype=np.int64)
+        self.counters = np.zeros(4, dtype=np.int64)
+        self.counters[kern.GOAL_ID] = -1
+        self.best_g = np.array([np.inf])
+
+    def grow(self) -> None:
+        n = int(self.counters[kern.N_STATES])
+        cap = self.skey.size
+        if n + self.n_slots > cap:
+            self._grow_states(2 * cap)
+        if 2 * (n + self.n_slots) > self.ht_keys.size:
+            self.ht_keys = np.full(2 * self.ht_keys.size, -1, dtype=np.int64)
+            self.ht_vals = np.full(self.ht_keys.size, -1, dtype=np.int64)
+            kern.rehash(self.ht_keys, self.ht_vals, self.skey, n)
+        if int(self.counters[kern.HEAP_SIZE]) + self.n_slots > self.hf.size or self.hf.size < cap:
+            self.ensure_heap(2 * max(self.hf.size, cap))
+
+    def ensure_heap(self, size: int) -> None:
+        if size <= self.hf.size:
+            return
+        extra = size - self.hf.size
+        self.hf = np.concatenate([self.hf, np.zeros(extra)])
+        self.hh = np.concatenate([self.hh, np.zeros(extra)])
+        self.hid = np.concatenate([self.hid, np.zeros(extra, dtype=np.int64)])
+
+    def _grow_states(self, cap: int) -> None:
+        extra = cap - self.skey.size
+
+        def ext(a: np.ndarray, fill: float, per: int = 1) -> np.ndarray:
+            return np.concatenate([a, np.full(extra * per, fill, dtype=a.dtype)])
+
+        self.skey = ext(self.skey, -1)
+        self.sg = ext(self.sg, np.inf)
+        self.sh = ext(self.sh, 0.0)
+        self.sparent = ext(self.sparent, -1)
+        self.sslot = ext(self.sslot, -1)
+        self.sflag = ext(self.sflag, 0)
+        self.sfp = ext(self.sfp, -1.0)
+        self.sc_id = ext(self.sc_id, -2, self.n_slots)
+        self.sc_cost = ext(self.sc_cost, 0.0, self.n_slots)
+
+
+@dataclass(frozen=True, eq=False)
+class _Heuristic:
+    grid: np.ndarray
+    goal_mask: np.ndarray
+
+
+class LatticePlanner:
+    """ARA* over the 5-D lattice of Eq. 2 on a costmap.
+
+    Args:
+        costmap: the costmap; its resolution must equal ``options.lattice.resolution``.
+        options: planner options.
+
+    Raises:
+        InvalidOptions: if the resolutions differ.
+    """
+
+    def __init__(self, costmap: Costmap, options: PlannerOptions | None = None) -> None:
+        self.options = options if options is not None else PlannerOptions()
+        self.table: PrimitiveTable = build_primitive_table(self.options.lattice, self.options.footprint)
+        self._pad = self.table.max_reach + 2
+        self._c_add, self._c_max = _heading_costs(self.table)
+        self.set_costmap(costmap)
+
+    # ----------------------------------------------------------------------------------- map
+    def set_costmap(self, costmap: Costmap) -> None:
+        """Replace the costmap (drops the cached heuristics if its content changed)."""
+        lat = self.options.lattice
+        if abs(costmap.resolution - lat.resolution) > 1e-9 * lat.resolution:
+            raise InvalidOptions(
+                f"costmap resolution {costmap.resolution} m differs from the "
+                f"lattice resolution {lat.resolution} m"
+            )
+        if getattr(self, "costmap", None) is not None and self.costmap.digest == costmap.digest:
+            self.costmap = costmap
+            return
+        self.costmap = costmap
+        pad = self._pad
+        ny, nx = costmap.shape
+        self._width = nx + 2 * pad
+        self._height = ny + 2 * pad
+        cost = np.full((self._height, self._width), np.inf)
+        cost[pad : pad + ny, pad : pad + nx] = costmap.cost
+        self._cost = cost.ravel()
+        inside = np.zeros((self._height, self._width), dtype=bool)
+        inside[pad : pad + ny, pad : pad + nx] = True
+        self._inside = inside.ravel()
+        w = self._width
+        self._sw_off = self.table.swept[:, 1] * w + self.table.swept[:, 0]
+        self._fp_off = self.table.fp[:, 1] * w + self.table.fp[:, 0]
+        radius = max(self.options.footprint.pelvis_clearance - self.options.heuristic_clearance_margin, 0.0)
+        n = int(np.floor(radius / costmap.resolution))
+        yy, xx = np.mgrid[-n : n + 1, -n : n + 1]
+        disc = (np.hypot(xx, yy) * costmap.resolution) <= radius + 1e-9
+        self._weights = ndimage.maximum_filter(cost, footprint=disc, mode="constant", cval=np.inf)
+        self._heuristics: dict[tuple[int, int], _Heuristic] = {}
+
+    def _cell(self, col: int, row: int) -> int:
+        return (row + self._pad) * self._width + col + self._pad
+
+    def _key(self, s: DiscreteState) -> int:
+        lat = self.options.lattice
+        ab = lat.joint_combo(s.rel_ob, s.rel_r2)
+        return (self._cell(s.col, s.row) * lat.num_headings + s.heading) * lat.num_joint_combos + ab
+
+    def _decode(self, key: int) -> DiscreteState:
+        lat = self.options.lattice
+        ab = key % lat.num_joint_combos
+        rest = key // lat.num_joint_combos
+        k = rest % lat.num_headings
+        cell = rest // lat.num_headings
+        row, col = divmod(cell, self._width)
+        a, b = lat.joint_pair(ab)
+        return DiscreteState(int(col - self._pad), int(row - self._pad), int(k), int(a), int(b))
+
+    # ------------------------------------------------------------------------------- states
+    def lattice_state(self, pose: PoseLike | DiscreteState) -> DiscreteState:
+        """The lattice state nearest to a pair pose (nominal relative angles).
+
+        Args:
+            pose: table-centre pose ``(x [m], y [m], yaw [rad])`` or a lattice state.
+
+        Returns:
+            The lattice state (robot 1's pelvis snapped to its cell, the yaw to a heading).
+        """
+        if isinstance(pose, DiscreteState):
+            return pose
+        lat = self.options.lattice
+        cfg = config_from_pair_pose(_pose_tuple(pose), self.options.footprint)
+        col, row = self.costmap.world_to_cell(cfg[0], cfg[1])
+        k = int(round(cfg[2] / lat.heading_step)) % lat.num_headings
+        return DiscreteState(col, row, k, 0, 0)
+
+    def footprint_cost(self, state: DiscreteState) -> float:
+        """Largest cell cost under a state's footprint (``inf`` if it touches a lethal cell).
+
+        Raises:
+            OutOfMap: if part of the footprint lies outside the map.
+        """
+        self._check_state(state, OutOfMap)
+        lat = self.options.lattice
+        ab = lat.joint_combo(state.rel_ob, state.rel_r2)
+        c = self.table.combo(state.heading, ab)
+        cells = (
+            self._cell(state.col, state.row) + self._fp_off[self.table.fp_ptr[c] : self.table.fp_ptr[c + 1]]
+        )
+        if not self._inside[cells].all():
+            raise OutOfMap(f"the footprint of {state} leaves the map")
+        return float(self._cost[cells].max())
+
+    def _check_state(self, s: DiscreteState, err: type[Exception]) -> None:
+        lat = self.options.lattice
+        ny, nx = self.costmap.shape
+        if not (0 <= s.col < nx and 0 <= s.row < ny):
+            raise OutOfMap(f"robot 1's cell ({s.col}, {s.row}) is outside the {nx} x {ny} map")
+        if not (
+            0 <= s.heading < lat.num_headings
+            and abs(s.rel_ob) <= lat.joint_limit_steps
+            and abs(s.rel_r2) <= lat.joint_limit_steps
+        ):
+            raise err(f"{s} is not a lattice state of these options")
+
+    def _validate(self, s: DiscreteState, what: str, err: type[Exception]) -> None:
+        self._check_state(s, err)
+        try:
+            cost = self.footprint_cost(s)
+        except OutOfMap as exc:
+            raise OutOfMap(f"{what}: {exc}") from None
+        if not np.isfinite(cost):
+            raise err(f"{what} {s}: the footprint touches an obstacle (lethal cell)")
+
+    # --------------------------------------------------------------------------- heuristic
+    def _heuristic(self, goal: DiscreteState) -> tuple[_Heuristic, float, bool]:
+        key = (goal.col, goal.row)
+        if key in self._heuristics:
+            return self._heuristics[key], 0.0, True
+        t0 = time.perf_counter()
+        tol = int(np.floor(self.options.goal_tolerance / self.costmap.resolution + 1e-9))
+        pad = self._pad
+        ny, nx = self.costmap.shape
+        mask = np.zeros((self._height, self._width), dtype=bool)
+        r0, r1 = max(goal.row - tol, 0), min(goal.row + tol, ny - 1)
+        c0, c1 = max(goal.col - tol, 0), min(goal.col + tol, nx - 1)
+        mask[r0 + pad : r1 + pad + 1, c0 + pad : c1 + pad + 1] = True
+        weights = self._weights.copy()
+        weights[mask & ~np.isfinite(weights)] = 1.0
+        sources = np.flatnonzero(mask).astype(np.int64)
+        dist = grid_dijkstra(weights, sources, self.costmap.resolution)
+        lat = self.options.lattice
+        min_df = min(lat.difficulty.__dict__.values())
+        grid = (dist * (min_df / (lat.v1_max * OCTILE_OVER_EUCLID))).ravel()
+        heur = _Heuristic(grid=grid, goal_mask=mask.ravel())
+        if len(self._heuristics) >= 4:
+            self._heuristics.pop(next(iter(self._heuristics)))
+        self._heuristics[key] = heur
+        return heur, time.perf_counter() - t0, False
+
+    # -------------------------------------------------------------------------------- plan
+    def plan(self, start: PoseLike | DiscreteState, goal: PoseLike | DiscreteState) -> PlanResult:
+        """Plan from a start to a goal.
+
+        Args:
+            start: table-centre pose ``(x [m], y [m], yaw [rad])`` (or ``Pose2D``) or a lattice
+                state (e.g. one ahead on the current trajectory, for replanning).
+            goal: table-centre pose or lattice state.
+
+        Returns:
+            The typed result; NO_PATH and TIMEOUT are results, not exceptions.
+
+        Raises:
+            OutOfMap: if the start or goal footprint leaves the map.
+            StartInCollision: if the start footprint touches an obstacle.
+            GoalInCollision: if the goal footprint touches an obstacle.
+        """
+        s0 = self.lattice_state(start)
+        sg = self.lattice_state(goal)
+        self._validate(s0, "start", StartInCollision)
+        self._validate(sg, "goal", GoalInCollision)
+        heur, h_time, reused = self._heuristic(sg)
+        return self._search(s0, sg, heur, h_time, reused)
+
+    def _search(
+        self, s0: DiscreteState, goal: DiscreteState, heur: _Heuristic, h_time: float, reused: bool
+    ) -> PlanResult:
+        opts = self.options
+        lat = opts.lattice
+        tab = self.table
+        arr = _SearchArrays(tab.max_slots)
+        goal_ab = lat.joint_combo(goal.rel_ob, goal.rel_r2)
+        start_key = self._key(s0)
+        start_cell = self._cell(s0.col, s0.row)
+        h0 = float(
+            kern.heuristic_value(
+                heur.grid[start_cell], s0.heading, goal.heading, lat.num_headings, self._c_add, self._c_max
+            )
+        )
+        iterations: list[IterationStats] = []
+        t0 = time.perf_counter()
+
+        def finish(status: PlanStatus) -> PlanResult:
+            return self._result(status, arr, iterations, time.perf_counter() - t0, h_time, reused, s0, goal)
+
+        if not np.isfinite(h0):
+            return finish(PlanStatus.NO_PATH)
+        sid = kern.get_state(
+            start_key,
+            h0,
+            arr.skey,
+            arr.sg,
+            arr.sh,
+            arr.sparent,
+            arr.sslot,
+            arr.sflag,
+            arr.sfp,
+            arr.sc_id,
+            arr.n_slots,
+            arr.ht_keys,
+            arr.ht_vals,
+            arr.counters,
+        )
+        arr.sg[sid] = 0.0
+        if (
+            heur.goal_mask[start_cell]
+            and s0.heading == goal.heading
+            and lat.joint_combo(s0.rel_ob, s0.rel_r2) == goal_ab
+        ):
+            arr.best_g[0] = 0.0
+            arr.counters[kern.GOAL_ID] = sid
+        schedule = _schedule(opts.initial_epsilon, opts.epsilon_step)
+        for it, eps in enumerate(schedule):
+            if it == 0:
+                arr.sflag[sid] = kern.OPEN
+                kern._heap_push(arr.hf, arr.hh, arr.hid, arr.counters, eps * h0, h0, sid)
+            else:
+                arr.ensure_heap(int(arr.counters[kern.N_STATES]) + tab.max_slots)
+                kern.reopen(eps, arr.sg, arr.sh, arr.sflag, arr.hf, arr.hh, arr.hid, arr.counters)
+            exp0 = int(arr.counters[kern.EXPANSIONS])
+            while True:
+                code = kern.improve_path(
+                    eps,
+                    opts.expansions_per_check,
+                    self._cost,
+                    self._width,
+                    heur.goal_mask,
+                    goal.heading,
+                    goal_ab,
+                    heur.grid,
+                    self._c_add,
+                    self._c_max,
+                    lat.num_headings,
+                    lat.num_joint_combos,
+                    tab.comb_ptr,
+                    tab.di,
+                    tab.dj,
+                    tab.nk,
+                    tab.nab,
+                    tab.cost,
+                    tab.swept_ptr,
+                    self._sw_off,
+                    tab.fp_ptr,
+                    self._fp_off,
+                    arr.n_slots,
+                    arr.skey,
+                    arr.sg,
+                    arr.sh,
+                    arr.sparent,
+                    arr.sslot,
+                    arr.sflag,
+                    arr.sfp,
+                    arr.sc_id,
+                    arr.sc_cost,
+                    arr.ht_keys,
+                    arr.ht_vals,
+                    arr.hf,
+                    arr.hh,
+                    arr.hid,
+                    arr.counters,
+                    arr.best_g,
+                )
+                if code == kern.DONE:
+                    break
+                if code == kern.GROW:
+                    arr.grow()
+                    continue
+                if time.perf_counter() - t0 > opts.time_limit:
+                    # ARA* publishes a solution only when an iteration completes.
+                    return finish(PlanStatus.FOUND if iterations else PlanStatus.TIMEOUT)
+            if arr.counters[kern.GOAL_ID] < 0:
+                return finish(PlanStatus.NO_PATH)
+            lower = kern.open_lower_bound(arr.sg, arr.sh, arr.sflag, arr.counters)
+            best = float(arr.best_g[0])
+            bound = eps if lower <= 0.0 else max(1.0, min(eps, best / lower))
+            total = int(arr.counters[kern.EXPANSIONS])
+            iterations.append(IterationStats(eps, bound, best, total - exp0, total, time.perf_counter() - t0))
+            if bound <= 1.0 + 1e-12:
+                break
+        return finish(PlanStatus.FOUND)
+
+    def _result(
+        self,
+        status: PlanStatus,
+        arr: _SearchArrays,
+        iterations: list[IterationStats],
+        elapsed: float,
+        h_time: float,
+        reused: bool,
+        s0: DiscreteState,
+        goal: DiscreteState,
+    ) -> PlanResult:
+        path: list[DiscreteState] = []
+        prims: list[int] = []
+        cost = float("inf")
+        eps = float("inf")
+        traj = None
+        gid = int(arr.counters[kern.GOAL_ID])
+        if status is PlanStatus.FOUND and gid >= 0:
+            eps = iterations[-1].bound
+            node = gid
+            lat = self.options.lattice
+            cost = 0.0
+            while node >= 0:
+                state = self._decode(int(arr.skey[node]))
+                path.append(state)
+                parent = int(arr.sparent[node])
+                if parent >= 0:
+                    # The back-pointer path costs at most g(goal): sum its actual edges.
+                    cost += float(arr.sc_cost[parent * arr.n_slots + arr.sslot[node]])
+                    ps = self._decode(int(arr.skey[parent]))
+                    c = self.table.combo(ps.heading, lat.joint_combo(ps.rel_ob, ps.rel_r2))
+                    prims.append(int(self.table.comb_ptr[c] + arr.sslot[node]))
+                node = parent
+            path.reverse()
+            prims.reverse()
+            traj = time_path(path, prims, self.table, self.costmap.origin, self.options.trajectory)
+        elif status is PlanStatus.FOUND:
+            status = PlanStatus.TIMEOUT
+        return PlanResult(
+            status=status,
+            path=tuple(path),
+            primitives=tuple(prims),
+            labels=tuple(self.table.labels[self.table.label[p]] for p in prims),
+            cost=cost,
+            epsilon=eps,
+            iterations=tuple(iterations),
+            expansions=int(arr.counters[kern.EXPANSIONS]),
+            states_created=int(arr.counters[kern.N_STATES]),
+            search_time=elapsed,
+            heuristic_time=h_time,
+            heuristic_reused=reused,
+            start=s0,
+            goal=goal,
+            trajectory=traj,
+        )
+
+    # ----------------------------------------------------------------------------- edges
+    def successors(self, state: DiscreteState) -> list[tuple[DiscreteState, float, int]]:
+        """Valid successors of a state with their Eq. 4 edge costs (reference implementation).
+
+        Args:
+            state: a lattice state inside the map.
+
+        Returns:
+            ``(successor, cost [s], primitive index)`` for every collision-free primitive.
+        """
+        lat = self.options.lattice
+        ab = lat.joint_combo(state.rel_ob, state.rel_r2)
+        c = self.table.combo(state.heading, ab)
+        cell = self._cell(state.col, state.row)
+        fp = self._cost[cell + self._fp_off[self.table.fp_ptr[c] : self.table.fp_ptr[c + 1]]]
+        base = float(fp.max()) if fp.size else 0.0
+        out = []
+        for p in range(int(self.table.comb_ptr[c]), int(self.table.comb_ptr[c + 1])):
+            sw = self._cost[cell + self._sw_off[self.table.swept_ptr[p] : self.table.swept_ptr[p + 1]]]
+            m = max(base, float(sw.max()) if sw.size else 0.0)
+            if not np.isfinite(m):
+                continue
+            a, b = lat.joint_pair(int(self.table.nab[p]))
+            succ = DiscreteState(
+                state.col + int(self.table.di[p]),
+                state.row + int(self.table.dj[p]),
+                int(self.table.nk[p]),
+                a,
+                b,
+            )
+            out.append((succ, float(self.table.cost[p]) * m, p))
+        return out
+
+    # ---------------------------------------------------------------------------- replan
+    def replan(
+        self,
+        trajectory: Trajectory,
+        index: int,
+        goal: PoseLike | DiscreteState,
+        costmap: Costmap | None = None,
+    ) -> ReplanResult:
+        """Replan from the lattice state at (or first after) a trajectory sample (Sec. 5.2).
+
+        The samples before that state are kept unchanged (the walking stage passes the index
+        after the footsteps it keeps); the new path is spliced after them. The goal's Dijkstra
+        grid is reused when the map and the goal are unchanged.
+
+        Args:
+            trajectory: the trajectory being executed (from this planner).
+            index: first sample that may change.
+            goal: the goal (pair pose or lattice state).
+            costmap: the updated costmap, if it changed.
+
+        Returns:
+            The plan, the spliced trajectory and its first collision from ``index`` on, if any.
+
+        Raises:
+            InvalidOptions: if ``index`` is beyond the trajectory.
+        """
+        if costmap is not None:
+            self.set_costmap(costmap)
+        wp = trajectory.waypoint_indices
+        if not 0 <= index <= int(wp[-1]):
+            raise InvalidOptions(f"index {index} is outside the trajectory (0..{int(wp[-1])})")
+        m = int(np.searchsorted(wp, index))
+        splice = int(wp[m])
+        start = trajectory.lattice_states[m]
+        goal_state = self.lattice_state(goal)
+        self._validate(goal_state, "goal", GoalInCollision)
+        self._check_state(start, StartInCollision)
+        heur, h_time, reused = self._heuristic(goal_state)
+        if not np.isfinite(self.footprint_cost(start)):
+            result = self._result(
+                PlanStatus.NO_PATH,
+                _SearchArrays(self.table.max_slots),
+                [],
+                0.0,
+                h_time,
+                reused,
+                start,
+                goal_state,
+            )
+        else:
+            result = self._search(start, goal_state, heur, h_time, reused)
+        if result.trajectory is None:
+            return ReplanResult(result, None, splice, None)
+        suffix = time_path(
+            list(result.path),
+            list(result.primitives),
+            self.table,
+            self.costmap.origin,
+            self.options.trajectory,
+            t0=float(trajectory.times[splice]),
+        )
+        spliced = concatenate(trajectory, splice, suffix)
+        collision = first_collision(spliced, self.costmap, self.options.footprint, index)
+        return ReplanResult(result, spliced, splice, collision)
+
+    def heuristic_value(self, state: DiscreteState, goal: DiscreteState) -> float:
+        """The heuristic of a state towards a goal [s] (computes or reuses the grid)."""
+        heur, _, _ = self._heuristic(goal)
+        return float(
+            kern.heuristic_value(
+                heur.grid[self._cell(state.col, state.row)],
+                state.heading,
+                goal.heading,
+                self.options.lattice.num_headings,
+                self._c_add,
+                self._c_max,
+            )
+        )
+
+    def is_goal(self, state: DiscreteState, goal: DiscreteState) -> bool:
+        """Whether a state satisfies the goal (tolerance on robot 1's cell, exact angles)."""
+        heur, _, _ = self._heuristic(goal)
+        return bool(
+            heur.goal_mask[self._cell(state.col, state.row)]
+            and state.heading == goal.heading
+            and state.rel_ob == goal.rel_ob
+            and state.rel_r2 == goal.rel_r2
+        )
+
+
+def _heading_costs(table: PrimitiveTable) -> tuple[float, float]:
+    """Per-heading-step lower bounds of the heading term of the heuristic [s].
+
+    Only rotations change robot 1's heading, by one step each. ``c_max`` is the cheapest rotation;
+    ``c_add`` is the cheapest rotation once the grid term's share (robot 1's travel at the grid
+    scale) is taken off, so that ``grid + dk * c_add`` stays consistent.
+    """
+    lat = table.options
+    k = np.arange(table.num_primitives)
+    c = np.searchsorted(table.comb_ptr, k, side="right") - 1
+    heading = c // lat.num_joint_combos
+    turns = table.nk != heading
+    if not turns.any():
+        return 0.0, 0.0
+    min_df = min(lat.difficulty.__dict__.values())
+    travel = np.hypot(table.di, table.dj) * lat.resolution * min_df / lat.v1_max
+    c_max = float(table.cost[turns].min())
+    c_add = float(max((table.cost[turns] - travel[turns]).min(), 0.0))
+    return c_add * (1.0 - 1e-9), c_max * (1.0 - 1e-9)
+
+
+def _schedule(initial: float, step: float) -> list[float]:
+    eps, out = initial, []
+    while eps > 1.0 + 1e-12:
+        out.append(eps)
+        eps -= step
+    out.append(1.0)
+    return out
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernels, so that timings exclude compilation."""
+    occ = np.zeros((80, 80), dtype=bool)
+    cm = Costmap(occ, LatticeOptions().resolution)
+    LatticePlanner(cm).plan((0.8, 1.0, 0.0), (1.2, 1.0, 0.0))
+
+
+__all__: Sequence[str] = (
+    "LatticePlanner",
+    "PlanResult",
+    "PlanStatus",
+    "PlannerOptions",
+    "IterationStats",
+    "SearchIteration",
+    "warm_up",
+)

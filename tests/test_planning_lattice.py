@@ -1,0 +1,308 @@
+"""Lattice ARA* planner: optimality against exhaustive Dijkstra, bounds, collisions, errors."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from baseline.planning import (
+    Costmap,
+    GoalInCollision,
+    InflationOptions,
+    InvalidOptions,
+    LatticeOptions,
+    LatticePlanner,
+    OutOfMap,
+    PlannerOptions,
+    PlanningError,
+    PlanStatus,
+    StartInCollision,
+    TrajectoryOptions,
+    build_primitive_table,
+    dijkstra,
+    first_collision,
+    plot_plan,
+)
+from baseline.planning.footprint import FootprintOptions, system_poses
+from baseline.planning.replanning import footprint_cells
+from baseline.planning.search import SearchStatus
+from baseline.planning.trajectory import DiscreteState, state_config
+
+COARSE = LatticeOptions(resolution=0.05, num_headings=8, joint_limit_steps=1, step_length=0.15)
+
+
+def coarse_options(**kw):
+    return PlannerOptions(lattice=COARSE, **kw)
+
+
+def small_map(kind: str) -> Costmap:
+    """3.0 m x 2.4 m rooms at 5 cm with walls; ``kind`` picks the obstacles."""
+    occ = np.zeros((48, 60), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    if kind == "post":
+        occ[21:27, 27:33] = True
+    elif kind == "wall":
+        occ[:, 29:31] = True
+    return Costmap(occ, 0.05, origin=(0.0, 0.0), inflation=InflationOptions(radius=0.1))
+
+
+class LatticeGraph:
+    """The planner's lattice (its reference successor function) as a generic graph."""
+
+    def __init__(self, planner, goal):
+        self.planner = planner
+        self.goal = goal
+
+    def successors(self, node):
+        return [(s, c) for s, c, _ in self.planner.successors(node)]
+
+    def heuristic(self, node):
+        return self.planner.heuristic_value(node, self.goal)
+
+    def is_goal(self, node):
+        return self.planner.is_goal(node, self.goal)
+
+
+QUERIES = {
+    "post": [((0.65, 1.2, 0.0), (2.25, 1.2, 0.0)), ((0.8, 0.6, 0.0), (2.1, 1.7, math.pi / 4))],
+    "empty": [((0.8, 0.6, 0.0), (1.6, 1.3, math.pi / 4))],
+}
+
+
+@pytest.fixture(scope="module")
+def planners():
+    return {k: LatticePlanner(small_map(k), coarse_options()) for k in ("post", "empty", "wall")}
+
+
+@pytest.mark.parametrize("kind,q", [(k, i) for k, qs in QUERIES.items() for i in range(len(qs))])
+def test_eps1_equals_exhaustive_dijkstra_and_bounds(planners, kind, q):
+    planner = planners[kind]
+    start, goal = QUERIES[kind][q]
+    res = planner.plan(start, goal)
+    assert res.status is PlanStatus.FOUND and res.optimal
+    ref = dijkstra(LatticeGraph(planner, res.goal), res.start)
+    assert ref.status is SearchStatus.FOUND
+    assert res.cost == pytest.approx(ref.cost, rel=1e-9)
+    for it in res.iterations:
+        assert it.cost <= it.epsilon * ref.cost * (1 + 1e-9)
+        assert it.cost <= it.bound * ref.cost * (1 + 1e-9)
+    # Admissible heuristic along the optimal path.
+    to_go = ref.cost
+    for state, nxt in zip(ref.path, ref.path[1:], strict=False):
+        assert planner.heuristic_value(state, res.goal) <= to_go + 1e-9
+        to_go -= min(c for s, c, _ in planner.successors(state) if s == nxt)
+
+
+def test_first_solution_within_eps_of_optimum(planners):
+    planner = planners["post"]
+    start, goal = QUERIES["post"][0]
+    opt = planner.plan(start, goal).cost
+    for eps in (1.5, 3.0, 5.0):
+        res = LatticePlanner(planner.costmap, coarse_options(initial_epsilon=eps,
+                                                            epsilon_step=100.0)).plan(start, goal)
+        first = res.iterations[0]
+        assert first.epsilon == eps
+        assert first.cost <= eps * opt * (1 + 1e-9)
+        assert res.cost == pytest.approx(opt)
+
+
+def test_path_edges_match_successors_and_sweep_is_collision_free(planners):
+    planner = planners["post"]
+    res = planner.plan(*QUERIES["post"][0])
+    table = planner.table
+    cm = planner.costmap
+    total = 0.0
+    for s, t, p in zip(res.path, res.path[1:], res.primitives, strict=False):
+        edges = {q: (succ, c) for succ, c, q in planner.successors(s)}
+        assert edges[p][0] == t
+        total += edges[p][1]
+        # Independent check: rasterise the continuous motion densely in map cells.
+        cfgs = table.motion(p, state_config(s, table, cm.origin), np.linspace(0, 1, 60))
+        for cfg in cfgs:
+            cells = footprint_cells(cfg, cm, planner.options.footprint)
+            assert cells.min() >= 0 and (cells[:, 0] < cm.shape[1]).all()
+            assert np.isfinite(cm.cost[cells[:, 1], cells[:, 0]]).all()
+    assert total == pytest.approx(res.cost)
+    assert first_collision(res.trajectory, cm, planner.options.footprint) is None
+
+
+def test_precomputed_sweep_covers_dense_rasterisation():
+    table = build_primitive_table(COARSE, FootprintOptions())
+    origin = (-0.025, -0.025)  # cell (0, 0) centred on the world origin
+    cm = Costmap(np.zeros((2, 2), bool), COARSE.resolution, origin)
+    rng = np.random.default_rng(0)
+    for p in rng.choice(table.num_primitives, 40, replace=False):
+        c = int(np.searchsorted(table.comb_ptr, p, side="right") - 1)
+        k, ab = divmod(c, COARSE.num_joint_combos)
+        a, b = COARSE.joint_pair(ab)
+        start = np.array([0.0, 0.0, k * COARSE.heading_step, a * COARSE.heading_step,
+                          b * COARSE.heading_step])
+        stored = {tuple(x) for x in table.swept_cells(int(p))}
+        for cfg in table.motion(int(p), start, np.linspace(0, 1, 97)):
+            dense = {tuple(x) for x in footprint_cells(cfg, cm, FootprintOptions())}
+            assert dense <= stored
+
+
+def test_primitive_set_has_fig5_classes_and_table1_factors():
+    table = build_primitive_table(LatticeOptions(), FootprintOptions())
+    labels = set(table.labels)
+    for name in ("forward", "backward", "sideways_left", "sideways_right",
+                 "diagonal_forward_left", "diagonal_backward_right", "rotate_r1_ccw",
+                 "rotate_r2_cw", "rotate_object_ccw", "c_turn_ccw", "s_turn_cw"):
+        assert name in labels
+    opts = LatticeOptions()
+    nominal = table.combo(0, opts.nominal_combo)
+    cost = {table.labels[table.label[p]]: table.cost[p]
+            for p in range(table.comb_ptr[nominal], table.comb_ptr[nominal + 1])}
+    step = opts.step_length / opts.v1_max
+    assert cost["forward"] == pytest.approx(step * 1.0)
+    assert cost["backward"] == pytest.approx(step * 3.0)
+    assert cost["sideways_left"] == pytest.approx(step * 2.0)
+    # A rotation about robot 1 is paid by robot 2's travel (Eq. 3, second case), DF 2.
+    p = next(p for p in range(table.comb_ptr[nominal], table.comb_ptr[nominal + 1])
+             if table.labels[table.label[p]] == "rotate_r1_ccw")
+    start = np.zeros(5)
+    end = table.motion(p, start, np.array([1.0]))[0]
+    d2 = np.hypot(*(system_poses(end, table.footprint).robot2[:2]
+                    - system_poses(start, table.footprint).robot2[:2]))
+    assert table.cost[p] == pytest.approx(d2 / opts.v2_max * 2.0)
+    # Headings 90 degrees apart share costs exactly (rotated copies).
+    q = table.combo(opts.num_headings // 4, opts.nominal_combo)
+    np.testing.assert_allclose(table.cost[table.comb_ptr[nominal]:table.comb_ptr[nominal + 1]],
+                               table.cost[table.comb_ptr[q]:table.comb_ptr[q + 1]])
+
+
+def test_costmap_eq5_values_and_adapter():
+    occ = np.zeros((20, 30), bool)
+    occ[10, 15] = True
+    cm = Costmap(occ, 0.025, origin=(1.0, 2.0), inflation=InflationOptions(radius=0.1))
+    assert cm.cost[10, 15] == np.inf
+    assert cm.cost[0, 0] == 1.0
+    zone = cm.cost[np.isfinite(cm.cost) & (cm.cost > 1)]
+    assert zone.min() >= 2 and zone.max() <= 99 and cm.cost[10, 16] == 99
+    band = Costmap(occ, 0.025, inflation=InflationOptions(mode="band", band_cost=7, radius=0.05))
+    assert set(np.unique(band.cost[np.isfinite(band.cost)])) == {1.0, 7.0}
+    grid = SimpleNamespace(occupied=occ, resolution=0.025, origin=(1.0, 2.0))
+    again = Costmap.from_occupancy_grid(grid, InflationOptions(radius=0.1))
+    assert again.digest == cm.digest
+    assert cm.world_to_cell(*cm.cell_centre(4, 7)) == (4, 7)
+    with pytest.raises(InvalidOptions, match="resolution"):
+        Costmap(occ, 0.0)
+    with pytest.raises(InvalidOptions, match="max_cost"):
+        InflationOptions(max_cost=150)
+
+
+def test_envs_maps_adapter():
+    maps = pytest.importorskip("envs.maps")
+    spec = maps.load_map(maps.named_maps()[0])
+    cm = Costmap.from_occupancy_grid(spec.occupancy_grid(0.025))
+    planner = LatticePlanner(cm)
+    s = planner.lattice_state(spec.start)
+    assert np.isfinite(planner.footprint_cost(s))
+
+
+def test_deterministic(planners):
+    planner = planners["post"]
+    a = planner.plan(*QUERIES["post"][1])
+    b = LatticePlanner(planner.costmap, coarse_options()).plan(*QUERIES["post"][1])
+    assert a.path == b.path and a.cost == b.cost and a.primitives == b.primitives
+    assert [it.expansions for it in a.iterations] == [it.expansions for it in b.iterations]
+
+
+def test_clear_errors(planners):
+    planner = planners["post"]
+    with pytest.raises(StartInCollision, match="start") as exc:
+        planner.plan((1.2, 1.0, 0.0), (2.25, 1.2, 0.0))
+    assert isinstance(exc.value, ValueError) and isinstance(exc.value, PlanningError)
+    with pytest.raises(GoalInCollision, match="goal"):
+        planner.plan((0.65, 1.2, 0.0), (1.5, 1.2, math.pi / 2))
+    with pytest.raises(OutOfMap, match="outside"):
+        planner.plan((7.0, 0.45, 0.0), (2.25, 1.2, 0.0))
+    with pytest.raises(OutOfMap, match="leaves the map"):
+        planner.plan((0.65, 1.2, 0.0), (0.1, 1.5, math.pi / 2))
+    with pytest.raises(InvalidOptions, match="resolution"):
+        LatticePlanner(planner.costmap, PlannerOptions())
+    with pytest.raises(InvalidOptions, match="initial_epsilon"):
+        PlannerOptions(initial_epsilon=0.9)
+
+
+def test_no_path_is_a_typed_result(planners):
+    res = planners["wall"].plan((0.6, 1.0, math.pi / 2), (1.8, 1.0, math.pi / 2))
+    assert res.status is PlanStatus.NO_PATH
+    assert res.path == () and res.trajectory is None and not res.found
+    assert math.isinf(res.cost)
+
+
+def test_timeout_is_a_typed_result(planners):
+    opts = coarse_options(time_limit=1e-9, expansions_per_check=1)
+    res = LatticePlanner(planners["post"].costmap, opts).plan(*QUERIES["post"][0])
+    assert res.status is PlanStatus.TIMEOUT and res.path == ()
+
+
+def test_trajectory_respects_speed_limits(planners):
+    planner = LatticePlanner(planners["post"].costmap, coarse_options(
+        trajectory=TrajectoryOptions(v1_max=0.08, v2_max=0.06, omega_max=0.3, dt=0.2)))
+    traj = planner.plan(*QUERIES["post"][1]).trajectory
+    dt = np.diff(traj.times)
+    assert (dt > 0).all()
+    v1 = np.hypot(*np.diff(traj.robot1[:, :2], axis=0).T) / dt
+    v2 = np.hypot(*np.diff(traj.robot2[:, :2], axis=0).T) / dt
+    assert v1.max() <= 0.08 * 1.02 and v2.max() <= 0.06 * 1.02
+    assert traj.states.shape == (len(traj), 5) and len(traj.labels) == len(traj)
+    for m, i in enumerate(traj.waypoint_indices):
+        expect = state_config(traj.lattice_states[m], planner.table, planner.costmap.origin)
+        np.testing.assert_allclose(traj.configs[i], expect, atol=1e-9)
+    assert traj.duration > 0 and traj.table_path_length > 0
+
+
+def test_heuristic_reused_and_replan_splices(planners):
+    cm = planners["empty"].costmap
+    planner = LatticePlanner(cm, coarse_options())
+    start, goal = (0.7, 0.6, 0.0), (1.6, 1.4, 0.0)
+    first = planner.plan(start, goal)
+    assert not first.heuristic_reused
+    traj = first.trajectory
+    # An obstacle appears on the future part of the path.
+    occ = cm.occupied.copy()
+    k = traj.waypoint_indices[len(traj.waypoint_indices) // 2]
+    x, y = traj.table[k, :2]
+    col, row = cm.world_to_cell(x, y)
+    occ[row - 1:row + 2, col - 1:col + 2] = True
+    moved = Costmap(occ, cm.resolution, cm.origin, cm.inflation)
+    hit = first_collision(traj, moved, planner.options.footprint)
+    assert hit is not None and hit.index > 0
+    index = int(traj.waypoint_indices[1])
+    rep = planner.replan(traj, index, goal, costmap=moved)
+    assert rep.plan.found and not rep.must_stop and rep.collision is None
+    assert rep.splice_index == index
+    np.testing.assert_array_equal(rep.trajectory.configs[:index], traj.configs[:index])
+    np.testing.assert_allclose(rep.trajectory.times[:index], traj.times[:index])
+    # Same map and goal again: the Dijkstra grid is reused.
+    again = planner.replan(rep.trajectory, index, goal)
+    assert again.plan.heuristic_reused and again.plan.cost == pytest.approx(rep.plan.cost)
+    # Obstacle inside the kept prefix: the spliced path collides, the robots must stop.
+    occ2 = cm.occupied.copy()
+    x, y = traj.robot2[index // 2, :2]
+    col, row = cm.world_to_cell(x, y)
+    occ2[row, col] = True
+    blocked = Costmap(occ2, cm.resolution, cm.origin, cm.inflation)
+    stop = planner.replan(traj, index, goal, costmap=blocked)
+    assert stop.must_stop
+    with pytest.raises(InvalidOptions, match="outside the trajectory"):
+        planner.replan(traj, len(traj) + 5, goal)
+
+
+def test_plot_plan_writes_png(planners, tmp_path):
+    planner = planners["post"]
+    res = planner.plan(*QUERIES["post"][0])
+    out = plot_plan(planner.costmap, res.trajectory, tmp_path / "plan.png", title="test")
+    assert out.exists() and out.stat().st_size > 1000
+
+
+def test_start_equal_goal(planners):
+    res = planners["empty"].plan((1.0, 1.0, 0.0), (1.0, 1.0, 0.0))
+    assert res.found and res.cost == 0.0 and res.path == (res.start,)
+    assert res.path[0] == DiscreteState(*res.start)
