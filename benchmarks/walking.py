@@ -122,6 +122,68 @@ class SimRobots:
         return weld_residuals(self.scene, self.data) if self.scene.weld_ids else np.zeros(0)
 
 
+class EnvRobots(SimRobots):
+    """The same interface on the real ``cotransport_v0`` env (open floor map, no cameras).
+
+    Args:
+        robots: 1 (alone) or 2 (carrying the table).
+        robot: servo options of the Naos.
+        table_mass: table mass [kg].
+    """
+
+    def __init__(
+        self, robots: int = 1, robot: NaoModelOptions | None = None, table_mass: float = 0.4, **_: object
+    ) -> None:
+        from envs.cotransport_v0 import CotransportEnv
+        from envs.maps.spec import MapSpec, Pose2D
+
+        room = (-3.0, -3.0, 3.0, 3.0)
+        spec = MapSpec("open_floor", room, (), Pose2D(0.0, 0.0, 0.0), Pose2D(2.0, 0.0, 0.0))
+        self.env = CotransportEnv(
+            map=spec,
+            robots=robots,
+            cameras=False,
+            robot=robot if robot is not None else WALKING_SERVOS,
+            table_mass=table_mass,
+            max_cycles=100000,
+            goal_tolerance=1e-6,
+            goal_yaw_tolerance=1e-6,
+            grasp_break_distance=0.02,
+        )
+        self.scene = self.env.scene
+        self.model = self.env.model
+        self.agents = list(self.env.possible_agents)
+        self._torso = [self.model.body(p + "torso").id for p in self.scene.prefixes]
+        self.termination = ""
+        self.reset()
+
+    @property
+    def data(self):  # noqa: D102 - the env owns its MjData
+        return self.env.data
+
+    def reset(self) -> dict:
+        """Initial state; returns the observations."""
+        obs, _ = self.env.reset(seed=0)
+        self._obs = obs
+        return obs
+
+    def observe(self) -> dict:
+        """The last observations."""
+        return self._obs
+
+    def step(self, actions: dict) -> dict:
+        """One env step (10 ms)."""
+        if not self.env.agents:
+            return self._obs
+        obs, _, term, trunc, infos = self.env.step(actions)
+        if obs:
+            self._obs = obs
+        for agent, info in infos.items():
+            if info.get("termination"):
+                self.termination = info["termination"]
+        return self._obs
+
+
 @dataclass
 class WalkResult:
     """Outcome of one single-robot walk (ground truth, for metrics)."""
@@ -159,9 +221,10 @@ def walk_single(
     max_time: float = 60.0,
     log: bool = False,
     max_corrections: int = 2,
+    use_env: bool = True,
 ) -> WalkResult:
     """Walk one Nao from its start to ``goal`` (torso frame at the start) and measure the error."""
-    sim = SimRobots(1, robot)
+    sim = (EnvRobots if use_env else SimRobots)(1, robot)
     obs = sim.reset()
     ctrl = WalkingController(options=options)
     ctrl.reset(obs["r1"])

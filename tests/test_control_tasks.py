@@ -1,0 +1,121 @@
+"""Task Jacobians of the whole-body QP against finite differences, and strict priority on the Nao."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from baseline.control.cascade import CascadeStatus
+from baseline.control.tasks import ComTask, CouplingTask, FrameTask, Kinematics, pose_error
+from baseline.control.wbc import WbcReference, WholeBodyController
+from envs.robot import build_pinocchio_model, joint_velocity_limits, nominal_posture
+
+EPS = 1e-6
+
+
+@pytest.fixture(scope="module")
+def model():
+    return build_pinocchio_model()
+
+
+def _config(model, seed=0):
+    rng = np.random.default_rng(seed)
+    q = pin.neutral(model)
+    q[:3] = rng.normal(scale=0.1, size=3)
+    q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(*rng.normal(scale=0.2, size=3))).coeffs()
+    q[7:] = nominal_posture() + rng.normal(scale=0.1, size=model.nq - 7)
+    return q
+
+
+def _fd_columns(model, q, fn):
+    """Finite-difference derivative of fn(q) along each velocity direction (central)."""
+    cols = []
+    for i in range(model.nv):
+        dv = np.zeros(model.nv)
+        dv[i] = EPS
+        cols.append((fn(pin.integrate(model, q, dv)) - fn(pin.integrate(model, q, -dv))) / (2 * EPS))
+    return np.array(cols).T
+
+
+@pytest.mark.parametrize("frame", ["l_sole", "r_sole", "l_grasp", "r_grasp", "torso_site"])
+def test_frame_task_jacobian_matches_finite_differences(model, frame):
+    kin = Kinematics(model)
+    q = _config(model, 1)
+    kin.update(q)
+    ref = kin.pose(frame).copy()
+    J = FrameTask(frame).compute(kin, ref).J
+
+    def twist(qq):
+        k = Kinematics(model)
+        k.update(qq)
+        # World-aligned displacement from the reference pose: (p - p_ref, log3(R R_ref^T)).
+        return -pose_error(k.pose(frame), ref)
+
+    assert np.allclose(J, _fd_columns(model, q, twist), atol=1e-6)
+
+
+def test_com_task_jacobian_matches_finite_differences(model):
+    kin = Kinematics(model)
+    q = _config(model, 2)
+    kin.update(q)
+    J = ComTask().compute(kin, kin.com).J
+
+    def com(qq):
+        k = Kinematics(model)
+        k.update(qq)
+        return k.com.copy()
+
+    assert np.allclose(J, _fd_columns(model, q, com), atol=1e-6)
+
+
+def test_coupling_and_chest_rows(model):
+    kin = Kinematics(model)
+    q = _config(model, 3)
+    kin.update(q)
+    rows = CouplingTask().compute(kin)
+
+    def diff(qq):
+        return np.array([qq[7 + 2] - qq[7 + 8]])
+
+    assert np.allclose(rows.J, _fd_columns(model, q, diff), atol=1e-8)
+    chest = FrameTask("torso_site", rows=(0, 1, 5)).compute(kin, kin.pose("torso_site")).J
+    assert np.allclose(chest, kin.frame_jacobian("torso_site")[[0, 1, 5]])
+
+
+def _reference(kin, q):
+    kin.update(q)
+    pose = {n: kin.pose(n).copy() for n in ("l_sole", "r_sole", "l_grasp", "r_grasp")}
+    lh = pose["l_grasp"].copy()
+    lh.translation = lh.translation + np.array([0.05, 0.1, 0.05])  # unreachable with the CoM fixed
+    return WbcReference(
+        com=kin.com + np.array([0.01, 0.02, 0.0]),
+        com_vel=np.zeros(3),
+        left_sole=pose["l_sole"],
+        right_sole=pose["r_sole"],
+        left_sole_twist=np.zeros(6),
+        right_sole_twist=np.zeros(6),
+        torso_rotation=pin.rpy.rpyToMatrix(0.0, 0.3, 0.0),
+        left_hand=lh,
+        right_hand=pose["r_grasp"],
+        hand_twist=np.zeros(6),
+        chest_velocity=np.array([0.2, -0.1, 0.3]),
+        posture=nominal_posture(),
+    )
+
+
+def test_nao_level1_exact_and_level2_strictly_lower(model):
+    wbc = WholeBodyController(model, joint_velocity_limits())
+    q = pin.neutral(model)
+    q[7:] = nominal_posture()
+    q[2] = 0.31
+    ref = _reference(wbc.kin, q)
+    full = wbc.step(q, ref)
+    assert full.qp.status is CascadeStatus.SOLVED
+    assert full.qp.level1_error < 1e-8
+    # The same tick with level 2 emptied gives the same level-1 velocities: strict priority.
+    level1, _ = wbc.levels(q, ref)
+    only = WholeBodyController(model, joint_velocity_limits())
+    bounds = only.damper.discrete_bounds(q[7:], only.options.dt)
+    lo = np.r_[np.full(6, -np.inf), bounds.lower]
+    hi = np.r_[np.full(6, np.inf), bounds.upper]
+    alone = only.qp.solve(level1.J, level1.v, np.zeros((1, model.nv)), np.zeros(1), lo, hi)
+    assert np.max(np.abs(level1.J @ full.qdot - level1.J @ alone.qdot)) < 1e-8
