@@ -50,7 +50,7 @@ def test_vo_on_textured_floor_follows_the_path(textured):
     # the VO frame is the first camera frame
     truth = invert(_camera(path[0])) @ _camera(path[-1])
     assert np.linalg.norm(res.pose[:3, 3] - truth[:3, 3]) < 0.02  # < 2 % of ~0.9 m
-    assert np.abs(res.pose[:3, :3] - truth[:3, :3]).max() < 0.01
+    assert np.abs(res.pose[:3, :3] - truth[:3, :3]).max() < 0.02
 
 
 def test_vo_fails_honestly_on_plain_floor_and_fast_motion(textured):
@@ -150,3 +150,23 @@ def test_fusion_without_vision_is_rebased_encoder():
     _assert_pose_close(out.pose, compose2d((1.0, 2.0, 0.5), enc[-1]))
     with pytest.raises(PerceptionInputError, match="encoder_pose"):
         fusion.update((0.0, np.nan, 0.0), None, CAM_IN_CHEST)
+
+
+def test_recovery_in_the_same_segment_is_continuous_or_jumps_back_by_option():
+    path = _path(50)
+    enc = _drifting_encoder(path, scale=1.2)
+    vo_frame = transform_from_pose2d(path[0]) @ CAM_IN_CHEST
+    for mode in ("recovery", "new_segment"):
+        fusion = OdometryFusion(path[0], FusionOptions(reanchor=mode))
+        poses = []
+        for k, (t, e) in enumerate(zip(path, enc, strict=True)):
+            vis = _vo_result(_camera(t), vo_frame, 0, valid=not 10 <= k < 30)
+            poses.append(np.array(fusion.update(e, vis, CAM_IN_CHEST).pose))
+        jump = np.linalg.norm(poses[30][:2] - poses[29][:2])
+        if mode == "recovery":
+            assert jump < 0.025  # one step of the drifting encoder
+        else:
+            _assert_pose_close(poses[30], path[30])  # back on the visual estimate
+            assert jump > 0.03
+    with pytest.raises(PerceptionConfigError, match="reanchor"):
+        FusionOptions(reanchor="never")

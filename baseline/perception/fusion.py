@@ -15,10 +15,11 @@ the joint encoders and the robot model).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
-from baseline.perception.errors import PerceptionInputError
+from baseline.perception.errors import PerceptionConfigError, PerceptionInputError
 from baseline.perception.transforms import (
     Pose2D,
     check_transform,
@@ -38,9 +39,21 @@ class FusionOptions:
     Attributes:
         use_visual: use the visual odometry at all (False: encoder odometry, re-based at the
             initial pose; the "no vision" baseline).
+        reanchor: when to anchor the visual odometry's frame again at the fused pose:
+            ``"recovery"`` on every return after a loss (the fused pose never jumps), or
+            ``"new_segment"`` only when the visual odometry restarted in a new frame (Eq. 7 read
+            literally: after a loss within the same segment the pose jumps back to the visual
+            estimate, undoing the encoder drift accumulated during the loss).
     """
 
     use_visual: bool = True
+    reanchor: Literal["recovery", "new_segment"] = "recovery"
+
+    def __post_init__(self) -> None:
+        if self.reanchor not in ("recovery", "new_segment"):
+            raise PerceptionConfigError(
+                f"reanchor must be 'recovery' or 'new_segment', got {self.reanchor!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -76,6 +89,7 @@ class OdometryFusion:
         self._correction: Pose2D | None = None  # T_v^r
         self._anchor: np.ndarray | None = None  # pose of the current VO segment in the map
         self._segment: int | None = None
+        self._was_valid = False
 
     def update(
         self,
@@ -99,10 +113,13 @@ class OdometryFusion:
             self._correction = compose2d(self._initial, invert2d(enc))
         predicted = compose2d(self._correction, enc)  # Eq. 7, second case
         if not self.options.use_visual or visual is None or not visual.valid:
+            self._was_valid = False
             return FusedPose(predicted, False, self._correction, False)
         T_vo = check_transform(visual.pose, "visual.pose")
         reanchored = False
-        if self._anchor is None or visual.segment != self._segment:
+        recovered = not self._was_valid and self.options.reanchor == "recovery"
+        self._was_valid = True
+        if self._anchor is None or visual.segment != self._segment or recovered:
             # anchor the segment so that its pose now equals the prediction (continuity)
             self._anchor = transform_from_pose2d(predicted) @ C @ invert(T_vo)
             self._segment = visual.segment

@@ -43,8 +43,8 @@ class VisualOdometryOptions:
         max_step_rotation: largest camera rotation between two frames [rad].
     """
 
-    max_features: int = 300
-    quality_level: float = 0.01
+    max_features: int = 500
+    quality_level: float = 0.005
     min_distance_px: float = 8.0
     min_depth: float = 0.25
     max_depth: float = 3.5
@@ -53,7 +53,7 @@ class VisualOdometryOptions:
     lk_max_error: float = 30.0
     ransac_threshold_px: float = 2.0
     min_inliers: int = 25
-    keyframe_inliers: int = 80
+    keyframe_inliers: int = 50
     max_step_translation: float = 0.08
     max_step_rotation: float = 0.25
 

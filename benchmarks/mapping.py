@@ -1,0 +1,194 @@
+"""Occupancy mapping (Sec. 3.1) in simulation: precision and recall of the fused grid.
+
+The pair walks the scripted kinematic path of ``benchmarks.odometry`` (the walking controller
+does not walk the pair yet) through a room with box and cylinder obstacles. Each robot's visual
+odometry and fusion run every frame; every third frame both depth images are added to the grids
+at the robots' *fused* poses (and, for comparison, at their ground-truth poses), with the two
+robots and the table excluded by footprints placed from the fused poses. One mapper per robot;
+the planner's grid is their fusion.
+
+Precision: occupied cells within one cell of a ground-truth obstacle (walls included) over all
+occupied cells (strict: on a ground-truth cell). Recall: ground-truth obstacle cells (walls
+excluded, they are mostly out of view) within one cell of an occupied cell; "detected" counts the
+obstacles with at least one such cell.
+
+    python -m benchmarks.mapping --json runs/mapping.json
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from baseline.perception.fusion import OdometryFusion
+from baseline.perception.mapping import (
+    MappingOptions,
+    OccupancyGrid,
+    OccupancyMapper,
+    fuse_grids,
+    pair_footprints,
+)
+from baseline.perception.transforms import compose2d, pose2d_from_transform, transform_from_pose2d
+from baseline.perception.visual_odometry import VisualOdometry
+from benchmarks.common import parser, print_table, write_json
+from benchmarks.odometry import (
+    ARC_LENGTH,
+    CAMERAS,
+    SPEED,
+    STRAIGHT,
+    EncoderDrift,
+    build_walk,
+    nominal_chest,
+    vo_masks,
+)
+from benchmarks.visual_feedback import FPS
+from envs.scene import Box, Cylinder
+
+OBSTACLES = (
+    Box(x=2.7, y=-0.6, size_x=0.3, size_y=0.3, height=0.25),
+    Box(x=1.2, y=-1.0, size_x=0.4, size_y=0.2, height=0.2, yaw=0.4),
+    Cylinder(x=3.0, y=1.0, radius=0.12, height=0.3),
+    Cylinder(x=-1.0, y=0.7, radius=0.1, height=0.3),
+    Box(x=-0.9, y=-0.8, size_x=0.3, size_y=0.3, height=0.2),
+    Cylinder(x=1.8, y=1.1, radius=0.15, height=0.25),
+)
+RESOLUTION = 0.05
+ORIGIN = (-1.6, -1.6)
+SHAPE = (64, 104)
+
+
+def truth_grid(model: Any, data: Any, geoms: np.ndarray) -> np.ndarray:
+    """Cells whose centre lies inside one of the geoms' footprints (boxes and cylinders)."""
+    ny, nx = SHAPE
+    xs = ORIGIN[0] + (np.arange(nx) + 0.5) * RESOLUTION
+    ys = ORIGIN[1] + (np.arange(ny) + 0.5) * RESOLUTION
+    gx, gy = np.meshgrid(xs, ys)
+    out = np.zeros(SHAPE, dtype=bool)
+    for g in geoms:
+        pos = data.geom_xpos[g]
+        R = data.geom_xmat[g].reshape(3, 3)
+        size = model.geom_size[g]
+        dx, dy = gx - pos[0], gy - pos[1]
+        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_CYLINDER:
+            out |= dx**2 + dy**2 <= size[0] ** 2
+        else:
+            u = R[0, 0] * dx + R[1, 0] * dy
+            v = R[0, 1] * dx + R[1, 1] * dy
+            out |= (np.abs(u) <= size[0]) & (np.abs(v) <= size[1])
+    return out
+
+
+def dilate(mask: np.ndarray) -> np.ndarray:
+    """Dilation by one cell (8-neighbourhood)."""
+    out = mask.copy()
+    out[1:] |= mask[:-1]
+    out[:-1] |= mask[1:]
+    tmp = out.copy()
+    out[:, 1:] |= tmp[:, :-1]
+    out[:, :-1] |= tmp[:, 1:]
+    return out
+
+
+def score(grid: OccupancyGrid, truth_all: np.ndarray, obstacles: list[np.ndarray]) -> dict:
+    occ = grid.occupied
+    n_occ = int(occ.sum())
+    near_truth = dilate(truth_all)
+    near_occ = dilate(occ)
+    truth_obs = np.logical_or.reduce(obstacles)
+    return {
+        "occupied_cells": n_occ,
+        "precision": float((occ & near_truth).sum() / n_occ) if n_occ else float("nan"),
+        "precision_strict": float((occ & truth_all).sum() / n_occ) if n_occ else float("nan"),
+        "recall": float((truth_obs & near_occ).sum() / truth_obs.sum()),
+        "detected": int(sum(bool((o & near_occ).any()) for o in obstacles)),
+        "obstacles": len(obstacles),
+        "known_cells": int(grid.known.sum()),
+    }
+
+
+def main() -> None:
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--frames", type=int, default=int((STRAIGHT + ARC_LENGTH) / SPEED * FPS))
+    p.add_argument("--every", type=int, default=3, help="map every N-th frame")
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args()
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(args.seed)
+    walk = build_walk("textured", OBSTACLES)
+    model, data = walk.scene.model, walk.data
+    masks = vo_masks(walk)
+    starts = [pose2d_from_transform(T) for T in walk.torso0]
+    vos = [VisualOdometry(walk.K) for _ in range(2)]
+    fusions = [OdometryFusion(starts[i]) for i in range(2)]
+    encs = [EncoderDrift(starts[i], rng) for i in range(2)]
+    modes = {"deterministic": MappingOptions(), "log_odds": MappingOptions(mode="log_odds")}
+    mappers = {
+        (pose_src, mode): [OccupancyMapper(SHAPE, ORIGIN, opts) for _ in range(2)]
+        for pose_src in ("fused", "truth")
+        for mode, opts in modes.items()
+    }
+    map_time = []
+    for k in range(args.frames):
+        t = k / FPS
+        s = min(SPEED * t, STRAIGHT + ARC_LENGTH)
+        torsos = walk.place(s, t)
+        fused, depths = [], []
+        for i, cam in enumerate(CAMERAS):
+            rgb = walk.views.rgb(data, cam)
+            depth = walk.views.depth(data, cam)
+            vo = vos[i].update(rgb, depth, masks[i](depth))
+            enc = encs[i].step(nominal_chest(walk, i, s))
+            fused.append(fusions[i].update(enc, vo, walk.cam_in_chest[i]).pose)
+            depths.append(depth)
+        if k % args.every:
+            continue
+        truth = [pose2d_from_transform(T) for T in torsos]
+        for (pose_src, _), ms in mappers.items():
+            poses = fused if pose_src == "fused" else truth
+            exclude = pair_footprints(poses[0], poses[1])
+            for i in range(2):
+                cam_w = transform_from_pose2d(poses[i], z=walk.chest_height)
+                cam_w = cam_w @ walk.cam_in_chest[i]
+                t1 = time.perf_counter()
+                ms[i].update(depths[i], walk.K, cam_w, exclude)
+                map_time.append(time.perf_counter() - t1)
+    final_fused = [compose2d(f, (0.0, 0.0, 0.0)) for f in fused]
+    truth_final = [pose2d_from_transform(T) for T in torsos]
+    mujoco.mj_kinematics(model, data)
+    obstacle_geoms = list(walk.scene.obstacle_geoms)
+    truth_all = truth_grid(model, data, np.array([*obstacle_geoms, *walk.scene.wall_geoms]))
+    per_obstacle = [truth_grid(model, data, np.array([g])) for g in obstacle_geoms]
+    walk.views.close()
+    results: dict[str, Any] = {}
+    rows = []
+    for (pose_src, mode), ms in mappers.items():
+        grids = {"r1": ms[0].grid(), "r2": ms[1].grid()}
+        grids["fused"] = fuse_grids([grids["r1"], grids["r2"]])
+        for name, g in grids.items():
+            sc = score(g, truth_all, per_obstacle)
+            results[f"{pose_src}/{mode}/{name}"] = sc
+            rows.append([pose_src, mode, name, sc["precision"], sc["precision_strict"],
+                         sc["recall"], f"{sc['detected']}/{sc['obstacles']}",
+                         sc["occupied_cells"]])  # fmt: skip
+    print_table(
+        f"Occupancy grid after a {min(SPEED * args.frames / FPS, STRAIGHT + ARC_LENGTH):.2f} m "
+        f"kinematic walk ({RESOLUTION} m cells)",
+        ["poses", "mode", "grid", "precision", "strict", "recall", "detected", "occupied"],
+        rows,
+    )
+    pose_err = [float(np.hypot(a[0] - b[0], a[1] - b[1])) for a, b in
+                zip(final_fused, truth_final, strict=True)]  # fmt: skip
+    print(f"\nfinal fused pose error: r1 {pose_err[0]:.3f} m, r2 {pose_err[1]:.3f} m; "
+          f"mapping {1e3 * np.mean(map_time):.2f} ms per depth image")  # fmt: skip
+    write_json(args.json, {
+        "grids": results, "resolution": RESOLUTION, "origin": ORIGIN, "shape": SHAPE,
+        "final_fused_pose_error_m": pose_err, "map_ms_per_image": 1e3 * float(np.mean(map_time)),
+        "kinematic_walk": True, "wall_s": time.perf_counter() - t0,
+    })  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
