@@ -19,7 +19,13 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from baseline.locomotion.walking import WALKING_SERVOS, WalkingController, WalkingOptions
+from baseline.locomotion.walking import (
+    WALKING_SERVOS,
+    WalkingController,
+    WalkingOptions,
+    with_hand_loads,
+)
+from envs.geometry import PELVIS_TO_TABLE_CENTRE
 from envs.robot import NaoModelOptions
 from envs.scene import SceneOptions, build_scene, weld_residuals
 
@@ -178,7 +184,7 @@ class EnvRobots(SimRobots):
         obs, _, term, trunc, infos = self.env.step(actions)
         if obs:
             self._obs = obs
-        for agent, info in infos.items():
+        for info in infos.values():
             if info.get("termination"):
                 self.termination = info["termination"]
         return self._obs
@@ -289,6 +295,113 @@ def walk_single(
     )
 
 
+@dataclass
+class PairResult:
+    """Outcome of the pair's carrying walk (ground truth, for metrics)."""
+
+    fallen: bool
+    grasp_broken: bool
+    termination: str
+    time: float
+    table_final: list[float]
+    table_goal: list[float]
+    max_weld_gap: float
+    max_table_tilt: float
+    wall_time: float
+    log: dict = field(default_factory=dict, repr=False)
+
+
+def pair_path(
+    straight: float = 1.5,
+    turn: float = math.pi / 2,
+    speed: float = 0.05,
+    turn_rate: float = 0.05,
+    samples: int = 200,
+):
+    """Table-centre path: ``straight`` metres along +x, then a turn in place about the centre."""
+    t1 = straight / speed
+    t2 = t1 + abs(turn) / turn_rate
+    times = np.linspace(0.0, t2, samples)
+    x = np.where(times < t1, speed * times, straight)
+    yaw = np.where(times < t1, 0.0, np.sign(turn) * turn_rate * (times - t1))
+    return times, np.column_stack([x, np.zeros_like(x), yaw])
+
+
+def robot_trajectory(times, centre, index: int):
+    """A robot's pelvis trajectory in its own start frame from the table-centre path (world)."""
+    d = PELVIS_TO_TABLE_CENTRE
+    out = np.empty_like(centre)
+    sign = -1.0 if index == 0 else 1.0
+    heading = 0.0 if index == 0 else math.pi
+    out[:, 0] = centre[:, 0] + sign * d * np.cos(centre[:, 2])
+    out[:, 1] = centre[:, 1] + sign * d * np.sin(centre[:, 2])
+    out[:, 2] = centre[:, 2] + heading
+    start = out[0].copy()
+    c, s = math.cos(start[2]), math.sin(start[2])
+    rel = out - start
+    local = np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1], rel[:, 2]])
+    return times, local
+
+
+def walk_pair(
+    straight: float = 1.5,
+    turn: float = math.pi / 2,
+    options: WalkingOptions | None = None,
+    robot: NaoModelOptions | None = None,
+    table_mass: float = 0.4,
+    extra_time: float = 2.0,
+    log: bool = False,
+) -> PairResult:
+    """The pair carries the table ``straight`` metres, then turns it by ``turn`` in place."""
+    sim = EnvRobots(2, robot, table_mass=table_mass)
+    obs = sim.reset()
+    from envs.robot import build_pinocchio_model
+
+    model = with_hand_loads(build_pinocchio_model(), table_mass / 4.0)
+    ctrls = {a: WalkingController(model=model, options=options) for a in sim.agents}
+    times, centre = pair_path(straight, turn)
+    for i, a in enumerate(sim.agents):
+        ctrls[a].reset(obs[a])
+        ctrls[a].set_trajectory(*robot_trajectory(times, centre, i))
+    t_end = max(c.timeline.end_time for c in ctrls.values()) + extra_time
+    table = sim.model.body("table").id
+    trace: dict[str, list] = {"t": [], "gap": [], "table": []}
+    max_gap, max_tilt = 0.0, 0.0
+    fallen = False
+    wall = time.perf_counter()
+    t = 0.0
+    while t < t_end and sim.env.agents:
+        actions = {a: ctrls[a].step(obs[a]).action for a in sim.agents}
+        obs = sim.step(actions)
+        t = ctrls["r1"].time
+        gaps = sim.weld_gaps()
+        max_gap = max(max_gap, float(gaps.max()))
+        zaxis = sim.data.xmat[table].reshape(3, 3)[:, 2]
+        max_tilt = max(max_tilt, float(math.acos(min(1.0, zaxis[2]))))
+        if log and int(round(t / 0.01)) % 10 == 0:
+            trace["t"].append(t)
+            trace["gap"].append(gaps.tolist())
+            trace["table"].append(sim.data.xpos[table].tolist())
+        if sim.fallen(0) or sim.fallen(1):
+            fallen = True
+            break
+    wall = time.perf_counter() - wall
+    w, x, y, z = sim.data.xquat[table]
+    tp = [*sim.data.xpos[table][:2], _quat_rp(w, x, y, z)[2]]
+    return PairResult(
+        fallen,
+        "grasp" in sim.termination,
+        sim.termination,
+        t,
+        [float(v) for v in tp],
+        [straight, 0.0, turn],
+        max_gap,
+        max_tilt,
+        wall,
+        trace,
+    )
+
+
 SINGLE_WALKS = {
     "forward_1m": (1.0, 0.0, 0.0),
     "backward_0.5m": (-0.5, 0.0, 0.0),
@@ -314,6 +427,16 @@ def main() -> None:
             f"qp_fallbacks={r.qp_fallbacks} wall={r.wall_time:5.1f}s",
             flush=True,
         )
+    if not args.only or "pair" in args.only:
+        p = walk_pair()
+        print(
+            f"{'pair_1.5m_turn90':15s} fallen={p.fallen!s:5s} grasp_broken={p.grasp_broken!s:5s} "
+            f"t={p.time:5.1f}s table=({p.table_final[0]:+.3f}, {p.table_final[1]:+.3f}, "
+            f"{math.degrees(p.table_final[2]):+.1f} deg) max_weld_gap={1000 * p.max_weld_gap:4.1f} mm "
+            f"max_tilt={math.degrees(p.max_table_tilt):4.1f} deg wall={p.wall_time:5.1f}s",
+            flush=True,
+        )
+        rows.append(p)
     if args.json:
         with open(args.json, "w") as f:
             json.dump([{k: v for k, v in r.__dict__.items() if k != "log"} for r in rows], f, indent=2)

@@ -157,6 +157,18 @@ def servo_gains(options: NaoModelOptions) -> tuple[np.ndarray, np.ndarray]:
     return gains, damping
 
 
+def with_hand_loads(model: pin.Model, mass_per_hand: float, frames=("l_grasp", "r_grasp")) -> pin.Model:
+    """A copy of ``model`` carrying a point load at each grasp frame (a share of the table) [kg]."""
+    loaded = model.copy()
+    if mass_per_hand <= 0.0:
+        return loaded
+    for name in frames:
+        frame = loaded.frames[loaded.getFrameId(name)]
+        load = pin.Inertia.FromSphere(mass_per_hand, 0.01)
+        loaded.inertias[frame.parentJoint] = loaded.inertias[frame.parentJoint] + frame.placement.act(load)
+    return loaded
+
+
 def joints_from_observation(joint_pos: np.ndarray) -> np.ndarray:
     """The 26 joint angles from the 25 encoders (RHipYawPitch mirrors LHipYawPitch)."""
     q = np.empty(N_JOINTS)
