@@ -582,3 +582,24 @@ def nominal_posture() -> np.ndarray:
             dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(3), err - J @ reg) + reg
             q[cols] = np.clip(q[cols] + dq, lower[cols] + 0.05, upper[cols] - 0.05)
     return q
+
+
+def camera_intrinsics(width: int = CAMERA_WIDTH, height: int = CAMERA_HEIGHT) -> np.ndarray:
+    """Pinhole intrinsics of the head camera (the calibration a real Nao's camera comes with).
+
+    OpenCV convention: pixel ``(u, v)`` with integer coordinates at pixel centres, ``v`` down.
+
+    Args:
+        width: image width [px].
+        height: image height [px].
+
+    Returns:
+        ``K`` (3 x 3) [px].
+    """
+    f = 0.5 * height / math.tan(math.radians(CAMERA_FOVY_DEG) / 2)
+    return np.array([[f, 0.0, 0.5 * width - 0.5], [0.0, f, 0.5 * height - 0.5], [0.0, 0.0, 1.0]])
+
+
+CAMERA_CV_FROM_SITE = np.diag([1.0, -1.0, -1.0])
+"""Rotation from the OpenCV camera frame (x right, y down, z forward) to the ``head_camera`` site's
+frame (MuJoCo's camera convention: x right, y up, looking along -z)."""

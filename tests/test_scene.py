@@ -117,3 +117,25 @@ def test_table_dimensions_follow_the_geometry(pair):
     pair.reset(data)
     leg_bottom = data.geom_xpos[model.geom("table_leg0").id][2] - leg.size[1]
     assert leg_bottom > 0.03  # the legs do not reach the ground
+
+
+def test_camera_intrinsics_project_a_world_point_onto_its_rendered_pixel(pair):
+    from envs.robot import CAMERA_CV_FROM_SITE, camera_intrinsics
+
+    model = pair.model
+    data = mujoco.MjData(model)
+    pair.reset(data)
+    renderer = mujoco.Renderer(model, 240, 320)
+    renderer.enable_segmentation_rendering()
+    renderer.update_scene(data, camera="r1/head_camera")
+    seg = renderer.render()[..., 0]
+    renderer.close()
+    # Project robot 2's head centre (a sphere geom) with K and the camera site's pose.
+    site = model.site("r1/head_camera").id
+    R = data.site_xmat[site].reshape(3, 3) @ CAMERA_CV_FROM_SITE
+    head = model.geom("r2/Head_geom").id
+    p = R.T @ (data.geom_xpos[head] - data.site_xpos[site])
+    uvw = camera_intrinsics() @ p
+    u, v = (uvw[:2] / uvw[2]).round().astype(int)
+    head_body = model.geom_bodyid[head]
+    assert model.geom_bodyid[seg[v, u]] == head_body  # the head sphere or its face strip
