@@ -12,8 +12,10 @@ Both estimators run on the same frames: the paper's homography (points on a plan
 reference depth, Eqs. 11-15) and PnP with each reference point at its own reference depth.
 
 Table 5 ("during a walk"): the walking controller is not driven here; both robots walk
-kinematically (scripted torso poses along a straight line with the sway above, robot 2 lagging
-by a sinusoidal synchronisation error of +-3 cm / +-0.05 rad) and the same figures are measured.
+kinematically (scripted torso poses along a straight line at 0.05 m/s with the sway above and
+motion blur, robot 2 off the synchronised position by a slow sinusoidal error of +-3 cm in x and y
+and +-0.05 rad in yaw) and the same figures are measured, plus the error against the true
+displacement.
 
     python -m benchmarks.visual_feedback --json runs/visual_feedback.json
 """
@@ -59,6 +61,8 @@ PAPER_TABLE2 = {  # (condition, axis, commanded): (observed mean, std, unmatched
 }
 PAPER_TABLE5 = {"unmatched_pct": (5.5, 4.3), "rejected_pct": (25.2, 6.4), "time_ms": (68.9, 10.5)}
 AXES = {"x": 0, "y": 1, "yaw": 2}
+WALK_SPEED = 0.05
+"""Speed of the kinematic walk (Table 5 proxy) [m/s]."""
 
 
 def camera_intrinsics(model: Any, camera: str, width: int, height: int) -> np.ndarray:
@@ -242,34 +246,45 @@ def run_case(
     return out
 
 
+def _place_walk(rig: Rig, t: float) -> None:
+    """Both robots at time ``t`` of the kinematic walk (robot 2 out of sync by a sine)."""
+    model, data = rig.scene.model, rig.data
+    err = np.array([0.03 * np.sin(0.5 * t), 0.03 * np.sin(0.3 * t + 1), 0.05 * np.sin(0.4 * t)])
+    advance = transform_from_pose2d((WALK_SPEED * t, 0.0, 0.0))
+    data.qpos[:] = rig.scene.qpos_init
+    s1 = sway_at(t + 0.25)  # the observer sways too, half a step out of phase
+    T1 = advance @ rig.T_w_r1 @ make_transform(np.eye(3), np.array([0, s1[0], s1[1]]))
+    set_root(data, rig.scene.root_qpos[0], T1 @ transform_from_pose2d((0, 0, s1[2])))
+    s2 = sway_at(t)
+    T2 = advance @ rig.T_w_r2 @ transform_from_pose2d(err)
+    T2 = T2 @ make_transform(np.eye(3), np.array([0, s2[0], s2[1]]))
+    set_root(data, rig.scene.root_qpos[1], T2 @ transform_from_pose2d((0, 0, s2[2])))
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_camlight(model, data)
+
+
 def run_walk(rig: Rig, frames: int, rng: np.random.Generator) -> dict[str, dict[str, Any]]:
-    """Table 5 proxy: both robots walk forward kinematically, robot 2 out of sync by a sine."""
+    """Table 5 proxy: both robots walk forward kinematically, robot 2 out of sync by a sine.
+
+    Each frame averages three renders over a 1/30 s exposure (motion blur) plus pixel noise.
+    """
     rows: dict[str, list] = {name: [] for name in rig.estimators}
     truth = []
     model, data = rig.scene.model, rig.data
     for vf in rig.estimators.values():
         vf.reset()
-    speed = 0.05  # [m/s]
+    N = invert(rig.T_w_r1) @ rig.T_w_r2
     for k in range(frames):
         t = k / FPS
-        err = np.array([0.03 * np.sin(0.5 * t), 0.03 * np.sin(0.3 * t + 1), 0.05 * np.sin(0.4 * t)])
-        # a common forward walk with sway; the observer sways too
-        advance = transform_from_pose2d((speed * t, 0.0, 0.0))
-        data.qpos[:] = rig.scene.qpos_init
-        s1 = sway_at(t + 0.25)
-        T1 = advance @ rig.T_w_r1 @ make_transform(np.eye(3), np.array([0, s1[0], s1[1]]))
-        set_root(data, rig.scene.root_qpos[0], T1 @ transform_from_pose2d((0, 0, s1[2])))
-        s2 = sway_at(t)
-        T2 = advance @ rig.T_w_r2 @ transform_from_pose2d(err)
-        T2 = T2 @ make_transform(np.eye(3), np.array([0, s2[0], s2[1]]))
-        set_root(data, rig.scene.root_qpos[1], T2 @ transform_from_pose2d((0, 0, s2[2])))
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_camlight(model, data)
-        img = frame(rig, rng)
-        # true displacement of robot 2 in its nominal frame relative to robot 1's chest
+        acc = np.zeros((HEIGHT, WIDTH, 3), np.float32)
+        for dt in (-1 / 90, 1 / 90, 0.0):  # the last one leaves the state at t
+            _place_walk(rig, t + dt)
+            acc += rig.views.rgb(data, "r1/head_camera")
+        img = acc / 3 + rng.normal(0.0, 2.0, acc.shape).astype(np.float32)
+        img = np.clip(img, 0, 255).astype(np.uint8)
+        # true displacement of robot 2 from the synchronised position, in its nominal frame
         T_r1 = body_pose(model, data, "r1/torso")
         T_r2 = body_pose(model, data, "r2/torso")
-        N = invert(rig.T_w_r1) @ rig.T_w_r2
         truth.append(pose2d_from_transform(invert(N) @ invert(T_r1) @ T_r2))
         for name, vf in rig.estimators.items():
             rows[name].append(vf.update(img))
