@@ -139,7 +139,7 @@ class Rig:
     estimators: dict[str, VisualFeedback]
 
 
-def build_rig(options: VisualFeedbackOptions | None = None) -> Rig:
+def build_rig(options: VisualFeedbackOptions | None = None, plane: str = "fronto") -> Rig:
     scene = build_scene(SceneOptions())
     model = scene.model
     data = mujoco.MjData(model)
@@ -155,11 +155,17 @@ def build_rig(options: VisualFeedbackOptions | None = None) -> Rig:
     C = invert(T_w_r1) @ views.camera_pose(data, cam)  # camera in r1's chest (kinematics)
     N = invert(T_w_r1) @ T_w_r2  # the synchronised position
     base = options if options is not None else VisualFeedbackOptions()
-    d = float(np.median(depth[ref.mask]))
+    if plane == "fronto":  # the paper: d, the median reference depth of the robot
+        ref_plane = ReferencePlane.fronto_parallel(float(np.median(depth[ref.mask])))
+    else:  # a plane fitted to the robot's reference depth
+        v, u = np.nonzero(ref.mask)
+        z = depth[v, u].astype(float)
+        pts = np.column_stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z])
+        ref_plane = ReferencePlane.fitted(pts)
     estimators = {}
     for name in ("homography", "pnp"):
         opts = VisualFeedbackOptions(**{**base.__dict__, "estimator": name})
-        vf = VisualFeedback(ref, K, ReferencePlane.fronto_parallel(d), C, N, opts, depth)
+        vf = VisualFeedback(ref, K, ref_plane, C, N, opts, depth)
         vf.calibrate(rgb)
         estimators[name] = vf
     return Rig(scene, data, views, K, T_w_r1, T_w_r2, estimators)

@@ -1,19 +1,20 @@
 """Exceptions of the perception and synchronisation stages.
 
-``baseline/errors.py`` (the package-wide ``BaselineError``) did not exist when these stages were
-written, so they have their own base, :class:`PerceptionError`. Concrete classes also derive from
-the matching built-in (``ValueError`` or ``RuntimeError``) so callers that only expect those still
-catch them.
+They belong to the package-wide hierarchy of :mod:`baseline.errors`: :class:`PerceptionError`
+derives from ``BaselineError``; invalid options also derive from ``OptionsError`` (so from
+``ValueError``), bad inputs from ``ValueError`` and misuse from ``RuntimeError``.
 """
 
 from __future__ import annotations
 
+from baseline.errors import BaselineError, OptionsError
 
-class PerceptionError(Exception):
+
+class PerceptionError(BaselineError):
     """Base class of every error raised by ``baseline.perception`` and ``baseline.sync``."""
 
 
-class PerceptionConfigError(PerceptionError, ValueError):
+class PerceptionConfigError(PerceptionError, OptionsError):
     """An option with an invalid value (negative gain, empty band, unknown method...)."""
 
 

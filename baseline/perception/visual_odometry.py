@@ -19,8 +19,8 @@ import cv2
 import numpy as np
 
 from baseline.perception.errors import PerceptionConfigError, PerceptionInputError
+from baseline.perception.images import to_grey
 from baseline.perception.transforms import invert, make_transform
-from baseline.sync.mask import to_grey
 
 
 @dataclass(frozen=True)

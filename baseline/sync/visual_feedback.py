@@ -28,6 +28,7 @@ from baseline.perception.errors import (
     PerceptionInputError,
     PerceptionStateError,
 )
+from baseline.perception.images import to_grey
 from baseline.perception.transforms import (
     ChestVelocity,
     Pose2D,
@@ -39,7 +40,7 @@ from baseline.perception.transforms import (
     pose2d_from_transform,
     saturate_velocity,
 )
-from baseline.sync.mask import ReferenceMask, to_grey
+from baseline.sync.mask import ReferenceMask
 
 
 @dataclass(frozen=True)
