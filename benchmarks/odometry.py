@@ -166,6 +166,7 @@ def run(walk: Walk, frames: int, rng: np.random.Generator, loss_windows: bool) -
     valid = [[], []]
     vo_dist = [0.0, 0.0]
     vo_alive = [True, True]
+    vo_time: list[float] = []
     anchor = [transform_from_pose2d(starts[i]) @ walk.cam_in_chest[i] for i in range(2)]
     for k in range(frames):
         t = k / FPS
@@ -175,7 +176,9 @@ def run(walk: Walk, frames: int, rng: np.random.Generator, loss_windows: bool) -
             truth = ground_truth_chest(torsos[i])
             rgb = walk.views.rgb(walk.data, cam)
             depth = walk.views.depth(walk.data, cam)
+            t_vo = time.perf_counter()
             res = vos[i].update(rgb, depth, masks[i](depth))
+            vo_time.append(time.perf_counter() - t_vo)
             valid[i].append(res.valid)
             e = enc[i].step(nominal_chest(walk, i, s))
             enc_world = compose2d(starts[i], e)
@@ -261,6 +264,7 @@ def main() -> None:
         x = plain[r]["fused"]
         rows.append([r, "fused (plain floor)", x["rms_m"], x["max_m"], x["final_m"],
                      x["final_yaw_rad"]])  # fmt: skip
+    print(f"visual odometry: {textured['vo_ms_per_frame']:.2f} ms per frame (mask included)")
     print_table(
         "Pose error against ground truth (textured floor unless noted)",
         ["robot", "odometry", "rms m", "max m", "final m", "final yaw rad"],

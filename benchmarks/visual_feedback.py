@@ -29,6 +29,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from baseline.perception.images import pinhole_intrinsics
 from baseline.perception.transforms import (
     MUJOCO_FROM_OPENCV,
     invert,
@@ -68,8 +69,7 @@ WALK_SPEED = 0.05
 def camera_intrinsics(model: Any, camera: str, width: int, height: int) -> np.ndarray:
     """Pinhole intrinsics (OpenCV pixel-centre convention) of a MuJoCo camera."""
     cid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
-    f = 0.5 * height / np.tan(np.radians(model.cam_fovy[cid]) / 2)
-    return np.array([[f, 0.0, (width - 1) / 2], [0.0, f, (height - 1) / 2], [0.0, 0.0, 1.0]])
+    return pinhole_intrinsics(float(model.cam_fovy[cid]), width, height)
 
 
 class Views:

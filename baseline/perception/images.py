@@ -18,3 +18,22 @@ def to_grey(image: np.ndarray) -> np.ndarray:
     if image.ndim == 2:
         return image
     raise PerceptionInputError(f"image must be (H, W, 3) RGB or (H, W) grey, got {image.shape}")
+
+
+def pinhole_intrinsics(fovy_deg: float, width: int, height: int) -> np.ndarray:
+    """Intrinsics K (3 x 3) of a MuJoCo camera, OpenCV pixel-centre convention.
+
+    MuJoCo cameras have square pixels and the optical axis through the image centre, so
+    ``f = (height / 2) / tan(fovy / 2)`` and the principal point is ``((W - 1) / 2, (H - 1) / 2)``.
+
+    Args:
+        fovy_deg: vertical field of view [deg].
+        width: image width [px].
+        height: image height [px].
+    """
+    if not 0.0 < fovy_deg < 180.0 or width < 1 or height < 1:
+        raise PerceptionInputError(
+            f"need 0 < fovy < 180 deg and a positive size, got {fovy_deg}, {width}x{height}"
+        )
+    f = 0.5 * height / np.tan(np.radians(fovy_deg) / 2.0)
+    return np.array([[f, 0.0, (width - 1) / 2.0], [0.0, f, (height - 1) / 2.0], [0.0, 0.0, 1.0]])
