@@ -196,6 +196,7 @@ def run(walk: Walk, frames: int, rng: np.random.Generator, loss_windows: bool) -
                 _record(err, yaw_err, name, i, out.pose, truth)
     result: dict[str, Any] = {
         "frames": frames,
+        "vo_ms_per_frame": 1e3 * float(np.mean(vo_time)),
         "distance_m": min(SPEED * frames / FPS, STRAIGHT + ARC_LENGTH),
     }
     for i in range(2):
