@@ -153,3 +153,21 @@ def test_fitted_plane_matches_fronto_parallel():
     plane = ReferencePlane.fitted(pts)
     np.testing.assert_allclose(plane.plane_in_camera[:3, :3], np.eye(3), atol=1e-9)
     assert invert(plane.plane_in_camera)[2, 3] == pytest.approx(-D)
+
+
+def test_scene_rendering_recovers_a_displacement_of_the_observed_robot():
+    pytest.importorskip("mujoco")
+    import benchmarks.visual_feedback as bench
+
+    try:
+        rig = bench.build_rig()
+    except Exception as exc:  # no offscreen GL on this machine
+        pytest.skip(f"no offscreen rendering: {exc}")
+    try:
+        rng = np.random.default_rng(0)
+        case = bench.run_case(rig, "idle", "y", 0.1, 5, rng)
+    finally:
+        rig.views.close()
+    assert case["pnp"]["valid_pct"] == 100
+    assert case["pnp"]["error"] < 0.005
+    assert case["homography"]["error"] < 0.01
