@@ -15,9 +15,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-OPEN = np.uint8(1)
-CLOSED = np.uint8(2)
-INCONS = np.uint8(4)
+OPEN = 1
+CLOSED = 2
+INCONS = 4
+READY = 8
+"""State flags; READY marks a state whose successor cache slots are initialised."""
 
 DONE, BUDGET, GROW = 0, 1, 2
 """Return codes of :func:`improve_path`."""
@@ -127,9 +129,6 @@ def get_state(key, h, skey, sg, sh, sparent, sslot, sflag, sfp, sc_id, n_slots, 
     sslot[sid] = -1
     sflag[sid] = 0
     sfp[sid] = -1.0
-    base = sid * n_slots
-    for q in range(n_slots):
-        sc_id[base + q] = -2
     return sid
 
 
@@ -247,6 +246,10 @@ def improve_path(
             continue
         gs = sg[top]
         base = comb_ptr[c]
+        if (sflag[top] & READY) == 0:
+            sflag[top] |= READY
+            for q in range(n_slots):
+                sc_id[top * n_slots + q] = -2
         for slot in range(comb_ptr[c + 1] - base):
             idx = top * n_slots + slot
             sid = sc_id[idx]
@@ -323,12 +326,12 @@ def reopen(eps, sg, sh, sflag, hf, hh, hid, counters):
     lower = np.inf
     for s in range(counters[N_STATES]):
         if sflag[s] & (OPEN | INCONS):
-            sflag[s] = OPEN
+            sflag[s] = OPEN | (sflag[s] & READY)
             _heap_push(hf, hh, hid, counters, sg[s] + eps * sh[s], sh[s], s)
             if sg[s] + sh[s] < lower:
                 lower = sg[s] + sh[s]
         else:
-            sflag[s] = 0
+            sflag[s] = sflag[s] & READY
     return lower
 
 

@@ -200,17 +200,10 @@ class _SearchArrays:
 
     def __init__(self, n_slots: int, capacity: int = 1 << 14) -> None:
         self.n_slots = n_slots
-        self.skey = np.full(capacity, -1, dtype=np.int64)
-        self.sg = np.full(capacity, np.inf)
-        self.sh = np.zeros(capacity)
-        self.sparent = np.full(capacity, -1, dtype=np.int64)
-        self.sslot = np.full(capacity, -1, dtype=np.int64)
-        self.sflag = np.zeros(capacity, dtype=np.uint8)
-        self.sfp = np.full(capacity, -1.0)
-        self.sc_id = np.full(capacity * n_slots, -2, dtype=np.int64)
-        self.sc_cost = np.zeros(capacity * n_slots)
-        self.ht_keys = np.full(4 * capacity, -1, dtype=np.int64)
-        self.ht_vals = np.full(4 * capacity, -1, dtype=np.int64)
+        self._alloc_states(capacity, 0)
+        self.sc_id = np.empty(capacity * n_slots, dtype=np.int64)
+        self.sc_cost = np.empty(capacity * n_slots)
+        self._alloc_hash(4 * capacity)
         self.hf = np.zeros(2 * capacity)
         self.hh = np.zeros(2 * capacity)
         self.hid = np.zeros(2 * capacity, dtype=np.int64)
@@ -218,14 +211,34 @@ class _SearchArrays:
         self.counters[kern.GOAL_ID] = -1
         self.best_g = np.array([np.inf])
 
+    def _alloc_states(self, capacity: int, keep: int) -> None:
+        # One row per state (g, h, footprint cost | key, parent, slot, flags): a successor's
+        # fields share a cache line or two, which matters more than anything else in the loop.
+        frec = np.empty((capacity, 4))
+        irec = np.empty((capacity, 4), dtype=np.int64)
+        if keep:
+            frec[:keep] = self.frec[:keep]
+            irec[:keep] = self.irec[:keep]
+        self.frec, self.irec = frec, irec
+        self.sg, self.sh, self.sfp = frec[:, 0], frec[:, 1], frec[:, 2]
+        self.skey, self.sparent, self.sslot, self.sflag = (irec[:, i] for i in range(4))
+
+    def _alloc_hash(self, size: int) -> None:
+        self.ht = np.full((size, 2), -1, dtype=np.int64)
+        self.ht_keys, self.ht_vals = self.ht[:, 0], self.ht[:, 1]
+
     def grow(self) -> None:
         n = int(self.counters[kern.N_STATES])
         cap = self.skey.size
         if n + self.n_slots > cap:
-            self._grow_states(2 * cap)
+            self._alloc_states(2 * cap, n)
+            sc_id = np.empty(2 * cap * self.n_slots, dtype=np.int64)
+            sc_cost = np.empty(2 * cap * self.n_slots)
+            sc_id[: n * self.n_slots] = self.sc_id[: n * self.n_slots]
+            sc_cost[: n * self.n_slots] = self.sc_cost[: n * self.n_slots]
+            self.sc_id, self.sc_cost = sc_id, sc_cost
         if 2 * (n + self.n_slots) > self.ht_keys.size:
-            self.ht_keys = np.full(2 * self.ht_keys.size, -1, dtype=np.int64)
-            self.ht_vals = np.full(self.ht_keys.size, -1, dtype=np.int64)
+            self._alloc_hash(2 * self.ht_keys.size)
             kern.rehash(self.ht_keys, self.ht_vals, self.skey, n)
         if int(self.counters[kern.HEAP_SIZE]) + self.n_slots > self.hf.size or self.hf.size < cap:
             self.ensure_heap(2 * max(self.hf.size, cap))
@@ -237,22 +250,6 @@ class _SearchArrays:
         self.hf = np.concatenate([self.hf, np.zeros(extra)])
         self.hh = np.concatenate([self.hh, np.zeros(extra)])
         self.hid = np.concatenate([self.hid, np.zeros(extra, dtype=np.int64)])
-
-    def _grow_states(self, cap: int) -> None:
-        extra = cap - self.skey.size
-
-        def ext(a: np.ndarray, fill: float, per: int = 1) -> np.ndarray:
-            return np.concatenate([a, np.full(extra * per, fill, dtype=a.dtype)])
-
-        self.skey = ext(self.skey, -1)
-        self.sg = ext(self.sg, np.inf)
-        self.sh = ext(self.sh, 0.0)
-        self.sparent = ext(self.sparent, -1)
-        self.sslot = ext(self.sslot, -1)
-        self.sflag = ext(self.sflag, 0)
-        self.sfp = ext(self.sfp, -1.0)
-        self.sc_id = ext(self.sc_id, -2, self.n_slots)
-        self.sc_cost = ext(self.sc_cost, 0.0, self.n_slots)
 
 
 @dataclass(frozen=True, eq=False)
