@@ -1,0 +1,381 @@
+"""``ScriptedPolicy``: the paper's whole pipeline, composed; ``{agent: obs} -> {agent: action}``.
+
+Centralised as in the paper (one external computer plans, maps and runs the visual feedback for
+both robots). It composes the stages and holds no algorithm of its own:
+
+    perception   visual odometry per head camera + odometry fusion (Eqs. 6-7) -> fused poses;
+                 depth -> one occupancy grid from both cameras (Sec. 3.1)
+    planning     lattice ARA* on that grid (never the ground-truth map); a foreseen collision or a
+                 map change -> replanning from a state ahead (Sec. 5.2); no path -> stop safely
+    sync         reflection (Eqs. 8-10) and visual feedback (Eqs. 11-15) -> chest velocities
+    locomotion   one ``WalkingController`` per robot: footsteps, ZMP preview, whole-body QP
+
+Frames: the map frame is robot 1's odometry frame (its torso at reset). Robot 2 starts at the
+nominal synchronised pose in it (the grasp geometry, ``envs.geometry``). Only observations and
+the robots' own model are used: no simulator state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from baseline.errors import OptionsError
+from baseline.kinematics import RobotKinematics, chest_in_world
+from envs import geometry as geo
+from envs.robot import camera_intrinsics
+
+SYNC_MODES = ("none", "reflection", "reflection+visual")
+"""Synchronisation modes: no correction, reflection only (the paper's earlier method), both."""
+AGENTS = ("r1", "r2")
+
+
+def _compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    c, s = math.cos(a[2]), math.sin(a[2])
+    yaw = (a[2] + b[2] + math.pi) % (2 * math.pi) - math.pi
+    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], yaw])
+
+
+def _inverse(a: np.ndarray) -> np.ndarray:
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return np.array([-c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2]])
+
+
+def _joints(joint_pos: np.ndarray) -> np.ndarray:
+    """25 encoder angles -> 26 joints (RHipYawPitch = LHipYawPitch)."""
+    q = np.asarray(joint_pos, dtype=float)
+    return np.concatenate([q[:8], q[2:3], q[8:]])
+
+
+@dataclass(frozen=True)
+class ScriptedPolicyOptions:
+    """Options of the scripted pipeline.
+
+    Attributes:
+        sync: one of ``SYNC_MODES``.
+        map_size: side of the square occupancy grid, centred between start and goal [m].
+        look_frames: camera frames mapped before the first plan.
+        replan_period: interval between checks of the remaining trajectory against the map [s].
+        vo_min_depth: pixels nearer than this are not used by visual odometry (table, robot) [m].
+        planner: ARA* options (``baseline.planning.PlannerOptions``; default when None).
+        walking: walking controller options (``WalkingOptions``; default when None).
+        mapping: occupancy mapping options (``MappingOptions``; default when None; its
+            resolution is set to the planner's).
+        visual_odometry: ``VisualOdometryOptions`` (default when None).
+        fusion: ``FusionOptions`` (default when None).
+        reflection: ``ReflectionOptions`` (default when None).
+        visual_feedback: ``VisualFeedbackOptions`` (default when None).
+    """
+
+    sync: str = "reflection+visual"
+    map_size: float = 8.0
+    look_frames: int = 3
+    replan_period: float = 1.0
+    vo_min_depth: float = 0.9
+    planner: Any = None
+    walking: Any = None
+    mapping: Any = None
+    visual_odometry: Any = None
+    fusion: Any = None
+    reflection: Any = None
+    visual_feedback: Any = None
+
+    def __post_init__(self) -> None:
+        if self.sync not in SYNC_MODES:
+            raise OptionsError(f"sync must be one of {SYNC_MODES}, got {self.sync!r}")
+        if not self.map_size > 0 or self.look_frames < 0 or not self.replan_period > 0:
+            raise OptionsError("map_size and replan_period must be > 0 and look_frames >= 0")
+
+
+@dataclass
+class PolicyStatus:
+    """What the pipeline is doing (for logs and evaluation; no ground truth).
+
+    Attributes:
+        phase: ``"looking"``, ``"walking"``, ``"arrived"`` or ``"stopped"`` (no safe path).
+        fused_poses: fused torso pose of each robot in the map frame [m, rad].
+        plans: number of plans made (first plan and replans).
+        plan_results: every ``PlanResult``.
+        reason: why the pipeline stopped ("" otherwise).
+        visual_valid: per robot, the last visual odometry frame was valid.
+        vf_valid: the last visual-feedback frame was valid.
+        sync_velocity: per robot, the chest correction sent to the controller (vx, vy, wz).
+    """
+
+    phase: str = "looking"
+    fused_poses: dict[str, np.ndarray] = field(default_factory=dict)
+    plans: int = 0
+    plan_results: list[Any] = field(default_factory=list)
+    reason: str = ""
+    visual_valid: dict[str, bool] = field(default_factory=dict)
+    vf_valid: bool = False
+    sync_velocity: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+class ScriptedPolicy:
+    """The paper's pipeline for the two robots (see the module docstring).
+
+    Args:
+        options: pipeline options.
+        camera_size: head camera image ``(width, height)`` [px].
+        control_dt: control tick [s].
+    """
+
+    def __init__(
+        self,
+        options: ScriptedPolicyOptions | None = None,
+        camera_size: tuple[int, int] = (320, 240),
+        control_dt: float = 0.01,
+    ) -> None:
+        from baseline.planning import PlannerOptions
+
+        self.options = options or ScriptedPolicyOptions()
+        self.K = camera_intrinsics(*camera_size)
+        self.control_dt = control_dt
+        self.planner_options = self.options.planner or PlannerOptions()
+        self.kinematics = {a: RobotKinematics() for a in AGENTS}
+        self.status = PolicyStatus()
+
+    @classmethod
+    def for_env(cls, env: Any, options: ScriptedPolicyOptions | None = None) -> ScriptedPolicy:
+        """A policy sized for an env (camera resolution and control tick: robot configuration)."""
+        o = env.options
+        return cls(options, (o.camera_width, o.camera_height), o.control_dt)
+
+    # ------------------------------------------------------------------ set-up
+    def reset(self, observations: dict[str, Any], calibration: dict[str, np.ndarray] | None = None) -> None:
+        """Initialises every stage at the synchronised start (Sec. 4.3's reference image included).
+
+        Args:
+            observations: the first observations of both robots.
+            calibration: per observer, a boolean mask of the other robot in its first head image
+                (the paper's one-off background cut-out, Sec. 6.2); without it the visual feedback
+                is off.
+        """
+        from baseline.locomotion.walking import WalkingController, WalkingOptions
+        from baseline.perception.fusion import OdometryFusion
+        from baseline.perception.mapping import MappingOptions, OccupancyMapper
+        from baseline.perception.visual_odometry import VisualOdometry
+        from baseline.sync.reflection import GraspOffsets, HandPoses, Reflection
+
+        o = self.options
+        self.status = PolicyStatus()
+        self.time = 0.0
+        self.plan = None
+        self._last_check = 0.0
+        self._frames_seen = 0
+        nominal = np.array([2 * geo.PELVIS_TO_TABLE_CENTRE, 0.0, math.pi])
+        self.start = {"r1": np.zeros(3), "r2": nominal}
+        self.goal = np.asarray(observations["r1"]["goal"], dtype=float)
+        walking = o.walking or WalkingOptions()
+        self.walkers = {a: WalkingController(self.kinematics[a].model, walking) for a in AGENTS}
+        for a in AGENTS:
+            self.walkers[a].reset(observations[a])
+        self.vo = {a: VisualOdometry(self.K, o.visual_odometry) for a in AGENTS}
+        self.fusion = {a: OdometryFusion(self.start[a], o.fusion) for a in AGENTS}
+        mapping = o.mapping or MappingOptions()
+        res = self.planner_options.lattice.resolution
+        if mapping.resolution != res:
+            mapping = MappingOptions(**{**mapping.__dict__, "resolution": res})
+        centre = 0.5 * (np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0]) + self.goal[:2])
+        n = int(math.ceil(o.map_size / res))
+        self.mapper = OccupancyMapper((n, n), (centre[0] - 0.5 * n * res, centre[1] - 0.5 * n * res), mapping)
+        chest = {a: self.kinematics[a].chest(_joints(observations[a]["joint_pos"])) for a in AGENTS}
+        hands = {a: HandPoses(chest[a].left_hand, chest[a].right_hand) for a in AGENTS}
+        table_in = {
+            "r1": _planar_transform(np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]), 0.0),
+            "r2": _planar_transform(np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]), 0.0),
+        }
+        for a in AGENTS:  # the table centre sits at the hands' height in each chest frame
+            table_in[a][2, 3] = 0.5 * (chest[a].left_hand[2, 3] + chest[a].right_hand[2, 3])
+        grasp = {a: GraspOffsets.from_configuration(hands[a], table_in[a]) for a in AGENTS}
+        self.reflection = {
+            "r1": Reflection(grasp["r1"], grasp["r2"], o.reflection),
+            "r2": Reflection(grasp["r2"], grasp["r1"], o.reflection),
+        }
+        self.visual_feedback = None
+        if calibration is not None and o.sync == "reflection+visual":
+            self.visual_feedback = self._visual_feedback(observations, calibration, chest["r1"].camera)
+        self._fused = {a: self.start[a].copy() for a in AGENTS}
+        self._visual: dict[str, Any] = {a: None for a in AGENTS}
+        self._estimates = {a: None for a in AGENTS}
+        self.status.fused_poses = dict(self._fused)
+
+    def _visual_feedback(self, observations: dict, calibration: dict, camera: np.ndarray) -> Any:
+        from baseline.sync.mask import MaskBuilder
+        from baseline.sync.visual_feedback import ReferencePlane, VisualFeedback
+
+        obs = observations["r1"]
+        mask = np.asarray(calibration["r1"], dtype=bool)
+        ref = MaskBuilder().build(obs["rgb"], mask.astype(np.int32), [1])
+        depth = obs["depth"]
+        plane = ReferencePlane.fronto_parallel(float(np.median(depth[ref.mask & (depth > 0)])))
+        nominal = _planar_transform(self.start["r2"], 0.0)
+        vf = VisualFeedback(ref, self.K, plane, camera, nominal, self.options.visual_feedback, depth)
+        vf.calibrate(obs["rgb"])
+        return vf
+
+    # ------------------------------------------------------------------ one tick
+    def __call__(self, observations: dict[str, Any]) -> dict[str, np.ndarray]:
+        """Same as :meth:`act`."""
+        return self.act(observations)
+
+    def act(self, observations: dict[str, Any]) -> dict[str, np.ndarray]:
+        """One control tick for both robots.
+
+        Args:
+            observations: ``{agent: observation}`` of the live agents.
+
+        Returns:
+            ``{agent: 25 joint targets}``.
+        """
+        fresh = bool(observations["r1"].get("frame_fresh", 0))
+        self._perceive(observations, fresh)
+        if fresh:
+            self._frames_seen += 1
+        self._plan_or_replan()
+        sync = self._synchronise(observations, fresh)
+        actions = {}
+        for a in AGENTS:
+            rs, rv = sync[a]
+            step = self.walkers[a].step(observations[a], chest_reflection=rs, chest_visual=rv)
+            self._estimates[a] = step.estimate
+            actions[a] = step.action
+        self.time += self.control_dt
+        if self.status.phase == "walking" and all(self.walkers[a].done for a in AGENTS):
+            self.status.phase = "arrived"
+        return actions
+
+    def _perceive(self, observations: dict[str, Any], fresh: bool) -> None:
+        from baseline.perception.mapping import pair_footprints
+
+        for a in AGENTS:
+            obs = observations[a]
+            chest = self.kinematics[a].chest(_joints(obs["joint_pos"]))
+            visual = None
+            if fresh and "rgb" in obs:
+                vo_mask = obs["depth"] > self.options.vo_min_depth
+                visual = self.vo[a].update(obs["rgb"], obs["depth"], vo_mask)
+                self.status.visual_valid[a] = bool(visual.valid)
+            fused = self.fusion[a].update(np.asarray(obs["odometry"], dtype=float), visual, chest.camera)
+            self._fused[a] = np.array(fused.pose, dtype=float)
+            if fresh and "depth" in obs:
+                roll, pitch = (float(v) for v in obs["torso_rp"])
+                cam = chest_in_world(self._fused[a], roll, pitch, chest.height) @ chest.camera
+                self._map_camera = cam
+                self.mapper.update(
+                    obs["depth"], self.K, cam, pair_footprints(self._fused["r1"], self._fused["r2"])
+                )
+        self.status.fused_poses = {a: p.copy() for a, p in self._fused.items()}
+
+    def _costmap(self) -> Any:
+        from baseline.planning import Costmap
+
+        return Costmap.from_occupancy_grid(self.mapper.grid())
+
+    def _plan_or_replan(self) -> None:
+        from baseline.planning import LatticePlanner, PlanningError, first_collision
+
+        if self.status.phase in ("stopped", "arrived"):
+            return
+        if self.plan is None:
+            if self._frames_seen < self.options.look_frames:
+                return
+            table = _compose(self._fused["r1"], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
+            self.planner = LatticePlanner(self._costmap(), self.planner_options)
+            try:
+                result = self.planner.plan(table, self.goal)
+            except PlanningError as exc:
+                self._stop(f"no plan: {exc}")
+                return
+            self._record(result)
+            if not result.found:
+                self._stop(f"no path ({result.status.name})")
+                return
+            self._follow(result.trajectory, 0.0)
+            self.status.phase = "walking"
+            return
+        if self.time - self._last_check < self.options.replan_period:
+            return
+        self._last_check = self.time
+        costmap = self._costmap()
+        index = self._trajectory_index()
+        if first_collision(self.plan, costmap, self.planner_options.footprint, index) is None:
+            return
+        try:
+            replanned = self.planner.replan(self.plan, min(index + 1, len(self.plan) - 1), self.goal, costmap)
+        except PlanningError as exc:
+            self._stop(f"replanning failed: {exc}")
+            return
+        self._record(replanned.plan)
+        if replanned.collision is not None or not replanned.plan.found:
+            self._stop("the deformed path collides: stopping (Sec. 5.2)")
+            return
+        self._follow(replanned.trajectory, float(self.plan.times[index]))
+
+    def _record(self, result: Any) -> None:
+        self.status.plans += 1
+        self.status.plan_results.append(result)
+
+    def _trajectory_index(self) -> int:
+        elapsed = self.time - self._plan_start
+        return int(np.clip(np.searchsorted(self.plan.times, elapsed), 0, len(self.plan) - 1))
+
+    def _follow(self, trajectory: Any, already: float) -> None:
+        """Hands each robot its pelvis trajectory, from now on, in its controller's frame."""
+        self.plan = trajectory
+        self._plan_start = self.time - already
+        times = trajectory.times
+        keep = times >= already
+        for a, poses in (("r1", trajectory.robot1), ("r2", trajectory.robot2)):
+            est = self._estimates[a]
+            here = est.torso_planar if est is not None else self.start[a] * 0.0
+            # map -> controller odometry: E * F^-1 (the fused pose and the estimate agree now)
+            to_odom = _compose(here, _inverse(self._fused[a]))
+            local = np.array([_compose(to_odom, p) for p in poses[keep]])
+            self.walkers[a].set_trajectory(times[keep] - times[keep][0], local)
+
+    def _stop(self, reason: str) -> None:
+        self.status.phase = "stopped"
+        self.status.reason = reason
+        for a in AGENTS:
+            est = self._estimates[a]
+            here = est.torso_planar if est is not None else np.zeros(3)
+            self.walkers[a].set_trajectory(np.array([0.0]), here[None, :])
+
+    def _synchronise(self, observations: dict[str, Any], fresh: bool) -> dict[str, tuple]:
+        from baseline.sync.reflection import HandPoses
+
+        mode = self.options.sync
+        out: dict[str, tuple] = {a: (None, None) for a in AGENTS}
+        if mode == "none" or self.status.phase != "walking":
+            return out
+        chest = {a: self.kinematics[a].chest(_joints(observations[a]["joint_pos"])) for a in AGENTS}
+        hands = {a: HandPoses(chest[a].left_hand, chest[a].right_hand) for a in AGENTS}
+        if self.visual_feedback is not None and fresh:
+            # A new frame replaces the held correction; an invalid frame drops it.
+            result = self.visual_feedback.update(observations["r1"]["rgb"])
+            self.status.vf_valid = bool(result.valid)
+            self._visual = {a: None for a in AGENTS}
+            if result.valid:
+                self._visual = {
+                    "r1": np.array(result.velocity_observer),
+                    "r2": np.array(result.velocity_observed),
+                }
+        visual = self._visual
+        for a, b in (("r1", "r2"), ("r2", "r1")):
+            r = self.reflection[a].update(hands[a], hands[b], self._fused[a], self._fused[b])
+            out[a] = (np.array(r.velocity), visual[a])
+            self.status.sync_velocity[a] = out[a][0]
+        return out
+
+
+def _planar_transform(pose: np.ndarray, z: float) -> np.ndarray:
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    T = np.eye(4)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[:3, 3] = (pose[0], pose[1], z)
+    return T
