@@ -137,7 +137,8 @@ class GroundTruth(NamedTuple):
 STATE_BOUND = 1.0e4
 
 
-def _load_map(spec: Any) -> Any:
+def resolve_map(spec: Any) -> Any:
+    """Loads a map option: a name, ``generated:SEED``, a YAML path, or a ``MapSpec`` (returned as is)."""
     from envs.maps.io import load_map
     from envs.maps.spec import MapSpec
 
@@ -185,7 +186,7 @@ class CotransportEnv(ParallelEnv):
             raise ConfigError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
         self.options = options
         self.render_mode = render_mode
-        self.map = _load_map(options.map)
+        self.map = resolve_map(options.map)
         self.possible_agents = list(AGENTS[: options.robots])
         self.agents: list[str] = []
         self._build()

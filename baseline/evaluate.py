@@ -1,0 +1,403 @@
+"""Baseline evaluation: the scripted pipeline carries the table through maps; metrics, plots, videos.
+
+    python -m baseline.evaluate --maps paper_1 --episodes 1 --out runs/eval [--video] [--json PATH]
+        [--seeds 0,1] [--faults blackout,slip,moved,plain,noise] [--sync reflection+visual]
+        [--max-seconds 150]
+
+Per episode (ground truth from ``infos``, for metrics only): success (table delivered, no fall, no
+collision), collisions, falls, time, table path length, mean velocity, sync error in X, Y and yaw
+(mean and std), hand oscillation (peak-to-peak lateral motion of the hands' midpoint about the
+table's path), planner statistics. Writes ``OUT/episodes.json``, ``OUT/episodes.csv``,
+``OUT/<episode>_map.png`` (trajectories over the map), ``OUT/<episode>_sync.png`` (sync error over
+time) and, with ``--video``, ``OUT/<episode>.mp4``; prints summary tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+FAULTS = {
+    "none": {},
+    "blackout": {"camera_blackouts": [(10.0, 15.0)]},
+    "slip": {"foot_slip": [(5.0, 20.0, 0.3)]},
+    "moved": {"moved_obstacles": [(0, 20.0, 0.0, 0.0, 0.0)]},
+    "plain": {"plain_floor": True},
+    "noise": {"encoder_noise_std": 0.001, "image_noise_std": 4.0, "depth_noise_std": 0.005},
+}
+"""Named fault sets of ``--faults`` (``moved``: see ``_moved_fault``; the map's own moves apply too)."""
+
+
+@dataclass
+class EpisodeMetrics:
+    """Metrics of one episode (ground truth, from the env's infos).
+
+    Attributes:
+        map: map name.
+        seed: reset seed.
+        faults: fault set name.
+        sync: synchronisation mode.
+        success: the table was delivered with no fall and no collision.
+        termination: the env's end cause ("" when the time ran out).
+        phase: the policy's last phase.
+        reason: the policy's stop reason.
+        collisions: ticks with a robot or the table touching an obstacle.
+        fell: a robot fell.
+        time_s: simulated duration [s].
+        wall_s: wall-clock duration [s].
+        real_time_factor: simulated seconds per wall second.
+        path_length_m: table-centre path length [m].
+        mean_velocity: path length over time [m/s].
+        final_distance_m: table-centre distance to the goal at the end [m].
+        sync_x_mean: mean X sync error [m]; ``sync_x_std`` its std, likewise Y [m] and yaw [rad].
+        hand_oscillation_mm: peak-to-peak lateral deviation of the table centre from its
+            smoothed path while walking [mm].
+        max_hand_drift_mm: largest hand-weld gap [mm].
+        plans: plans made (first + replans).
+        first_solution_ms: time to the first ARA* solution [ms].
+        plan_expansions: expansions of the first plan.
+    """
+
+    map: str
+    seed: int
+    faults: str
+    sync: str
+    success: bool = False
+    termination: str = ""
+    phase: str = ""
+    reason: str = ""
+    collisions: int = 0
+    fell: bool = False
+    time_s: float = 0.0
+    wall_s: float = 0.0
+    real_time_factor: float = 0.0
+    path_length_m: float = 0.0
+    mean_velocity: float = 0.0
+    final_distance_m: float = math.nan
+    sync_x_mean: float = math.nan
+    sync_x_std: float = math.nan
+    sync_y_mean: float = math.nan
+    sync_y_std: float = math.nan
+    sync_yaw_mean: float = math.nan
+    sync_yaw_std: float = math.nan
+    hand_oscillation_mm: float = math.nan
+    max_hand_drift_mm: float = 0.0
+    plans: int = 0
+    first_solution_ms: float = math.nan
+    plan_expansions: int = 0
+    trace: dict[str, list] = field(default_factory=dict, repr=False)
+
+
+def _moved_fault(map_spec: Any) -> list[tuple]:
+    """Moves the obstacle nearest the straight start-goal line onto that line at t = 20 s."""
+    if not map_spec.obstacles:
+        return []
+    s, g = np.array([map_spec.start.x, map_spec.start.y]), np.array([map_spec.goal.x, map_spec.goal.y])
+    mid = 0.5 * (s + g)
+    d = [math.hypot(o.x - mid[0], o.y - mid[1]) for o in map_spec.obstacles]
+    i = int(np.argmin(d))
+    ob = map_spec.obstacles[i]
+    target = ob.x + 0.5 * (mid[0] - ob.x), ob.y + 0.5 * (mid[1] - ob.y)
+    return [(i, 20.0, float(target[0]), float(target[1]), float(getattr(ob, "yaw", 0.0)))]
+
+
+def run_episode(
+    map_name: str,
+    seed: int,
+    fault: str = "none",
+    sync: str = "reflection+visual",
+    max_seconds: float = 150.0,
+    video: Path | None = None,
+    progress: bool = True,
+    policy_options: Any = None,
+) -> EpisodeMetrics:
+    """Runs one episode of the scripted pipeline and measures it.
+
+    Args:
+        map_name: a map for ``cotransport_v0``.
+        seed: reset seed.
+        fault: a key of ``FAULTS``.
+        sync: synchronisation mode (``baseline.policy.SYNC_MODES``).
+        max_seconds: simulated time limit [s].
+        video: MP4 path for the overview camera, or None.
+        progress: show a progress bar on stderr.
+        policy_options: ``ScriptedPolicyOptions`` (its ``sync`` is replaced by ``sync``).
+
+    Returns:
+        The episode's metrics (with per-tick traces for plots).
+    """
+    from baseline.policy import ScriptedPolicy, ScriptedPolicyOptions
+    from envs import cotransport_v0
+    from envs.cotransport_v0 import resolve_map
+
+    if fault not in FAULTS:
+        raise ValueError(f"unknown fault {fault!r}; choices: {sorted(FAULTS)}")
+    spec = resolve_map(map_name)
+    faults = dict(FAULTS[fault])
+    if fault == "moved":
+        faults = {"moved_obstacles": _moved_fault(spec)}
+    max_cycles = int(round(max_seconds / 0.01))
+    env = cotransport_v0.parallel_env(map=spec, faults=faults, max_cycles=max_cycles)
+    opts = policy_options or ScriptedPolicyOptions()
+    opts = ScriptedPolicyOptions(**{**opts.__dict__, "sync": sync})
+    policy = ScriptedPolicy.for_env(env, opts)
+    obs, infos = env.reset(seed=seed)
+    policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
+    metrics = EpisodeMetrics(map=str(map_name), seed=seed, faults=fault, sync=sync)
+    trace: dict[str, list] = {
+        "t": [],
+        "sync": [],
+        "table": [],
+        "r1": [],
+        "r2": [],
+        "fused_r1": [],
+        "fused_r2": [],
+    }
+    writer = None
+    if video is not None:
+        import imageio.v2 as imageio
+
+        video.parent.mkdir(parents=True, exist_ok=True)
+        writer = imageio.get_writer(video, fps=30, macro_block_size=1)
+    bar = _Progress(max_cycles, f"{map_name} seed {seed} {fault}") if progress else None
+    start = time.perf_counter()
+    info = infos["r1"]
+    try:
+        while env.agents:
+            obs, _, _, _, infos = env.step(policy.act(obs))
+            if infos:
+                info = infos["r1"]
+                trace["t"].append(info["time"])
+                trace["sync"].append(np.asarray(info["sync_error"], float))
+                trace["table"].append(np.asarray(info["table_pose"], float))
+                trace["r1"].append(np.asarray(infos["r1"]["torso_pose"], float))
+                trace["r2"].append(np.asarray(infos["r2"]["torso_pose"], float))
+                trace["fused_r1"].append(policy.status.fused_poses["r1"].copy())
+                trace["fused_r2"].append(policy.status.fused_poses["r2"].copy())
+                metrics.collisions += int(infos["r1"]["robot_collision"] or infos["r2"]["robot_collision"]
+                                          or info["table_collision"])  # fmt: skip
+                metrics.fell |= bool(infos["r1"]["fallen"] or infos["r2"]["fallen"])
+                metrics.max_hand_drift_mm = max(metrics.max_hand_drift_mm, 1000 * info["hand_drift"])
+            if writer is not None and env.num_cycles % 3 == 0:
+                writer.append_data(env.render_camera("overview", 480, 480))
+            if bar is not None:
+                bar.update(1)
+            if policy.status.phase in ("arrived", "stopped") and _settled(trace):
+                break
+    finally:
+        if writer is not None:
+            writer.close()
+        if bar is not None:
+            bar.close()
+    metrics.wall_s = time.perf_counter() - start
+    metrics.termination = info.get("termination", "")
+    metrics.phase = policy.status.phase
+    metrics.reason = policy.status.reason
+    _summarise(metrics, trace, info, policy)
+    metrics.trace = trace
+    env.close()
+    return metrics
+
+
+def _settled(trace: dict[str, list]) -> bool:
+    """The table has not moved for 2 s (the policy stands still after arriving or stopping)."""
+    if len(trace["table"]) < 200:
+        return False
+    recent = np.array(trace["table"][-200:])
+    return float(np.ptp(recent[:, 0]) + np.ptp(recent[:, 1])) < 0.005
+
+
+def _summarise(m: EpisodeMetrics, trace: dict[str, list], info: dict, policy: Any) -> None:
+    m.time_s = float(trace["t"][-1]) if trace["t"] else 0.0
+    m.real_time_factor = m.time_s / m.wall_s if m.wall_s > 0 else 0.0
+    m.final_distance_m = float(info.get("distance_to_goal", math.nan))
+    table = np.array(trace["table"]) if trace["table"] else np.zeros((0, 3))
+    if len(table) > 1:
+        m.path_length_m = float(np.sum(np.hypot(*np.diff(table[:, :2], axis=0).T)))
+        m.mean_velocity = m.path_length_m / m.time_s if m.time_s > 0 else 0.0
+        # Lateral oscillation about a 1 s moving average of the table's path.
+        k = min(101, len(table) // 2 * 2 - 1)
+        if k >= 3:
+            kernel = np.ones(k) / k
+            smooth = np.stack([np.convolve(table[:, j], kernel, mode="valid") for j in (0, 1)], axis=1)
+            body = table[k // 2 : k // 2 + len(smooth)]
+            heading = body[:, 2]
+            lateral = -(body[:, 0] - smooth[:, 0]) * np.sin(heading) + (body[:, 1] - smooth[:, 1]) * np.cos(
+                heading
+            )
+            m.hand_oscillation_mm = float(1000 * np.ptp(lateral))
+    sync = np.array(trace["sync"]) if trace["sync"] else np.zeros((0, 3))
+    if len(sync):
+        m.sync_x_mean, m.sync_y_mean, m.sync_yaw_mean = (float(v) for v in sync.mean(axis=0))
+        m.sync_x_std, m.sync_y_std, m.sync_yaw_std = (float(v) for v in sync.std(axis=0))
+    m.success = m.termination == "goal_reached" and m.collisions == 0 and not m.fell
+    m.plans = policy.status.plans
+    if policy.status.plan_results:
+        first = policy.status.plan_results[0]
+        if first.iterations:
+            m.first_solution_ms = 1000 * float(first.iterations[0].time)
+            m.plan_expansions = int(first.expansions)
+
+
+class _Progress:
+    """A minimal progress bar on stderr (tqdm when installed)."""
+
+    def __init__(self, total: int, label: str) -> None:
+        try:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=label, unit="tick", file=sys.stderr, mininterval=1.0)
+        except ImportError:  # pragma: no cover - tqdm is a dependency
+            self._bar = None
+
+    def update(self, n: int) -> None:
+        if self._bar is not None:
+            self._bar.update(n)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def plot_episode(m: EpisodeMetrics, out: Path, map_name: str) -> list[Path]:
+    """Draws the trajectories over the map and the sync error over time.
+
+    Returns:
+        The PNG paths.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from envs.cotransport_v0 import resolve_map
+
+    spec = resolve_map(map_name)
+    stem = f"{Path(str(m.map)).stem}_s{m.seed}_{m.faults}_{m.sync.replace('+', '_')}"
+    paths = []
+    fig, ax = plt.subplots(figsize=(6, 6))
+    grid = spec.occupancy_grid(0.025)
+    x0, y0 = grid.origin
+    ny, nx = grid.occupied.shape
+    ax.imshow(grid.occupied, origin="lower", cmap="Greys", extent=(x0, x0 + nx * 0.025, y0, y0 + ny * 0.025))
+    for key, style in (("table", "k-"), ("r1", "b-"), ("r2", "r-")):
+        if m.trace.get(key):
+            p = np.array(m.trace[key])
+            ax.plot(p[:, 0], p[:, 1], style, lw=1, label=key)
+    ax.plot(spec.goal.x, spec.goal.y, "g*", ms=14, label="goal")
+    ax.set_title(
+        f"{m.map} seed {m.seed} ({m.faults}): {'success' if m.success else m.termination or m.phase}"
+    )
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    paths.append(out / f"{stem}_map.png")
+    fig.savefig(paths[-1], dpi=100)
+    plt.close(fig)
+    if m.trace.get("sync"):
+        t = np.array(m.trace["t"])
+        s = np.array(m.trace["sync"])
+        fig, axes = plt.subplots(3, 1, figsize=(7, 6), sharex=True)
+        for j, (name, unit) in enumerate((("X", "mm"), ("Y", "mm"), ("yaw", "mrad"))):
+            axes[j].plot(t, 1000 * s[:, j])
+            axes[j].set_ylabel(f"{name} [{unit}]")
+        axes[-1].set_xlabel("time [s]")
+        axes[0].set_title(f"sync error (ground truth), {m.sync}")
+        paths.append(out / f"{stem}_sync.png")
+        fig.savefig(paths[-1], dpi=100)
+        plt.close(fig)
+    return paths
+
+
+def print_summary(rows: list[EpisodeMetrics]) -> None:
+    """Prints the per-episode table and the success summary."""
+    from benchmarks.common import print_table
+
+    print_table(
+        "Episodes (ground-truth metrics)",
+        ["map", "seed", "faults", "sync", "success", "end", "time [s]", "path [m]", "v [m/s]",
+         "sync X [mm]", "sync Y [mm]", "sync yaw [mrad]", "RTF"],
+        [
+            [m.map, m.seed, m.faults, m.sync, m.success, m.termination or m.phase, m.time_s, m.path_length_m,
+             m.mean_velocity, 1000 * m.sync_x_mean, 1000 * m.sync_y_mean, 1000 * m.sync_yaw_mean,
+             m.real_time_factor]
+            for m in rows
+        ],
+    )  # fmt: skip
+    n = len(rows)
+    ok = sum(m.success for m in rows)
+    print(f"\nsuccess: {ok}/{n}")
+
+
+def write_results(rows: list[EpisodeMetrics], out: Path, json_path: Path | None) -> None:
+    """Writes the episodes as JSON and CSV."""
+    out.mkdir(parents=True, exist_ok=True)
+    records = []
+    for m in rows:
+        d = asdict(m)
+        d.pop("trace")
+        records.append(d)
+    payload = {
+        "episodes": records,
+        "success_rate": float(np.mean([m.success for m in rows])) if rows else 0.0,
+    }
+    (out / "episodes.json").write_text(json.dumps(payload, indent=2, default=float))
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(payload, indent=2, default=float))
+    with (out / "episodes.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(records[0]) if records else [])
+        w.writeheader()
+        w.writerows(records)
+
+
+def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
+    """Command line entry point."""
+    from baseline.policy import SYNC_MODES
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--maps", default="paper_1", help="comma-separated maps (names, generated:SEED, files)")
+    p.add_argument("--episodes", type=int, default=1, help="episodes per map and fault (seeds 0..N-1)")
+    p.add_argument("--seeds", default=None, help="comma-separated seeds (overrides --episodes)")
+    p.add_argument("--faults", default="none", help=f"comma-separated fault sets: {sorted(FAULTS)}")
+    p.add_argument("--sync", default="reflection+visual", choices=SYNC_MODES)
+    p.add_argument("--max-seconds", type=float, default=150.0)
+    p.add_argument("--video", action="store_true", help="write an MP4 per episode")
+    p.add_argument("--out", type=Path, default=Path("runs/eval"))
+    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--no-progress", action="store_true")
+    args = p.parse_args(argv)
+    seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else list(range(args.episodes))
+    faults = args.faults.split(",")
+    for f in faults:
+        if f not in FAULTS:
+            p.error(f"unknown fault {f!r}; choices: {', '.join(sorted(FAULTS))}")
+    rows = []
+    args.out.mkdir(parents=True, exist_ok=True)
+    for map_name in args.maps.split(","):
+        for fault in faults:
+            for seed in seeds:
+                stem = f"{Path(map_name).stem}_s{seed}_{fault}"
+                m = run_episode(
+                    map_name, seed, fault, args.sync, args.max_seconds,
+                    args.out / f"{stem}.mp4" if args.video else None, not args.no_progress,
+                )  # fmt: skip
+                plot_episode(m, args.out, map_name)
+                rows.append(m)
+    print_summary(rows)
+    write_results(rows, args.out, args.json)
+    print(f"\nwrote {args.out}/episodes.json, episodes.csv and plots")
+    return rows
+
+
+if __name__ == "__main__":
+    main()
