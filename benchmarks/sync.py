@@ -1,0 +1,72 @@
+"""Table 4 in simulation: the pair's synchronisation error against ground truth, per sync mode.
+
+    python -m benchmarks.sync [--json PATH] [--map straight] [--seconds 60] [--seeds 0]
+
+The same walk (the scripted pipeline on one map and seed) is run with no synchronisation, with
+reflection only (the paper's earlier method) and with reflection plus visual feedback; the error is
+robot 2's torso pose in robot 1's frame minus the nominal, from the env's ground-truth infos,
+sampled every 10 ms while the pair walks. ``--map straight`` is a 2 m straight carry in an empty
+room (built in here); any env map name works too.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from baseline.evaluate import run_episode
+from benchmarks.common import parser, print_table, write_json
+from envs.maps import MapSpec, Pose2D
+
+PAPER = {
+    "reflection": {"x": (5.14e-2, 6.51e-2), "y": (-2.44e-2, 3.21e-2), "yaw": (4.10e-4, 3.43e-2)},
+    "reflection+visual": {"x": (7.34e-3, 1.21e-2), "y": (-1.14e-3, 1.09e-2), "yaw": (3.81e-4, 2.03e-3)},
+}
+STRAIGHT = MapSpec(
+    name="straight",
+    room=(0.0, 0.0, 5.0, 3.0),
+    obstacles=(),
+    start=Pose2D(1.2, 1.5, 0.0),
+    goal=Pose2D(3.2, 1.5, 0.0),
+)
+
+
+def main() -> None:
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--map", default="straight")
+    p.add_argument("--seconds", type=float, default=60.0)
+    p.add_argument("--seeds", default="0")
+    args = p.parse_args()
+    target = STRAIGHT if args.map == "straight" else args.map
+    seeds = [int(s) for s in args.seeds.split(",")]
+    results = {}
+    rows = []
+    for mode in ("none", "reflection", "reflection+visual"):
+        errors = []
+        summary = []
+        for seed in seeds:
+            m = run_episode(target, seed, "none", mode, args.seconds, progress=False)
+            errors.append(np.array(m.trace["sync"]))
+            summary.append({"termination": m.termination, "phase": m.phase, "time_s": m.time_s,
+                            "path_length_m": m.path_length_m, "fell": m.fell})  # fmt: skip
+        err = np.concatenate(errors) if errors else np.zeros((0, 3))
+        mean, std = err.mean(axis=0), err.std(axis=0)
+        results[mode] = {
+            "x_mean": mean[0], "x_std": std[0], "y_mean": mean[1], "y_std": std[1],
+            "yaw_mean": mean[2], "yaw_std": std[2], "samples": len(err), "episodes": summary,
+        }  # fmt: skip
+        paper = PAPER.get(mode)
+        rows.append(
+            [mode, "sim", mean[0], std[0], mean[1], std[1], mean[2], std[2], summary[0]["termination"]]
+        )
+        if paper:
+            rows.append([mode, "paper", *paper["x"], *paper["y"], *paper["yaw"], ""])
+    print_table(
+        f"Sync error (robot 2 in robot 1's frame minus nominal), map {args.map}, seeds {seeds}",
+        ["mode", "source", "X mean [m]", "X std", "Y mean [m]", "Y std", "yaw mean [rad]", "yaw std", "end"],
+        rows,
+    )
+    write_json(args.json, {"map": args.map, "seeds": seeds, "modes": results, "paper": PAPER})
+
+
+if __name__ == "__main__":
+    main()
