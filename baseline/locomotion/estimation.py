@@ -41,12 +41,18 @@ class EstimatorOptions:
     Attributes:
         contact_threshold: FSR load above which a foot counts as in contact [N].
         switch_ratio: share of the total load the other foot needs to become the support [-].
+        gyro_yaw: integrate the gyro for the torso yaw (the soles rock and slip in yaw, which
+            the leg kinematics cannot see); otherwise the yaw that keeps the support sole at its
+            anchored heading.
+        dt: control period, for the gyro integration [s].
         left_sole: sole frame names.
         right_sole: sole frame name.
     """
 
     contact_threshold: float = 3.0
     switch_ratio: float = 0.7
+    gyro_yaw: bool = True
+    dt: float = 0.01
     left_sole: str = "l_sole"
     right_sole: str = "r_sole"
 
@@ -109,7 +115,7 @@ class BaseEstimator:
         sole = self.data.oMf[self._soles[0 if side == LEFT else 1]]
         tilt = rpy_matrix(roll, pitch, 0.0)
         anchor = self._anchor[side]
-        yaw = anchor[2] - planar_yaw(tilt @ sole.rotation)
+        yaw = self._yaw if self.options.gyro_yaw else anchor[2] - planar_yaw(tilt @ sole.rotation)
         rot = rpy_matrix(roll, pitch, yaw)
         pos = np.array([anchor[0], anchor[1], 0.0]) - rot @ sole.translation
         return rot, pos
@@ -130,15 +136,23 @@ class BaseEstimator:
             self._anchor[side] = np.array([p[0], p[1], planar_yaw(tilt @ s.rotation)])
         load = np.asarray(fsr, dtype=float)
         self._support = LEFT if load[:4].sum() >= load[4:].sum() else RIGHT
+        self._yaw = 0.0
         return self.update(joints, roll_pitch, fsr)
 
-    def update(self, joints: np.ndarray, roll_pitch: np.ndarray, fsr: np.ndarray) -> BaseEstimate:
+    def update(
+        self,
+        joints: np.ndarray,
+        roll_pitch: np.ndarray,
+        fsr: np.ndarray,
+        gyro: np.ndarray | None = None,
+    ) -> BaseEstimate:
         """Estimate the floating base from one tick's measurements.
 
         Args:
             joints: the 26 joint angles [rad].
             roll_pitch: IMU torso roll and pitch [rad].
             fsr: the 8 FSR forces [N].
+            gyro: torso angular velocity in the IMU (torso) frame [rad/s]; integrated for the yaw.
 
         Raises:
             EstimationError: on non-finite measurements.
@@ -148,6 +162,9 @@ class BaseEstimator:
         if not (np.all(np.isfinite(joints)) and np.all(np.isfinite(fsr)) and np.all(np.isfinite(roll_pitch))):
             raise EstimationError("non-finite encoder, IMU or FSR measurement")
         roll, pitch = float(roll_pitch[0]), float(roll_pitch[1])
+        if gyro is not None and self.options.gyro_yaw:
+            rate = rpy_matrix(roll, pitch, self._yaw) @ np.asarray(gyro, dtype=float)
+            self._yaw += self.options.dt * float(rate[2])
         self._local(joints)
         load = (float(fsr[:4].sum()), float(fsr[4:].sum()))
         total = load[0] + load[1]

@@ -18,6 +18,7 @@ import pinocchio as pin
 from baseline.control.feedforward import ComplianceCompensation, FeedforwardOptions
 from baseline.control.hands import HandStabilizer, mid_feet_frame
 from baseline.control.pid import JointPid, PidOptions
+from baseline.control.tasks import Kinematics
 from baseline.control.wbc import WbcOptions, WbcReference, WbcResult, WholeBodyController
 from baseline.errors import OptionsError, TrajectoryError
 from baseline.locomotion.estimation import BaseEstimate, BaseEstimator, EstimatorOptions
@@ -93,6 +94,15 @@ class WalkingOptions:
             compliance compensation walks better without it; see the module notes).
         hand_task: hold the hands in the planned walking frame (Sec. 4.1); off, the arms hold the
             posture and follow the torso.
+        hand_feedback: share of the measured hand deviation fed back into the hand targets [-]:
+            the whole robot rocks on its soles (servo and contact compliance), which the commanded
+            kinematics cannot see; the deviation is measured relative to the support sole from the
+            encoders and the IMU (no drift of the odometry frame enters it). 0 by default: with the
+            hands welded to the table (a closed chain through the other robot) it destabilises the
+            pair; 1 suits a robot whose hands are free (``benchmarks.hands``).
+        hand_feedback_time: time constant of the low-pass filter on that deviation [s].
+        hand_feedback_lead: phase lead on the deviation (predicted that far ahead from its rate)
+            against the arm servos' delay [s].
         pid: joint PID options (Sec. 6.1), or ``None`` for none.
         pid_legs: apply the PID to the legs too (otherwise arms only).
         compliance: servo-sag compensation from the expected joint torques, or ``None``.
@@ -109,6 +119,9 @@ class WalkingOptions:
     estimator: EstimatorOptions = field(default_factory=EstimatorOptions)
     balance: BalanceOptions | None = None
     hand_task: bool = True
+    hand_feedback: float = 0.0
+    hand_feedback_time: float = 0.03
+    hand_feedback_lead: float = 0.03
     pid: PidOptions | None = None
     pid_legs: bool = False
     compliance: FeedforwardOptions | None = field(default_factory=FeedforwardOptions)
@@ -225,6 +238,8 @@ class WalkingController:
                 self.model, kp, damping, (COUPLED_INDEX, 2), self.options.compliance
             )
         self._qdot_prev = np.zeros(self.model.nv)
+        self._measured = Kinematics(self.model)
+        self._hand_dev = np.zeros((2, 3))
         self.time = 0.0
         self._tick = 0
 
@@ -365,7 +380,7 @@ class WalkingController:
         o = self.options
         dt = o.dt
         joints = joints_from_observation(obs["joint_pos"])
-        est = self.estimator.update(joints, obs["torso_rp"], obs["fsr"])
+        est = self.estimator.update(joints, obs["torso_rp"], obs["fsr"], obs.get("gyro"))
         t, t_next = self.time, self.time + dt
         gait, gait_next = self.timeline.state(t), self.timeline.state(t_next)
         k = self._tick - self._zmp_t0
@@ -379,6 +394,8 @@ class WalkingController:
             mid_feet_frame(gait_next.left, gait_next.right),
         )
         lh, rh = self.hands.targets(frame)
+        if o.hand_task and o.hand_feedback > 0.0:
+            lh, rh = self._hand_feedback(est, lh, rh)
         hand_twist = HandStabilizer.twist(frame, frame_next, 0.5 * (lh.translation + rh.translation), dt)
         a1, a2 = o.alpha
         chest = _twist(np.array([*frame.translation, 0.0]), np.array([*frame_next.translation, 0.0]), dt)
@@ -417,6 +434,32 @@ class WalkingController:
         self.time = t_next
         self._tick += 1
         return WalkingStep(action, est, gait, res, self._com_ref.copy(), agrees, t)
+
+    def _hand_feedback(self, est: BaseEstimate, lh: pin.SE3, rh: pin.SE3) -> tuple[pin.SE3, pin.SE3]:
+        """Shift the hand targets against the measured hand deviation from the commanded pose."""
+        o = self.options
+        kin = self.wbc.kin  # still at the commanded configuration of the previous tick
+        sole = o.wbc.left_sole if est.support == LEFT else o.wbc.right_sole
+        measured = self._measured
+        measured.update(est.q)
+        dev = []
+        cmd_sole, est_sole = kin.pose(sole), measured.pose(sole)
+        for hand in (o.wbc.left_hand, o.wbc.right_hand):
+            # Both offsets in world axes: the measured one carries the sole's yaw slip and tilt.
+            off_cmd = kin.pose(hand).translation - cmd_sole.translation
+            off_est = measured.pose(hand).translation - est_sole.translation
+            dev.append(off_est - off_cmd)
+        dev = np.array(dev)
+        a = o.dt / (o.hand_feedback_time + o.dt)
+        prev = self._hand_dev.copy()
+        self._hand_dev = (1 - a) * self._hand_dev + a * dev
+        predicted = self._hand_dev + o.hand_feedback_lead * (self._hand_dev - prev) / o.dt
+        out = []
+        for target, d in zip((lh, rh), predicted, strict=True):
+            shifted = target.copy()
+            shifted.translation = target.translation - o.hand_feedback * d
+            out.append(shifted)
+        return out[0], out[1]
 
     def _com_feedback(self, est: BaseEstimate) -> np.ndarray:
         """Horizontal CoM reference offset against the estimated CoM deviation."""
