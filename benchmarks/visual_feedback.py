@@ -11,8 +11,11 @@ motion blur (three renders averaged over a 1/30 s exposure). Every frame gets Ga
 Both estimators run on the same frames: the paper's homography (points on a plane at the median
 reference depth, Eqs. 11-15) and PnP with each reference point at its own reference depth.
 
-Table 5 ("during a walk"): the walking controller is not driven here; both robots walk
-kinematically (scripted torso poses along a straight line at 0.05 m/s with the sway above and
+Table 5 ("during a walk"), twice. (1) On the walking controller's pair walk on ``cotransport_v0``
+(``baseline.locomotion.walking``, full dynamics): its configurations are recorded at 15 Hz and
+robot 1's camera is rendered from them; if the pair falls, the last second before the fall is
+dropped and the table says so. (2) A kinematic proxy that does not depend on the walking: both
+robots walk kinematically (scripted torso poses along a straight line at 0.05 m/s with the sway above and
 motion blur, robot 2 off the synchronised position by a slow sinusoidal error of +-3 cm in x and y
 and +-0.05 rad in yaw) and the same figures are measured, plus the error against the true
 displacement.
@@ -294,13 +297,97 @@ def run_walk(rig: Rig, frames: int, rng: np.random.Generator) -> dict[str, dict[
         truth.append(pose2d_from_transform(invert(N) @ invert(T_r1) @ T_r2))
         for name, vf in rig.estimators.items():
             rows[name].append(vf.update(img))
-    truth_arr = np.array(truth)
+    return _walk_figures(rows, np.array(truth))
+
+
+@dataclass
+class WalkRecording:
+    """Joint configurations of a dynamic pair walk, sampled at the camera rate (simulation)."""
+
+    times: np.ndarray
+    qpos: np.ndarray
+    fallen: bool
+    termination: str
+    odometry: dict[str, np.ndarray]
+
+
+def record_pair_walk(straight: float, turn: float, max_time: float) -> WalkRecording:
+    """Walk the pair (carrying the table) with the walking controller on ``cotransport_v0``.
+
+    Keeps ``qpos`` and each robot's ``odometry`` observation at the camera rate; stops at a fall
+    or at ``max_time`` [s] of simulated time.
+    """
+    from baseline.locomotion.walking import WalkingController, with_hand_loads
+    from benchmarks.walking import EnvRobots, pair_path, robot_trajectory
+    from envs.robot import build_pinocchio_model
+
+    sim = EnvRobots(2, None, table_mass=0.4)
+    obs = sim.reset()
+    pin_model = with_hand_loads(build_pinocchio_model(), 0.1)
+    ctrls = {a: WalkingController(model=pin_model) for a in sim.agents}
+    times, centre = pair_path(straight, turn)
+    for i, a in enumerate(sim.agents):
+        ctrls[a].reset(obs[a])
+        ctrls[a].set_trajectory(*robot_trajectory(times, centre, i))
+    t_end = min(max(c.timeline.end_time for c in ctrls.values()) + 1.0, max_time)
+    rec_t, rec_q, odo = [], [], {a: [] for a in sim.agents}
+    t, next_frame, fallen = 0.0, 0.0, False
+    while t < t_end and sim.env.agents:
+        if t >= next_frame - 1e-9:
+            rec_t.append(t)
+            rec_q.append(sim.data.qpos.copy())
+            for a in sim.agents:
+                odo[a].append(np.asarray(obs[a]["odometry"], dtype=float).copy())
+            next_frame += 1.0 / FPS
+        obs = sim.step({a: ctrls[a].step(obs[a]).action for a in sim.agents})
+        t = ctrls["r1"].time
+        if sim.fallen(0) or sim.fallen(1):
+            fallen = True
+            break
+    sim.env.close()
+    return WalkRecording(
+        np.array(rec_t), np.array(rec_q), fallen, sim.termination,
+        {a: np.array(v) for a, v in odo.items()},
+    )  # fmt: skip
+
+
+def run_recorded_walk(
+    rig: Rig, walk: WalkRecording, rng: np.random.Generator, drop_last_s: float = 1.0
+) -> dict[str, dict[str, Any]]:
+    """Table 5 on a dynamic walk: replay its configurations, render robot 1's camera."""
+    model, data = rig.scene.model, rig.data
+    end = walk.times[-1] - (drop_last_s if walk.fallen else 0.0)
+    keep = np.flatnonzero(walk.times <= end)
+    rows: dict[str, list] = {name: [] for name in rig.estimators}
+    truth = []
+    N = invert(rig.T_w_r1) @ rig.T_w_r2
+    for vf in rig.estimators.values():
+        vf.reset()
+    for k in keep:
+        if walk.qpos.shape[1] != model.nq:
+            raise ValueError(f"recorded qpos has {walk.qpos.shape[1]} values, the rig's model {model.nq}")
+        data.qpos[:] = walk.qpos[k]
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_camlight(model, data)
+        img = frame(rig, rng)
+        T_r1 = body_pose(model, data, "r1/torso")
+        T_r2 = body_pose(model, data, "r2/torso")
+        truth.append(pose2d_from_transform(invert(N) @ invert(T_r1) @ T_r2))
+        # the camera in robot 1's chest now: the head joints moved (forward kinematics)
+        C_now = invert(T_r1) @ rig.views.camera_pose(data, "r1/head_camera")
+        for name, vf in rig.estimators.items():
+            rows[name].append(vf.update(img, C_now))
+    return _walk_figures(rows, np.array(truth))
+
+
+def _walk_figures(rows: dict[str, list], truth_arr: np.ndarray) -> dict[str, dict[str, Any]]:
     out = {}
     for name, results in rows.items():
         valid = np.array([r.valid for r in results])
         est = np.array([r.displacement for r in results])
         diff = est[valid] - truth_arr[valid]
         out[name] = {
+            "frames": len(results),
             "unmatched_pct": 100 * float(np.mean([r.unmatched_ratio for r in results])),
             "unmatched_pct_std": 100 * float(np.std([r.unmatched_ratio for r in results])),
             "rejected_pct": 100 * float(np.mean([r.rejected_ratio for r in results])),
@@ -308,6 +395,7 @@ def run_walk(rig: Rig, frames: int, rng: np.random.Generator) -> dict[str, dict[
             "valid_pct": 100 * float(valid.mean()),
             "error_mean": diff.mean(axis=0).tolist() if len(diff) else None,
             "error_std": diff.std(axis=0).tolist() if len(diff) else None,
+            "truth_std": truth_arr.std(axis=0).tolist(),
             "time_ms": 1e3 * float(np.mean([r.time_s for r in results])),
             "time_ms_std": 1e3 * float(np.std([r.time_s for r in results])),
         }
@@ -319,9 +407,18 @@ def main() -> None:
     p.add_argument("--frames", type=int, default=30, help="measured frames per case")
     p.add_argument("--walk-frames", type=int, default=150, help="frames of the walk (Table 5)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--dynamic-walk", type=float, default=1.0,
+        help="metres of the walking controller's pair walk for Table 5 (0: skip it)",
+    )  # fmt: skip
     args = p.parse_args()
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
+    dynamic: dict[str, Any] | None = None
+    if args.dynamic_walk > 0:
+        rec = record_pair_walk(args.dynamic_walk, 0.0, max_time=args.dynamic_walk / 0.05 + 5.0)
+        dynamic = {"recorded_s": float(rec.times[-1]), "fallen": rec.fallen,
+                   "termination": rec.termination}  # fmt: skip
     rig = build_rig()
     n_feat = {name: vf.n_features for name, vf in rig.estimators.items()}
     table2: dict[str, list] = {name: [] for name in rig.estimators}
@@ -330,6 +427,8 @@ def main() -> None:
         for name, row in case.items():
             table2[name].append({"condition": condition, "axis": axis, "commanded": commanded, **row})
     walk = run_walk(rig, args.walk_frames, rng)
+    if dynamic is not None:
+        dynamic["figures"] = run_recorded_walk(rig, rec, rng)
     rig.views.close()
     for name, rows in table2.items():
         print_table(
@@ -376,6 +475,25 @@ def main() -> None:
             for name, w in walk.items()
         ],
     )  # fmt: skip
+    if dynamic is not None:
+        outcome = (
+            f"FELL at {dynamic['recorded_s']:.1f} s, last second dropped"
+            if dynamic["fallen"]
+            else f"{dynamic['recorded_s']:.1f} s, no fall"
+        )
+        print_table(
+            f"Table 5 on the walking controller's pair walk ({args.dynamic_walk} m planned; "
+            f"{outcome})",
+            ["estimator", "frames", "unmatch %", "+-", "reject %", "+-", "valid %", "err x",
+             "err y", "err yaw", "std x", "std y", "std yaw", "ms", "+-"],
+            [
+                [name, w["frames"], w["unmatched_pct"], w["unmatched_pct_std"],
+                 w["rejected_pct"], w["rejected_pct_std"], w["valid_pct"],
+                 *(w["error_mean"] or [np.nan] * 3), *(w["error_std"] or [np.nan] * 3),
+                 w["time_ms"], w["time_ms_std"]]
+                for name, w in dynamic["figures"].items()
+            ],
+        )  # fmt: skip
     summary = {
         name: {
             "rows_beating_paper": int(sum(r["beats_paper"] for r in rows)),
@@ -395,7 +513,7 @@ def main() -> None:
     write_json(args.json, {
         "image_size": [WIDTH, HEIGHT], "features": n_feat, "table2": table2,
         "table5_kinematic_walk": walk, "summary": summary, "paper_table5": PAPER_TABLE5,
-        "walking_controller_used": False, "wall_s": time.perf_counter() - t0,
+        "table5_dynamic_walk": dynamic, "wall_s": time.perf_counter() - t0,
     })  # fmt: skip
 
 

@@ -71,6 +71,10 @@ class VisualFeedbackOptions:
         reset_to_prediction: reset lost points to the homography's prediction of their reference
             feature when the last estimate was valid (otherwise to the reference feature itself,
             as in the paper).
+        reacquire_margin_px: after a frame without a valid estimate, find the robot again by
+            masked template matching of the reference cut-out within this margin [px] and restart
+            the tracking from there (0: never; the paper only resets to the reference features,
+            which cannot recover from a shift larger than the Lucas-Kanade pyramid's reach).
         gain: proportional gain from the pose error to the relative chest velocity [1/s].
         max_linear_speed: saturation of each half velocity [m/s].
         max_angular_speed: saturation of each half yaw rate [rad/s].
@@ -92,6 +96,7 @@ class VisualFeedbackOptions:
     singular_tolerance: float = 0.10
     min_inliers: int = 6
     reset_to_prediction: bool = True
+    reacquire_margin_px: int = 60
     gain: float = 1.0
     max_linear_speed: float = 0.05
     max_angular_speed: float = 0.2
@@ -120,6 +125,8 @@ class VisualFeedbackOptions:
             raise PerceptionConfigError(
                 f"fb_max_px and lk_max_error must be > 0, got {self.fb_max_px}, {self.lk_max_error}"
             )
+        if self.reacquire_margin_px < 0:
+            raise PerceptionConfigError(f"reacquire_margin_px must be >= 0, got {self.reacquire_margin_px}")
         if self.min_inliers < 4:
             raise PerceptionConfigError(f"min_inliers must be >= 4, got {self.min_inliers}")
         if self.gain < 0 or self.max_linear_speed <= 0 or self.max_angular_speed <= 0:
@@ -315,6 +322,12 @@ class VisualFeedback:
             self._ref_pose = plane.plane_in_camera
         self._plane_ref_inv = invert(self._ref_pose)
         self._last = self.reference_points.copy()
+        self._lost = False
+        rows, cols = np.nonzero(reference.mask)
+        self._bbox = (int(rows.min()), int(rows.max()) + 1, int(cols.min()), int(cols.max()) + 1)
+        r0, r1, c0, c1 = self._bbox
+        self._template = np.ascontiguousarray(self._ref_image[r0:r1, c0:c1])
+        self._template_mask = np.ascontiguousarray(reference.mask[r0:r1, c0:c1]).astype(np.uint8)
         self._lk_criteria = (
             cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT,
             opts.lk_iterations,
@@ -391,12 +404,39 @@ class VisualFeedback:
     def reset(self) -> None:
         """Forget the last detections: the next frame starts from the reference features."""
         self._last = self.reference_points.copy()
+        self._lost = False
 
-    def update(self, image: np.ndarray) -> VisualFeedbackResult:
+    def _reacquire(self, grey: np.ndarray, anchors: np.ndarray) -> None:
+        """Shift the features by where the cut-out matches best near its expected place."""
+        m = self.options.reacquire_margin_px
+        offset = np.rint((anchors - self.reference_points).mean(axis=0)).astype(int)
+        r0, r1, c0, c1 = self._bbox
+        r0, r1, c0, c1 = r0 + offset[1], r1 + offset[1], c0 + offset[0], c1 + offset[0]
+        h, w = grey.shape
+        y0, x0 = max(r0 - m, 0), max(c0 - m, 0)
+        region = grey[y0 : max(min(r1 + m, h), 0), x0 : max(min(c1 + m, w), 0)]
+        if region.shape[0] < r1 - r0 or region.shape[1] < c1 - c0:
+            return
+        score = cv2.matchTemplate(region, self._template, cv2.TM_SQDIFF, mask=self._template_mask)
+        _, _, best, _ = cv2.minMaxLoc(score)
+        shift = np.array([best[0] + x0 - c0, best[1] + y0 - r0], dtype=np.float32)
+        self._last = anchors + shift
+
+    def _rotated_reference(self, C_now: np.ndarray) -> np.ndarray:
+        """Reference features moved by the camera's rotation since the reference (head joints)."""
+        R = C_now[:3, :3].T @ self._C[:3, :3]  # reference camera axes in the current camera
+        if np.allclose(R, np.eye(3), atol=1e-9):
+            return self.reference_points
+        H = self.K @ R @ np.linalg.inv(self.K)
+        return _apply_homography(H, self.reference_points)
+
+    def update(self, image: np.ndarray, camera_in_observer: np.ndarray | None = None) -> VisualFeedbackResult:
         """Process one image of the observer's camera.
 
         Args:
             image: RGB (H, W, 3) or grey (H, W) uint8 image, same size as the reference.
+            camera_in_observer: the camera's current pose (4 x 4) in the observer's chest frame,
+                from the kinematics (head joints); None: as at the reference.
 
         Returns:
             The displacement, the two half velocities and the match counts.
@@ -406,6 +446,16 @@ class VisualFeedback:
         grey = to_grey(image)
         if grey.shape != self._shape:
             raise PerceptionInputError(f"image size {grey.shape} differs from the reference {self._shape}")
+        C_now = (
+            self._C
+            if camera_in_observer is None
+            else check_transform(camera_in_observer, "camera_in_observer")
+        )
+        anchors = self._rotated_reference(C_now)
+        if self._lost:
+            self._last = anchors.copy()
+            if opts.reacquire_margin_px > 0:
+                self._reacquire(grey, anchors)
         n = self.n_features
         win = (opts.lk_window_px, opts.lk_window_px)
         tracked, status, err = cv2.calcOpticalFlowPyrLK(
@@ -446,8 +496,9 @@ class VisualFeedback:
         n_unmatched = n - n_matched
         est = self._estimate(tracked, ok)
         n_rejected = n_matched - int(est.inliers.sum()) if est.attempted else 0
-        self._update_last(tracked, est)
-        displacement, v_observer, v_observed = self._velocities(est.motion, est.valid)
+        self._update_last(tracked, est, anchors)
+        self._lost = not est.valid
+        displacement, v_observer, v_observed = self._velocities(est.motion, est.valid, C_now)
         return VisualFeedbackResult(
             valid=est.valid,
             displacement=displacement,
@@ -525,21 +576,24 @@ class VisualFeedback:
             )
         return _Estimate(True, True, motion, inliers, singular, "", predicted)
 
-    def _update_last(self, tracked: np.ndarray, est: _Estimate) -> None:
+    def _update_last(self, tracked: np.ndarray, est: _Estimate, anchors: np.ndarray) -> None:
         """Keep inlier detections; reset lost ones (Sec. 4.3)."""
         if est.predicted is not None and self.options.reset_to_prediction:
             reset = est.predicted
         else:
-            reset = self.reference_points
+            reset = anchors  # the reference features (moved by the head's rotation, if known)
         self._last = np.where(est.inliers[:, None], tracked, reset).astype(np.float32)
 
-    def _velocities(self, motion: np.ndarray, valid: bool) -> tuple[Pose2D, ChestVelocity, ChestVelocity]:
+    def _velocities(
+        self, motion: np.ndarray, valid: bool, C_now: np.ndarray
+    ) -> tuple[Pose2D, ChestVelocity, ChestVelocity]:
         """Displacement of the observed robot and the two halves of the relative velocity."""
         if not valid:
             zero = ChestVelocity(0.0, 0.0, 0.0)
             return Pose2D(0.0, 0.0, 0.0), zero, zero
-        # motion of the observed robot in the observer frame, then in its own nominal frame
-        in_observer = self._C @ motion @ self._C_inv
+        # motion of the observed robot in the observer's chest frame (camera now and at the
+        # reference), then in the observed robot's own nominal frame
+        in_observer = C_now @ motion @ self._C_inv
         delta = pose2d_from_transform(self._N_inv @ in_observer @ self._N)
         opts = self.options
         xi = opts.gain * log2d(delta)  # twist that would carry the observed robot to delta
