@@ -171,3 +171,37 @@ def test_scene_rendering_recovers_a_displacement_of_the_observed_robot():
     assert case["pnp"]["valid_pct"] == 100
     assert case["pnp"]["error"] < 0.005
     assert case["homography"]["error"] < 0.01
+
+
+def test_head_rotation_from_kinematics_is_not_a_displacement(setup):
+    tex, T0, ref = setup
+    Rc = _rot_y(0.04) @ np.array([[1, 0, 0], [0, np.cos(0.05), -np.sin(0.05)],
+                                  [0, np.sin(0.05), np.cos(0.05)]])  # fmt: skip
+    C0 = make_transform(np.array([[0, 0, 1.0], [-1, 0, 0], [0, -1, 0]]), np.array([0.05, 0, 0.3]))
+    C_now = C0 @ make_transform(Rc, np.zeros(3))  # the camera turned in the chest frame
+    img, _ = _render(tex, make_transform(Rc.T, np.zeros(3)) @ T0)
+    N = make_transform(rot_z(np.pi), np.array([0.96, 0, 0]))
+    vf = VisualFeedback(ref, K, ReferencePlane.fronto_parallel(D), C0, N)
+    for _ in range(3):
+        res = vf.update(img, C_now)
+    assert res.valid
+    np.testing.assert_allclose(res.displacement, 0.0, atol=3e-3)
+    vf.reset()
+    for _ in range(3):
+        res = vf.update(img)  # without the kinematics the head turn looks like a motion
+    assert not res.valid or np.abs(res.displacement).max() > 0.02
+
+
+def test_reacquisition_after_a_loss_finds_a_large_jump(setup):
+    tex, T0, ref = setup
+    M = make_transform(np.eye(3), np.array([0.1, 0.0, 0.0]))  # ~32 px sideways at once
+    img, _ = _render(tex, M @ T0)
+    blank = np.full((H, W), 128, np.uint8)
+    for margin, should_track in ((60, True), (0, False)):
+        # a one-level pyramid alone cannot reach 32 px
+        vf = _vf(ref, reacquire_margin_px=margin, reset_to_prediction=False, lk_levels=1)
+        assert not vf.update(blank).valid  # lost
+        res = [vf.update(img) for _ in range(3)][-1]
+        assert res.valid == should_track, res.reason
+        if should_track:
+            assert res.camera_motion[0, 3] == pytest.approx(0.1, abs=3e-3)
