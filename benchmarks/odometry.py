@@ -43,6 +43,7 @@ from benchmarks.visual_feedback import (
     Views,
     body_pose,
     camera_intrinsics,
+    record_pair_walk,
     set_root,
     sway_at,
 )
@@ -231,11 +232,82 @@ def _invalid(res: VisualOdometryResult) -> VisualOdometryResult:
     return VisualOdometryResult(False, res.pose, res.segment, 0, 0, False, "forced loss")
 
 
+def run_dynamic(walk: Walk, rec: Any, loss_windows: bool = True) -> dict[str, Any]:
+    """The walking controller's pair walk (recorded qpos) with the env's leg odometry.
+
+    Both cameras are rendered from the recorded configurations; the camera's pose in the chest
+    comes from the kinematics each frame (the head moves); the encoder odometry is the env's
+    ``odometry`` observation (firmware-style leg odometry, it drifts).
+    """
+    model, data = walk.scene.model, walk.data
+    n = invert(walk.torso0[0]) @ walk.torso0[1]
+    fps = pair_footprints((0.0, 0.0, 0.0), pose2d_from_transform(n))
+    vos = [VisualOdometry(walk.K) for _ in range(2)]
+    starts = [ground_truth_chest(T) for T in walk.torso0]
+    names = ["fused", "fused_with_losses"] if loss_windows else ["fused"]
+    fusions = {k: [OdometryFusion(starts[i]) for i in range(2)] for k in names}
+    err: dict[str, list[list[float]]] = {k: [[], []] for k in (*names, "encoder", "vo")}
+    yaw_err: dict[str, list[list[float]]] = {k: [[], []] for k in err}
+    valid: list[list[bool]] = [[], []]
+    vo_alive = [True, True]
+    dist = [0.0, 0.0]
+    last = list(starts)
+    anchor = [walk.torso0[i] @ walk.cam_in_chest[i] for i in range(2)]
+    for k, t in enumerate(rec.times):
+        data.qpos[:] = rec.qpos[k]
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_camlight(model, data)
+        for i, cam in enumerate(CAMERAS):
+            torso = body_pose(model, data, f"r{i + 1}/torso")
+            truth = ground_truth_chest(torso)
+            C_now = invert(torso) @ walk.views.camera_pose(data, cam)  # head kinematics
+            depth = walk.views.depth(data, cam)
+            lift = make_transform(np.eye(3), np.array([0.0, 0.0, float(torso[2, 3])]))
+            mask = footprint_pixel_mask(depth, walk.K, lift @ C_now, fps, 0.02)
+            res = vos[i].update(walk.views.rgb(data, cam), depth, mask)
+            valid[i].append(res.valid)
+            enc = rec.odometry[f"r{i + 1}"][k]
+            _record(err, yaw_err, "encoder", i, compose2d(starts[i], enc), truth)
+            if vo_alive[i] and res.valid and res.segment == 0:
+                est = pose2d_from_transform(anchor[i] @ res.pose @ invert(C_now))
+                _record(err, yaw_err, "vo", i, est, truth)
+                dist[i] += float(np.hypot(truth[0] - last[i][0], truth[1] - last[i][1]))
+            else:
+                vo_alive[i] = False
+            last[i] = truth
+            for name, fs in fusions.items():
+                lost = name == "fused_with_losses" and (t % 10.0) >= 7.0
+                out = fs[i].update(enc, _invalid(res) if lost else res, C_now)
+                _record(err, yaw_err, name, i, out.pose, truth)
+    result: dict[str, Any] = {"frames": len(rec.times), "recorded_s": float(rec.times[-1]),
+                              "fallen": bool(rec.fallen)}  # fmt: skip
+    for i in range(2):
+        r = f"r{i + 1}"
+        result[r] = {"vo_valid_pct": 100 * float(np.mean(valid[i])),
+                     "vo_segment0_distance_m": dist[i]}  # fmt: skip
+        if err["vo"][i] and dist[i] > 0.05:
+            result[r]["vo_drift_pct_per_m"] = 100 * err["vo"][i][-1] / dist[i]
+            result[r]["vo_yaw_drift_rad_per_m"] = abs(yaw_err["vo"][i][-1]) / dist[i]
+        for name in (*names, "encoder"):
+            e_arr = np.array(err[name][i])
+            result[r][name] = {
+                "rms_m": float(np.sqrt(np.mean(e_arr**2))),
+                "max_m": float(e_arr.max()),
+                "final_m": float(e_arr[-1]),
+                "final_yaw_rad": float(yaw_err[name][i][-1]),
+            }
+    return result
+
+
 def main() -> None:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=int((STRAIGHT + ARC_LENGTH) / SPEED * FPS))
     p.add_argument("--plain-frames", type=int, default=150)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--dynamic-walk", type=float, default=1.0,
+        help="metres of the walking controller's pair walk (0: skip it)",
+    )  # fmt: skip
     args = p.parse_args()
     t0 = time.perf_counter()
     rng = np.random.default_rng(args.seed)
@@ -245,6 +317,12 @@ def main() -> None:
     walk = build_walk("plain")
     plain = run(walk, args.plain_frames, rng, loss_windows=False)
     walk.views.close()
+    dynamic = None
+    if args.dynamic_walk > 0:
+        rec = record_pair_walk(args.dynamic_walk, 0.0, max_time=args.dynamic_walk / 0.05 + 5.0)
+        walk = build_walk("textured")
+        dynamic = run_dynamic(walk, rec)
+        walk.views.close()
     rows = []
     for r in ("r1", "r2"):
         x = textured[r]
@@ -271,8 +349,24 @@ def main() -> None:
         ["robot", "odometry", "rms m", "max m", "final m", "final yaw rad"],
         rows,
     )
+    if dynamic is not None:
+        rows = []
+        for r in ("r1", "r2"):
+            x = dynamic[r]
+            for name in ("encoder", "fused", "fused_with_losses"):
+                y = x[name]
+                rows.append([r, name, x["vo_valid_pct"], x.get("vo_drift_pct_per_m", np.nan),
+                             y["rms_m"], y["max_m"], y["final_m"], y["final_yaw_rad"]])  # fmt: skip
+        outcome = "FELL" if dynamic["fallen"] else "no fall"
+        print_table(
+            f"Walking controller's pair walk ({args.dynamic_walk} m planned, "
+            f"{dynamic['recorded_s']:.1f} s, {outcome}); encoder = the env's leg odometry",
+            ["robot", "odometry", "VO valid %", "VO drift %/m", "rms m", "max m", "final m",
+             "final yaw rad"],
+            rows,
+        )  # fmt: skip
     write_json(args.json, {
-        "textured": textured, "plain": plain, "kinematic_walk": True,
+        "textured": textured, "plain": plain, "dynamic_walk": dynamic, "kinematic_walk": True,
         "encoder_model": "scale +4 %, yaw drift 0.05 rad/m, random walk (seeded)",
         "wall_s": time.perf_counter() - t0,
     })  # fmt: skip
