@@ -251,7 +251,6 @@ def run_dynamic(walk: Walk, rec: Any, loss_windows: bool = True) -> dict[str, An
     valid: list[list[bool]] = [[], []]
     vo_alive = [True, True]
     dist = [0.0, 0.0]
-    last = list(starts)
     anchor = [walk.torso0[i] @ walk.cam_in_chest[i] for i in range(2)]
     for k, t in enumerate(rec.times):
         data.qpos[:] = rec.qpos[k]
@@ -271,10 +270,10 @@ def run_dynamic(walk: Walk, rec: Any, loss_windows: bool = True) -> dict[str, An
             if vo_alive[i] and res.valid and res.segment == 0:
                 est = pose2d_from_transform(anchor[i] @ res.pose @ invert(C_now))
                 _record(err, yaw_err, "vo", i, est, truth)
-                dist[i] += float(np.hypot(truth[0] - last[i][0], truth[1] - last[i][1]))
+                # net distance from the start (a straight walk; the sway is not distance walked)
+                dist[i] = float(np.hypot(truth[0] - starts[i][0], truth[1] - starts[i][1]))
             else:
                 vo_alive[i] = False
-            last[i] = truth
             for name, fs in fusions.items():
                 lost = name == "fused_with_losses" and (t % 10.0) >= 7.0
                 out = fs[i].update(enc, _invalid(res) if lost else res, C_now)
