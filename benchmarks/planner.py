@@ -5,10 +5,10 @@ Usage::
     python -m benchmarks.planner --json runs/planner.json [--pairs 20] [--time-limit 5]
 
 For each paper map: the map's own start/goal plus random start/goal pairs (seeded; table-centre
-poses with headings on multiples of 45 deg, 1.5-3 m apart, clear footprints, joinable by the rigid
-pair according to ``envs.maps.pair_path_exists``). Times are search times with numba compilation
-excluded (the kernels are warmed up first and cached on disk); the Dijkstra grid's time is reported
-apart (it is computed once per map and goal and reused on replans).
+poses on a 10 cm grid with headings on multiples of 45 deg, 1.5-3 m apart, clear footprints,
+joinable by the rigid pair according to ``envs.maps.pair_path_exists``). Times are search times
+with numba compilation excluded (the kernels are warmed up first and cached on disk); the Dijkstra
+grid's time is reported apart (it is computed once per map and goal and reused on replans).
 """
 
 from __future__ import annotations
@@ -51,29 +51,38 @@ def _pose(x: float, y: float, theta: float) -> Any:
     return Pose2D(x, y, theta)
 
 
+def valid_poses(spec: Any, planner: LatticePlanner, step: float = 0.1) -> list[Any]:
+    """Table-centre poses on a ``step`` grid, headings on multiples of 45 deg, with clear footprints."""
+    x0, y0, x1, y1 = spec.room
+    out = []
+    for x in np.arange(x0 + step / 2, x1, step):
+        for y in np.arange(y0 + step / 2, y1, step):
+            for k in range(8):
+                pose = _pose(float(x), float(y), k * math.pi / 4)
+                try:
+                    dataclasses.replace(spec, start=pose, moving=())
+                    if np.isfinite(planner.footprint_cost(planner.lattice_state(pose))):
+                        out.append(pose)
+                except ValueError:  # envs.errors.MapError (a ValueError) or OutOfMap
+                    continue
+    return out
+
+
 def sample_pairs(spec: Any, planner: LatticePlanner, count: int, seed: int) -> list[tuple]:
-    """The map's own start/goal and ``count - 1`` random joinable pairs."""
+    """The map's own start/goal and ``count - 1`` random pairs the rigid pair can join."""
     from envs.maps import pair_path_exists
 
     rng = np.random.default_rng(seed)
+    poses = valid_poses(spec, planner)
     pairs = [(spec.start, spec.goal)]
-    x0, y0, x1, y1 = spec.room
     tries = 0
-    while len(pairs) < count and tries < 5000:
+    while len(pairs) < count and tries < 4000 and len(poses) > 1:
         tries += 1
-        poses = [_pose(float(rng.uniform(x0 + 0.3, x1 - 0.3)), float(rng.uniform(y0 + 0.3, y1 - 0.3)),
-                       float(rng.integers(0, 8)) * math.pi / 4) for _ in range(2)]
-        if not 1.5 <= math.hypot(poses[1].x - poses[0].x, poses[1].y - poses[0].y) <= 3.0:
+        a, b = (poses[i] for i in rng.choice(len(poses), 2, replace=False))
+        if not 1.5 <= math.hypot(b.x - a.x, b.y - a.y) <= 3.0:
             continue
-        try:
-            candidate = dataclasses.replace(spec, start=poses[0], goal=poses[1], moving=())
-            states = [planner.lattice_state(p) for p in poses]
-            if not all(np.isfinite(planner.footprint_cost(s)) for s in states):
-                continue
-        except ValueError:  # envs.errors.MapError (a ValueError) or a planner error
-            continue
-        if pair_path_exists(candidate, 0.05, 16):
-            pairs.append((poses[0], poses[1]))
+        if pair_path_exists(dataclasses.replace(spec, start=a, goal=b, moving=()), 0.05, 16):
+            pairs.append((a, b))
     return pairs
 
 

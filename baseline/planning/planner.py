@@ -2,7 +2,14 @@
 
 Search direction: forward, from the start state towards the goal, with the 2-D Dijkstra grid seeded
 at the goal (see :mod:`baseline.planning.heuristic`). The grid depends only on the costmap and the
-goal, so it is cached and reused by every replan towards the same goal on the same map.
+goal, so it is cached and reused by every replan towards the same goal on the same map. (The paper
+says it expands "from goal to start"; a grid seeded at the goal is only a valid heuristic for a
+search towards the goal, see NOTES.md.)
+
+Heuristic of a state: ``max(h_grid + dk * c_add, dk * c_max)``, with ``h_grid`` the weighted grid
+value at robot 1's cell [s] and ``dk`` the heading steps left to turn; ``c_max`` is the cheapest
+rotation primitive and ``c_add`` the cheapest rotation once its share already counted by the grid
+term is removed. Both terms are consistent, so ARA* keeps its bounds and eps = 1 is optimal.
 
 Edge cost (Eq. 4): ``g(s, s') * max cell cost over the cells swept by the whole footprint``, with
 ``g`` of Eq. 3 (primitive time with its difficulty factor) and the cell costs of Eq. 5; an edge
@@ -32,7 +39,7 @@ from baseline.planning.footprint import FootprintOptions, config_from_pair_pose
 from baseline.planning.heuristic import OCTILE_OVER_EUCLID, grid_dijkstra
 from baseline.planning.lattice import LatticeOptions, PrimitiveTable, build_primitive_table
 from baseline.planning.replanning import ReplanResult, first_collision
-from baseline.planning.search import SearchIteration
+from baseline.planning.search import AraOptions
 from baseline.planning.trajectory import (
     DiscreteState,
     Trajectory,
@@ -480,7 +487,7 @@ class LatticePlanner:
         ):
             arr.best_g[0] = 0.0
             arr.counters[kern.GOAL_ID] = sid
-        schedule = _schedule(opts.initial_epsilon, opts.epsilon_step)
+        schedule = AraOptions(opts.initial_epsilon, opts.epsilon_step, opts.time_limit).schedule()
         for it, eps in enumerate(schedule):
             if it == 0:
                 arr.sflag[sid] = kern.OPEN
@@ -750,15 +757,6 @@ def _heading_costs(table: PrimitiveTable) -> tuple[float, float]:
     return c_add * (1.0 - 1e-9), c_max * (1.0 - 1e-9)
 
 
-def _schedule(initial: float, step: float) -> list[float]:
-    eps, out = initial, []
-    while eps > 1.0 + 1e-12:
-        out.append(eps)
-        eps -= step
-    out.append(1.0)
-    return out
-
-
 def warm_up() -> None:
     """Compile (or load from numba's cache) the kernels, so that timings exclude compilation."""
     occ = np.zeros((80, 80), dtype=bool)
@@ -767,11 +765,10 @@ def warm_up() -> None:
 
 
 __all__: Sequence[str] = (
+    "IterationStats",
     "LatticePlanner",
     "PlanResult",
     "PlanStatus",
     "PlannerOptions",
-    "IterationStats",
-    "SearchIteration",
     "warm_up",
 )
