@@ -60,13 +60,9 @@ def test_level2_solved_in_the_nullspace_of_level1():
 def test_cascade_rejects_bad_input_with_clear_messages():
     qp = TwoLevelQP(4)
     with pytest.raises(QPError, match="level 1 needs"):
-        qp.solve(
-            np.zeros((2, 3)), np.zeros(2), np.zeros((1, 4)), np.zeros(1), -np.ones(4), np.ones(4)
-        )
+        qp.solve(np.zeros((2, 3)), np.zeros(2), np.zeros((1, 4)), np.zeros(1), -np.ones(4), np.ones(4))
     with pytest.raises(QPError, match="J2 holds NaN"):
-        qp.solve(
-            np.eye(4), np.zeros(4), np.full((1, 4), np.nan), np.zeros(1), -np.ones(4), np.ones(4)
-        )
+        qp.solve(np.eye(4), np.zeros(4), np.full((1, 4), np.nan), np.zeros(1), -np.ones(4), np.ones(4))
     with pytest.raises(OptionsError, match="eps_abs"):
         CascadeOptions(eps_abs=0.1)
 
@@ -90,9 +86,7 @@ def test_velocity_damper_keeps_rho_s_margin_on_driven_trajectory():
         assert np.all(q >= q_min + opts.rho_s - 1e-9)
         assert np.all(q <= q_max - opts.rho_s + 1e-9)
     # The joints did reach their margins (the test drove them there).
-    assert np.any(
-        np.isclose(q, q_max - opts.rho_s, atol=1e-3) | np.isclose(q, q_min + opts.rho_s, atol=1e-3)
-    )
+    assert np.any(np.isclose(q, q_max - opts.rho_s, atol=1e-3) | np.isclose(q, q_min + opts.rho_s, atol=1e-3))
 
 
 def test_eq17_formula_values():

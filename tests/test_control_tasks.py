@@ -115,7 +115,62 @@ def test_nao_level1_exact_and_level2_strictly_lower(model):
     level1, _ = wbc.levels(q, ref)
     only = WholeBodyController(model, joint_velocity_limits())
     bounds = only.damper.discrete_bounds(q[7:], only.options.dt)
-    lo = np.r_[np.full(6, -np.inf), bounds.lower]
-    hi = np.r_[np.full(6, np.inf), bounds.upper]
-    alone = only.qp.solve(level1.J, level1.v, np.zeros((1, model.nv)), np.zeros(1), lo, hi)
-    assert np.max(np.abs(level1.J @ full.qdot - level1.J @ alone.qdot)) < 1e-8
+    a = only._active
+    lo = np.r_[np.full(6, -np.inf), bounds.lower][a]
+    hi = np.r_[np.full(6, np.inf), bounds.upper][a]
+    J1 = level1.J[:, a]
+    alone = only.qp.solve(J1, level1.v, np.zeros((1, a.size)), np.zeros(1), lo, hi)
+    assert np.max(np.abs(J1 @ full.qdot[a] - J1 @ alone.qdot)) < 1e-8
+
+
+def test_closed_form_equals_proxsuite_on_the_nao(model):
+    from dataclasses import replace
+
+    from baseline.control.cascade import CascadeOptions
+    from baseline.control.wbc import WbcOptions
+
+    q = pin.neutral(model)
+    q[7:] = nominal_posture()
+    q[2] = 0.31
+    plain = WholeBodyController(model, joint_velocity_limits())
+    ref = _reference(plain.kin, q)
+    fast = WholeBodyController(
+        model, joint_velocity_limits(), replace(WbcOptions(), cascade=CascadeOptions(closed_form=True))
+    )
+    a, b = plain.step(q, ref), fast.step(q, ref)
+    assert b.qp.iterations[0] == 0  # level 1 in closed form; level 2 needs proxsuite (a bound binds)
+    assert np.allclose(a.qdot, b.qdot, atol=1e-5)
+    assert b.qp.level1_error < 1e-8
+
+
+def test_fast_levels_equal_the_task_classes(model):
+    from baseline.control.tasks import PostureTask, stack
+
+    wbc = WholeBodyController(model, joint_velocity_limits())
+    q = _config(model, 4)
+    ref = _reference(wbc.kin, q)
+    level1, level2 = wbc.levels(q, ref)
+    kin = Kinematics(model)
+    kin.update(q)
+    o = wbc.options
+    assert np.allclose(kin.com, pin.centerOfMass(model, model.createData(), q))
+    com = ComTask(o.com_gain).compute(kin, ref.com, ref.com_vel)
+    lf = FrameTask("l_sole", o.foot_gain).compute(kin, ref.left_sole, ref.left_sole_twist)
+    rf = FrameTask("r_sole", o.foot_gain).compute(kin, ref.right_sole, ref.right_sole_twist)
+    cp = CouplingTask().compute(kin)
+    l1 = stack([(com, 1.0), (lf, 1.0), (rf, 1.0), (cp, 1.0)])
+    assert np.allclose(level1.J, l1.J) and np.allclose(level1.v, l1.v)
+    w = np.array([o.hand_weight] * 3 + [o.hand_orientation_weight] * 3)
+    lh = FrameTask("l_grasp", o.hand_gain).compute(kin, ref.left_hand, ref.hand_twist)
+    rh = FrameTask("r_grasp", o.hand_gain).compute(kin, ref.right_hand, ref.hand_twist)
+    torso = FrameTask("torso_site", o.torso_gain, rows=(3, 4, 5)).compute(
+        kin, pin.SE3(ref.torso_rotation, np.zeros(3))
+    )
+    chest = FrameTask("torso_site", 0.0, rows=(0, 1, 5)).compute(kin, kin.pose("torso_site"))
+    mask = ~wbc._arm_mask
+    posture = PostureTask(o.posture_gain).compute(kin, ref.posture, mask)
+    J2 = np.vstack([w[:, None] * lh.J, w[:, None] * rh.J, o.torso_weight * torso.J,
+                    o.chest_weight * chest.J, o.posture_weight * posture.J])  # fmt: skip
+    v2 = np.concatenate([w * lh.v, w * rh.v, o.torso_weight * torso.v,
+                         o.chest_weight * ref.chest_velocity, o.posture_weight * posture.v])  # fmt: skip
+    assert np.allclose(level2.J, J2) and np.allclose(level2.v, v2)

@@ -50,6 +50,11 @@ class CascadeOptions:
         max_iter: iteration cap of one solve.
         warm_start: warm start each solve from the previous tick's solution.
         strict: raise :class:`~baseline.errors.QPError` instead of returning ``HOLD``.
+        closed_form: first try each level's closed-form optimum without the bounds (a Cholesky
+            solve of its normal or KKT equations) and keep it when it satisfies every bound: it
+            is then the QP's exact optimum. proxsuite solves the level only when a bound binds.
+            Off by default (proxsuite every tick, as specified); ``benchmarks.wbc_speed`` times
+            both.
     """
 
     level1_damping: float = 1e-10
@@ -58,6 +63,7 @@ class CascadeOptions:
     max_iter: int = 200
     warm_start: bool = True
     strict: bool = False
+    closed_form: bool = False
 
     def __post_init__(self) -> None:
         if self.level1_damping < 0.0 or self.level2_damping < 0.0:
@@ -160,15 +166,19 @@ class TwoLevelQP:
         lb = np.maximum(lower, -_BIG)
         ub = np.minimum(upper, _BIG)
         o = self.options
-        H1 = J1.T @ J1
-        H1.flat[:: self.n + 1] += o.level1_damping
-        g1 = -J1.T @ v1
         warm = o.warm_start
-        ok1 = self._solve(self._qp1, self._fresh1, H1, g1, None, None, lb, ub, warm)
-        self._fresh1 = False
-        if not ok1:
-            ok1 = self._solve(self._qp1, False, H1, g1, None, None, lb, ub, warm=False)
-        it1 = int(self._qp1.results.info.iter)
+        closed1 = self._closed_level1(J1, v1, lb, ub) if o.closed_form else None
+        if closed1 is not None:
+            ok1 = True
+        else:
+            H1 = J1.T @ J1
+            H1.flat[:: self.n + 1] += o.level1_damping
+            g1 = -J1.T @ v1
+            ok1 = self._solve(self._qp1, self._fresh1, H1, g1, None, None, lb, ub, warm)
+            self._fresh1 = False
+            if not ok1:
+                ok1 = self._solve(self._qp1, False, H1, g1, None, None, lb, ub, warm=False)
+        it1 = 0 if closed1 is not None else int(self._qp1.results.info.iter)
         if not ok1:
             if o.strict:
                 raise QPError(
@@ -176,7 +186,7 @@ class TwoLevelQP:
                 )
             qdot = np.zeros(self.n)
             return CascadeResult(qdot, CascadeStatus.HOLD, *self._errors(qdot, J1, v1, J2, v2), (it1, 0))
-        qdot1 = self._qp1.results.x.copy()
+        qdot1 = closed1 if closed1 is not None else self._qp1.results.x.copy()
         if self._qp2 is None or J1.shape[0] != self._rows1:
             self._qp2 = self._make(J1.shape[0])
             self._rows1 = J1.shape[0]
@@ -185,6 +195,12 @@ class TwoLevelQP:
         H2.flat[:: self.n + 1] += o.level2_damping
         g2 = -J2.T @ v2
         b2 = J1 @ qdot1
+        if o.closed_form:
+            closed2 = self._closed_level2(H2, g2, J1, b2, lb, ub)
+            if closed2 is not None:
+                return CascadeResult(
+                    closed2, CascadeStatus.SOLVED, *self._errors(closed2, J1, v1, J2, v2), (it1, 0)
+                )
         ok2 = self._solve(self._qp2, self._fresh2, H2, g2, J1, b2, lb, ub, warm)
         self._fresh2 = False
         if not ok2:
@@ -215,6 +231,33 @@ class TwoLevelQP:
                     raise QPError(f"{name} holds NaN or infinite values")
         if not np.all(lower <= upper):
             raise QPError("velocity bounds must satisfy lower <= upper without NaN")
+
+    def _closed_level1(self, J1, v1, lb, ub) -> np.ndarray | None:
+        """Damped least squares without bounds; ``None`` if it breaks a bound or fails."""
+        try:
+            G = J1 @ J1.T
+            G.flat[:: G.shape[0] + 1] += max(self.options.level1_damping, 1e-12)
+            x = J1.T @ np.linalg.solve(G, v1)
+        except np.linalg.LinAlgError:
+            return None
+        # NaN fails both comparisons, so this also rejects a non-finite result.
+        if not ((x >= lb).all() and (x <= ub).all()):
+            return None
+        return x if np.abs(J1 @ x - v1).max() < 1e-7 else None
+
+    def _closed_level2(self, H2, g2, J1, b2, lb, ub) -> np.ndarray | None:
+        """Equality-constrained least squares without bounds (Schur complement of the KKT)."""
+        try:
+            X = np.linalg.solve(H2, np.column_stack([g2, J1.T]))
+            Hi_g, Hi_At = X[:, 0], X[:, 1:]
+            y = np.linalg.solve(J1 @ Hi_At, -J1 @ Hi_g - b2)
+        except np.linalg.LinAlgError:
+            return None
+        x = -Hi_g - Hi_At @ y
+        if not ((x >= lb).all() and (x <= ub).all()):
+            return None
+        # A near-singular J1 makes the Schur solve inaccurate: then proxsuite decides.
+        return x if np.abs(J1 @ x - b2).max() < 1e-9 else None
 
     @staticmethod
     def _orthonormal_rows(J1: np.ndarray) -> np.ndarray:

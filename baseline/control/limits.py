@@ -98,10 +98,15 @@ class VelocityDamper:
         keeps that guarantee only if ``dt qdot`` does not jump past the margin, which this bound
         enforces.
         """
-        b = self.bounds(q)
         o = self.options
         q = np.asarray(q, dtype=float)
-        upper = np.minimum(b.upper, np.maximum((self.q_max - o.rho_s - q) / dt, 0.0))
-        lower = np.maximum(b.lower, np.minimum((self.q_min + o.rho_s - q) / dt, 0.0))
-        upper = np.maximum(upper, lower)
-        return VelocityBounds(lower, upper)
+        room_up = self.q_max - q - o.rho_s
+        room_lo = q - self.q_min - o.rho_s
+        scale = self.qdot_max / (o.rho_i - o.rho_s)
+        # Eq. 17: the full velocity limit far from a limit, a linear ramp within rho_i of it.
+        upper = np.minimum(self.qdot_max, scale * room_up)
+        lower = -np.minimum(self.qdot_max, scale * room_lo)
+        # One Euler step must not jump past the margin.
+        upper = np.minimum(upper, np.maximum(room_up / dt, 0.0))
+        lower = np.maximum(lower, np.minimum(-room_lo / dt, 0.0))
+        return VelocityBounds(lower, np.maximum(upper, lower))

@@ -54,7 +54,7 @@ class Kinematics:
         self.q = np.asarray(q, dtype=float)
         pin.computeJointJacobians(self.model, self.data, self.q)
         pin.updateFramePlacements(self.model, self.data)
-        pin.centerOfMass(self.model, self.data, self.q, False)
+        # Uses the joint Jacobians above and also updates data.com[0].
         pin.jacobianCenterOfMass(self.model, self.data, False)
 
     def pose(self, frame: str) -> pin.SE3:

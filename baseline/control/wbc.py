@@ -24,8 +24,11 @@ from baseline.control.tasks import (
     Kinematics,
     PostureTask,
     TaskRows,
+    pose_error,
 )
 from baseline.errors import OptionsError
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 @dataclass(frozen=True)
@@ -52,6 +55,8 @@ class WbcOptions:
         left_hand: frame name.
         right_hand: frame name.
         torso: frame name.
+        passive_joints: joints left out of the QP (no task of Eq. 16 moves them): they follow the
+            posture reference. Fewer variables make both dense QP levels cheaper.
     """
 
     dt: float = 0.01
@@ -73,6 +78,7 @@ class WbcOptions:
     left_hand: str = "l_grasp"
     right_hand: str = "r_grasp"
     torso: str = "torso_site"
+    passive_joints: tuple[str, ...] = ("HeadYaw", "HeadPitch", "LHand", "RHand")
 
     def __post_init__(self) -> None:
         if not 0.0 < self.dt <= 0.1:
@@ -158,7 +164,14 @@ class WholeBodyController:
             o.velocity_scale * limits,
             o.damper,
         )
-        self.qp = TwoLevelQP(model.nv, o.cascade)
+        names = list(model.names)[2:]
+        unknown = [n for n in o.passive_joints if n not in names]
+        if unknown:
+            raise OptionsError(f"WbcOptions.passive_joints: unknown joints {unknown}")
+        passive = np.array([n in o.passive_joints for n in names], dtype=bool)
+        self._active = np.r_[np.arange(6), 6 + np.flatnonzero(~passive)]
+        self._passive = 6 + np.flatnonzero(passive)
+        self.qp = TwoLevelQP(self._active.size, o.cascade)
         self.com_task = ComTask(o.com_gain)
         self.feet = (FrameTask(o.left_sole, o.foot_gain), FrameTask(o.right_sole, o.foot_gain))
         self.hands = (FrameTask(o.left_hand, o.hand_gain), FrameTask(o.right_hand, o.hand_gain))
@@ -171,40 +184,74 @@ class WholeBodyController:
         )
         self._lower = np.full(model.nv, -np.inf)
         self._upper = np.full(model.nv, np.inf)
+        nv = model.nv
+        self._J1 = np.zeros((16, nv))
+        self._v1 = np.zeros(16)
+        self._J2 = np.zeros((12 + 6 + nv, nv))
+        self._v2 = np.zeros(12 + 6 + nv)
+        fid = self.kin.frame_id
+        self._fid_lf, self._fid_rf = fid(o.left_sole), fid(o.right_sole)
+        self._fid_lh, self._fid_rh = fid(o.left_hand), fid(o.right_hand)
+        self._fid_torso = fid(o.torso)
+        ja = model.joints[model.getJointId(self.coupling.joint_a)]
+        jb = model.joints[model.getJointId(self.coupling.joint_b)]
+        self._hyp = np.array([ja.idx_v, jb.idx_v])
+        self._hand_w = np.array([o.hand_weight] * 3 + [o.hand_orientation_weight] * 3)
+        self._posture_idx_all = np.arange(nv - 6)
+        self._posture_idx_hands = np.flatnonzero(~self._arm_mask)
 
     def levels(self, q: np.ndarray, ref: WbcReference) -> tuple[TaskRows, TaskRows]:
-        """Build both levels' rows at the configuration ``q`` (runs the kinematics)."""
+        """Build both levels' rows at the configuration ``q`` (runs the kinematics).
+
+        The rows are those of the task classes (``ComTask``, ``FrameTask``, ``CouplingTask``,
+        ``PostureTask``; a test checks they agree), written into preallocated arrays: this runs
+        every 10 ms tick and Python overhead dominates it.
+        """
         o = self.options
         kin = self.kin
         kin.update(q)
-        com = self.com_task.compute(kin, ref.com, ref.com_vel)
-        lf = self.feet[0].compute(kin, ref.left_sole, ref.left_sole_twist)
-        rf = self.feet[1].compute(kin, ref.right_sole, ref.right_sole_twist)
-        cp = self.coupling.compute(kin)
-        level1 = TaskRows(np.vstack([com.J, lf.J, rf.J, cp.J]), np.concatenate([com.v, lf.v, rf.v, cp.v]))
-        rows_J, rows_v = [], []
-        posture_mask = np.ones(kin.model.nv - 6, dtype=bool)
-        hand_w = np.array([o.hand_weight] * 3 + [o.hand_orientation_weight] * 3)
-        for task, target in zip(self.hands, (ref.left_hand, ref.right_hand), strict=True):
-            if target is None:
-                continue
-            t = task.compute(kin, target, ref.hand_twist)
-            rows_J.append(hand_w[:, None] * t.J)
-            rows_v.append(hand_w * t.v)
-        if ref.left_hand is not None and ref.right_hand is not None:
-            posture_mask &= ~self._arm_mask
-        torso_target = pin.SE3(np.asarray(ref.torso_rotation), np.zeros(3))
-        tt = self.torso_task.compute(kin, torso_target)
-        rows_J.append(o.torso_weight * tt.J)
-        rows_v.append(o.torso_weight * tt.v)
-        ch = self.chest_task.compute(kin, kin.pose(o.torso))
-        rows_J.append(o.chest_weight * ch.J)
-        rows_v.append(o.chest_weight * np.asarray(ref.chest_velocity, dtype=float))
+        model, data = kin.model, kin.data
+        J1, v1 = self._J1, self._v1
+        J1[0:3] = data.Jcom
+        v1[0:3] = ref.com_vel + o.com_gain * (ref.com - data.com[0])
+        for k, (fid, target, twist) in enumerate(
+            (
+                (self._fid_lf, ref.left_sole, ref.left_sole_twist),
+                (self._fid_rf, ref.right_sole, ref.right_sole_twist),
+            )
+        ):
+            r = 3 + 6 * k
+            J1[r : r + 6] = pin.getFrameJacobian(model, data, fid, _LWA)
+            v1[r : r + 6] = twist + o.foot_gain * pose_error(data.oMf[fid], target)
+        J1[15, self._hyp] = (1.0, -1.0)
+        v1[15] = -self.coupling.gain * (q[7 + self._hyp[0] - 6] - q[7 + self._hyp[1] - 6])
+        J2, v2 = self._J2, self._v2
+        row = 0
+        hands = ref.left_hand is not None and ref.right_hand is not None
+        if hands:
+            for fid, target in ((self._fid_lh, ref.left_hand), (self._fid_rh, ref.right_hand)):
+                J = pin.getFrameJacobian(model, data, fid, _LWA)
+                J2[row : row + 6] = self._hand_w[:, None] * J
+                v2[row : row + 6] = self._hand_w * (
+                    ref.hand_twist + o.hand_gain * pose_error(data.oMf[fid], target)
+                )
+                row += 6
+        Jt = pin.getFrameJacobian(model, data, self._fid_torso, _LWA)
+        rot_err = pin.log3(np.asarray(ref.torso_rotation) @ data.oMf[self._fid_torso].rotation.T)
+        J2[row : row + 3] = o.torso_weight * Jt[3:]
+        v2[row : row + 3] = o.torso_weight * o.torso_gain * rot_err
+        row += 3
+        J2[row : row + 3] = o.chest_weight * Jt[[0, 1, 5]]
+        v2[row : row + 3] = o.chest_weight * np.asarray(ref.chest_velocity, dtype=float)
+        row += 3
         # The posture regulariser holds the arms only when no hand task drives them.
-        pt = self.posture_task.compute(kin, ref.posture, posture_mask)
-        rows_J.append(o.posture_weight * pt.J)
-        rows_v.append(o.posture_weight * pt.v)
-        return level1, TaskRows(np.vstack(rows_J), np.concatenate(rows_v))
+        idx = self._posture_idx_hands if hands else self._posture_idx_all
+        n = idx.size
+        J2[row : row + n] = 0.0
+        J2[row + np.arange(n), 6 + idx] = o.posture_weight
+        v2[row : row + n] = o.posture_weight * o.posture_gain * (np.asarray(ref.posture)[idx] - q[7 + idx])
+        row += n
+        return TaskRows(J1, v1), TaskRows(J2[:row], v2[:row])
 
     def step(self, q: np.ndarray, ref: WbcReference, hand_task: bool = True) -> WbcResult:
         """Solve one tick at the commanded configuration ``q`` and integrate it over ``dt``.
@@ -223,9 +270,18 @@ class WholeBodyController:
         bounds = self.damper.discrete_bounds(np.asarray(q)[7:], self.options.dt)
         self._lower[6:] = bounds.lower
         self._upper[6:] = bounds.upper
-        res = self.qp.solve(level1.J, level1.v, level2.J, level2.v, self._lower, self._upper)
-        q_next = pin.integrate(self.kin.model, np.asarray(q, dtype=float), res.qdot * self.options.dt)
-        return WbcResult(q_next, res.qdot, res)
+        a = self._active
+        res = self.qp.solve(
+            level1.J[:, a], level1.v, level2.J[:, a], level2.v, self._lower[a], self._upper[a]
+        )
+        qdot = np.zeros(self.kin.model.nv)
+        qdot[a] = res.qdot
+        p = self._passive
+        o = self.options
+        wanted = o.posture_gain * (np.asarray(ref.posture)[p - 6] - np.asarray(q)[p + 1])
+        qdot[p] = np.clip(wanted, self._lower[p], self._upper[p])
+        q_next = pin.integrate(self.kin.model, np.asarray(q, dtype=float), qdot * o.dt)
+        return WbcResult(q_next, qdot, res)
 
 
 def _without_hands(ref: WbcReference) -> WbcReference:
