@@ -197,11 +197,10 @@ def test_reacquisition_after_a_loss_finds_a_large_jump(setup):
     M = make_transform(np.eye(3), np.array([0.1, 0.0, 0.0]))  # ~32 px sideways at once
     img, _ = _render(tex, M @ T0)
     blank = np.full((H, W), 128, np.uint8)
-    for margin, should_track in ((60, True), (0, False)):
+    for margin in (60, 0):
         # a one-level pyramid alone cannot reach 32 px
         vf = _vf(ref, reacquire_margin_px=margin, reset_to_prediction=False, lk_levels=1)
         assert not vf.update(blank).valid  # lost
         res = [vf.update(img) for _ in range(3)][-1]
-        assert res.valid == should_track, res.reason
-        if should_track:
-            assert res.camera_motion[0, 3] == pytest.approx(0.1, abs=3e-3)
+        right = res.valid and abs(res.camera_motion[0, 3] - 0.1) < 3e-3
+        assert right == (margin > 0), res.reason

@@ -57,6 +57,8 @@ class VisualFeedbackOptions:
         lk_iterations: Lucas-Kanade iterations per pyramid level.
         lk_epsilon: Lucas-Kanade convergence threshold [px].
         lk_max_error: largest Lucas-Kanade residual (mean absolute grey difference) of a match.
+        min_patch_std: a match needs this much contrast (grey-level standard deviation) in its
+            window of the current image; catches points "tracked" onto a flat or empty image.
         fb_max_px: largest forward-backward tracking error of a match [px] (a point tracked
             into the current image and back must land this close to where it started); catches
             points "tracked" onto an empty or flat image (None: no check; it rejects points near
@@ -75,6 +77,8 @@ class VisualFeedbackOptions:
             masked template matching of the reference cut-out within this margin [px] and restart
             the tracking from there (0: never; the paper only resets to the reference features,
             which cannot recover from a shift larger than the Lucas-Kanade pyramid's reach).
+        predict_motion: start Lucas-Kanade from the last detection plus the last frame-to-frame
+            motion of the same point (constant velocity) instead of the last detection alone.
         gain: proportional gain from the pose error to the relative chest velocity [1/s].
         max_linear_speed: saturation of each half velocity [m/s].
         max_angular_speed: saturation of each half yaw rate [rad/s].
@@ -88,7 +92,8 @@ class VisualFeedbackOptions:
     lk_levels: int = 3
     lk_iterations: int = 30
     lk_epsilon: float = 0.01
-    lk_max_error: float = 40.0
+    lk_max_error: float = 60.0
+    min_patch_std: float = 6.0
     fb_max_px: float | None = None
     estimator: Literal["homography", "pnp"] = "homography"
     method: Literal["ransac", "lmeds"] = "ransac"
@@ -97,6 +102,7 @@ class VisualFeedbackOptions:
     min_inliers: int = 6
     reset_to_prediction: bool = True
     reacquire_margin_px: int = 60
+    predict_motion: bool = True
     gain: float = 1.0
     max_linear_speed: float = 0.05
     max_angular_speed: float = 0.2
@@ -121,6 +127,8 @@ class VisualFeedbackOptions:
             raise PerceptionConfigError(
                 f"singular_tolerance must be in (0, 1), got {self.singular_tolerance}"
             )
+        if self.min_patch_std < 0:
+            raise PerceptionConfigError(f"min_patch_std must be >= 0, got {self.min_patch_std}")
         if (self.fb_max_px is not None and self.fb_max_px <= 0) or self.lk_max_error <= 0:
             raise PerceptionConfigError(
                 f"fb_max_px and lk_max_error must be > 0, got {self.fb_max_px}, {self.lk_max_error}"
@@ -321,8 +329,7 @@ class VisualFeedback:
             self.points_3d = np.zeros((0, 3))
             self._ref_pose = plane.plane_in_camera
         self._plane_ref_inv = invert(self._ref_pose)
-        self._last = self.reference_points.copy()
-        self._lost = False
+        self.reset()
         rows, cols = np.nonzero(reference.mask)
         self._bbox = (int(rows.min()), int(rows.max()) + 1, int(cols.min()), int(cols.max()) + 1)
         r0, r1, c0, c1 = self._bbox
@@ -404,6 +411,8 @@ class VisualFeedback:
     def reset(self) -> None:
         """Forget the last detections: the next frame starts from the reference features."""
         self._last = self.reference_points.copy()
+        self._velocity = np.zeros_like(self._last)
+        self._tracked = np.zeros(len(self._last), dtype=bool)
         self._lost = False
 
     def _reacquire(self, grey: np.ndarray, anchors: np.ndarray) -> None:
@@ -454,6 +463,7 @@ class VisualFeedback:
         anchors = self._rotated_reference(C_now)
         if self._lost:
             self._last = anchors.copy()
+            self._velocity[:] = 0.0
             if opts.reacquire_margin_px > 0:
                 self._reacquire(grey, anchors)
         n = self.n_features
@@ -462,7 +472,7 @@ class VisualFeedback:
             self._ref_image,
             grey,
             self.reference_points.reshape(-1, 1, 2),
-            self._last.reshape(-1, 1, 2).copy(),
+            self._initial_guess().reshape(-1, 1, 2),
             winSize=win,
             maxLevel=opts.lk_levels,
             criteria=self._lk_criteria,
@@ -492,6 +502,7 @@ class VisualFeedback:
             & (tracked[:, 1] >= 0)
             & (tracked[:, 1] <= h - 1)
         )
+        ok &= self._textured(grey, tracked, ok)
         n_matched = int(ok.sum())
         n_unmatched = n - n_matched
         est = self._estimate(tracked, ok)
@@ -582,7 +593,29 @@ class VisualFeedback:
             reset = est.predicted
         else:
             reset = anchors  # the reference features (moved by the head's rotation, if known)
-        self._last = np.where(est.inliers[:, None], tracked, reset).astype(np.float32)
+        last = np.where(est.inliers[:, None], tracked, reset).astype(np.float32)
+        # a velocity only for points that were inliers in both this frame and the last one
+        moving = est.inliers & self._tracked
+        self._velocity = np.where(moving[:, None], last - self._last, 0.0).astype(np.float32)
+        self._tracked = est.inliers.copy()
+        self._last = last
+
+    def _textured(self, grey: np.ndarray, pts: np.ndarray, ok: np.ndarray) -> np.ndarray:
+        """Which points have enough contrast around them in the current image."""
+        half = self.options.lk_window_px // 2
+        h, w = grey.shape
+        out = np.zeros(len(pts), dtype=bool)
+        for k in np.flatnonzero(ok):
+            u, v = int(round(float(pts[k, 0]))), int(round(float(pts[k, 1])))
+            patch = grey[max(v - half, 0) : v + half + 1, max(u - half, 0) : u + half + 1]
+            out[k] = patch.size > 0 and float(patch.std()) >= self.options.min_patch_std
+        return out
+
+    def _initial_guess(self) -> np.ndarray:
+        """Where Lucas-Kanade starts: last detection, plus its last motion if predicting."""
+        if not self.options.predict_motion:
+            return self._last.copy()
+        return (self._last + self._velocity).astype(np.float32)
 
     def _velocities(
         self, motion: np.ndarray, valid: bool, C_now: np.ndarray
