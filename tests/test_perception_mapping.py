@@ -100,3 +100,19 @@ def test_options_are_validated():
         MappingOptions(obstacle_min_height=1.0, obstacle_max_height=0.5)
     with pytest.raises(PerceptionConfigError, match="mode"):
         MappingOptions(mode="bayes")
+
+
+def test_footprint_pixel_mask_hides_the_box_but_keeps_the_floor(tex):
+    from baseline.perception.images import pinhole_intrinsics
+    from baseline.perception.mapping import footprint_pixel_mask
+
+    T = camera_pose(0.0, 0.0, 0.0, height=0.45, pitch=0.5)
+    img, depth = render_floor(tex, T, (BOX,))
+    fp = Footprint(1.15, -0.05, 0.0, 0.5, 0.5)
+    keep = footprint_pixel_mask(depth, K, T, [fp])
+    box_px = img == 200  # the renderer paints boxes 200
+    assert box_px.any() and not keep[box_px].any()
+    assert keep[~box_px & np.isfinite(depth)].mean() > 0.95  # floor inside the footprint kept
+    K2 = pinhole_intrinsics(45.0, 320, 240)
+    assert K2[0, 2] == 159.5 and K2[1, 2] == 119.5
+    assert K2[1, 1] == pytest.approx(120.0 / np.tan(np.radians(22.5)))
