@@ -111,7 +111,7 @@ def test_footprint_pixel_mask_hides_the_box_but_keeps_the_floor(tex):
     fp = Footprint(1.15, -0.05, 0.0, 0.5, 0.5)
     keep = footprint_pixel_mask(depth, K, T, [fp])
     box_px = img == 200  # the renderer paints boxes 200
-    assert box_px.any() and not keep[box_px].any()
+    assert box_px.any() and keep[box_px].mean() < 0.1  # only its lowest 2 cm count as floor
     assert keep[~box_px & np.isfinite(depth)].mean() > 0.95  # floor inside the footprint kept
     K2 = pinhole_intrinsics(45.0, 320, 240)
     assert K2[0, 2] == 159.5 and K2[1, 2] == 119.5
