@@ -306,3 +306,23 @@ def test_start_equal_goal(planners):
     res = planners["empty"].plan((1.0, 1.0, 0.0), (1.0, 1.0, 0.0))
     assert res.found and res.cost == 0.0 and res.path == (res.start,)
     assert res.path[0] == DiscreteState(*res.start)
+
+
+def test_heuristic_is_consistent_on_explored_edges(planners):
+    planner = planners["post"]
+    start, goal = QUERIES["post"][1]
+    res = planner.plan(start, goal)
+    frontier, seen = [res.start], {res.start}
+    checked = 0
+    while frontier and checked < 3000:
+        s = frontier.pop()
+        hs = planner.heuristic_value(s, res.goal)
+        for succ, cost, _ in planner.successors(s):
+            hn = planner.heuristic_value(succ, res.goal)
+            if np.isfinite(hn):
+                assert hs <= cost + hn + 1e-9
+            checked += 1
+            if succ not in seen:
+                seen.add(succ)
+                frontier.append(succ)
+    assert checked >= 3000

@@ -160,6 +160,23 @@ def heuristic_value(hv, k, goal_k, n_head, c_add, c_max):
 
 
 @njit(cache=True)
+def state_heuristic(cell, k, c, goal_k, n_head, c_add, c_max, hgrid, hgrid2, hgridc, o2_off, oc_off):
+    """Heuristic of the state (robot 1's cell, heading ``k``, combo ``c``) [s]; ``inf`` if hopeless.
+
+    The largest of robot 1's grid term with the heading term, robot 2's grid term and the table
+    centre's grid term, each read at that part's (rounded) cell.
+    """
+    h = heuristic_value(hgrid[cell], k, goal_k, n_head, c_add, c_max)
+    h2 = hgrid2[cell + o2_off[c]]
+    if h2 > h:
+        h = h2
+    hc = hgridc[cell + oc_off[c]]
+    if hc > h:
+        h = hc
+    return h
+
+
+@njit(cache=True)
 def improve_path(
     eps,
     max_expansions,
@@ -169,6 +186,10 @@ def improve_path(
     goal_k,
     goal_ab,
     hgrid,
+    hgrid2,
+    hgridc,
+    o2_off,
+    oc_off,
     c_add,
     c_max,
     n_head,
@@ -268,12 +289,12 @@ def improve_path(
                     sc_id[idx] = -1
                     continue
                 ncell = cell + p_di[p] + p_dj[p] * width
-                hv = hgrid[ncell]
-                if hv == np.inf:
+                hs = state_heuristic(ncell, p_nk[p], p_nk[p] * n_comb + p_nab[p], goal_k, n_head,
+                                     c_add, c_max, hgrid, hgrid2, hgridc, o2_off, oc_off)
+                if hs == np.inf:
                     sc_id[idx] = -1
                     continue
                 nkey = (ncell * n_head + p_nk[p]) * n_comb + p_nab[p]
-                hs = heuristic_value(hv, p_nk[p], goal_k, n_head, c_add, c_max)
                 sid = get_state(
                     nkey,
                     hs,

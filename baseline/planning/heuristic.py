@@ -14,6 +14,11 @@ cost over its swept cells). An 8-connected grid path that stays within a cell of
 at most ``sqrt(4 - 2 sqrt 2)`` (about 1.082) times longer. Dividing the weighted grid distance by
 that factor and by ``v1_max`` (times the smallest difficulty factor) gives a consistent lower bound
 of the Eq. 4 cost to the goal.
+
+The planner also runs the same weighted Dijkstra for robot 2's pelvis and for the table centre
+(seeded at their goal positions), read at each part's rounded cell, and takes the largest of the
+terms; their scales come from the primitive table so that rounding cannot break consistency
+(``planner._part_offsets``).
 """
 
 from __future__ import annotations

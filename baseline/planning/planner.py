@@ -35,7 +35,7 @@ from baseline.planning.errors import (
     OutOfMap,
     StartInCollision,
 )
-from baseline.planning.footprint import FootprintOptions, config_from_pair_pose
+from baseline.planning.footprint import FootprintOptions, config_from_pair_pose, system_poses
 from baseline.planning.heuristic import OCTILE_OVER_EUCLID, grid_dijkstra
 from baseline.planning.lattice import LatticeOptions, PrimitiveTable, build_primitive_table
 from baseline.planning.replanning import ReplanResult, first_collision
@@ -78,6 +78,8 @@ class PlannerOptions:
         expansions_per_check: expansions between two checks of the clock.
         heuristic_clearance_margin: the heuristic weighs a cell with the largest cell cost
             within ``pelvis_clearance - margin`` of it [m] (see ``heuristic``).
+        part_heuristics: also bound the cost-to-go by robot 2's and the table centre's own
+            weighted grid distances to their goal positions (tighter; three grids per goal).
     """
 
     lattice: LatticeOptions = field(default_factory=LatticeOptions)
@@ -89,6 +91,7 @@ class PlannerOptions:
     goal_tolerance: float = 0.05
     expansions_per_check: int = 2000
     heuristic_clearance_margin: float = 0.06
+    part_heuristics: bool = True
 
     def __post_init__(self) -> None:
         if not self.initial_epsilon >= 1.0:
@@ -262,6 +265,8 @@ class _SearchArrays:
 @dataclass(frozen=True, eq=False)
 class _Heuristic:
     grid: np.ndarray
+    grid2: np.ndarray
+    gridc: np.ndarray
     goal_mask: np.ndarray
 
 
@@ -281,6 +286,7 @@ class LatticePlanner:
         self.table: PrimitiveTable = build_primitive_table(self.options.lattice, self.options.footprint)
         self._pad = self.table.max_reach + 2
         self._c_add, self._c_max = _heading_costs(self.table)
+        self._o2, self._oc, self._s2, self._sc = _part_offsets(self.table)
         self.set_costmap(costmap)
 
     # ----------------------------------------------------------------------------------- map
@@ -309,11 +315,14 @@ class LatticePlanner:
         w = self._width
         self._sw_off = self.table.swept[:, 1] * w + self.table.swept[:, 0]
         self._fp_off = self.table.fp[:, 1] * w + self.table.fp[:, 0]
-        radius = max(self.options.footprint.pelvis_clearance - self.options.heuristic_clearance_margin, 0.0)
-        n = int(np.floor(radius / costmap.resolution))
-        yy, xx = np.mgrid[-n : n + 1, -n : n + 1]
-        disc = (np.hypot(xx, yy) * costmap.resolution) <= radius + 1e-9
-        self._weights = ndimage.maximum_filter(cost, footprint=disc, mode="constant", cval=np.inf)
+        self._o2_off = self._o2[:, 1] * w + self._o2[:, 0]
+        self._oc_off = self._oc[:, 1] * w + self._oc[:, 0]
+        margin = self.options.heuristic_clearance_margin
+        fopts = self.options.footprint
+        self._weights = _max_within(cost, fopts.pelvis_clearance - margin, costmap.resolution)
+        self._weights_c = _max_within(
+            cost, fopts.table_width / 2 + fopts.padding - margin, costmap.resolution
+        )
         self._heuristics: dict[tuple[int, int], _Heuristic] = {}
 
     def _cell(self, col: int, row: int) -> int:
@@ -403,18 +412,34 @@ class LatticePlanner:
         r0, r1 = max(goal.row - tol, 0), min(goal.row + tol, ny - 1)
         c0, c1 = max(goal.col - tol, 0), min(goal.col + tol, nx - 1)
         mask[r0 + pad : r1 + pad + 1, c0 + pad : c1 + pad + 1] = True
-        weights = self._weights.copy()
-        weights[mask & ~np.isfinite(weights)] = 1.0
         sources = np.flatnonzero(mask).astype(np.int64)
-        dist = grid_dijkstra(weights, sources, self.costmap.resolution)
         lat = self.options.lattice
         min_df = min(lat.difficulty.__dict__.values())
-        grid = (dist * (min_df / (lat.v1_max * OCTILE_OVER_EUCLID))).ravel()
-        heur = _Heuristic(grid=grid, goal_mask=mask.ravel())
+        grid = self._grid(self._weights, sources) * (min_df / (lat.v1_max * OCTILE_OVER_EUCLID))
+        gc = self.table.combo(goal.heading, lat.joint_combo(goal.rel_ob, goal.rel_r2))
+        if self.options.part_heuristics:
+            grid2 = self._grid(self._weights, sources + self._o2_off[gc]) * self._s2
+            gridc = self._grid(self._weights_c, sources + self._oc_off[gc]) * self._sc
+        else:
+            grid2 = gridc = np.zeros_like(grid)
+        heur = _Heuristic(grid=grid, grid2=grid2, gridc=gridc, goal_mask=mask.ravel())
         if len(self._heuristics) >= 4:
             self._heuristics.pop(next(iter(self._heuristics)))
         self._heuristics[key] = heur
         return heur, time.perf_counter() - t0, False
+
+    def _grid(self, weights: np.ndarray, sources: np.ndarray) -> np.ndarray:
+        weights = weights.copy()
+        flat = weights.ravel()
+        flat[sources[~np.isfinite(flat[sources])]] = 1.0
+        return grid_dijkstra(weights, sources, self.costmap.resolution).ravel()
+
+    def _state_h(self, heur: _Heuristic, s: DiscreteState, goal: DiscreteState) -> float:
+        lat = self.options.lattice
+        c = self.table.combo(s.heading, lat.joint_combo(s.rel_ob, s.rel_r2))
+        return float(kern.state_heuristic(
+            self._cell(s.col, s.row), s.heading, c, goal.heading, lat.num_headings, self._c_add,
+            self._c_max, heur.grid, heur.grid2, heur.gridc, self._o2_off, self._oc_off))
 
     # -------------------------------------------------------------------------------- plan
     def plan(self, start: PoseLike | DiscreteState, goal: PoseLike | DiscreteState) -> PlanResult:
@@ -450,11 +475,7 @@ class LatticePlanner:
         goal_ab = lat.joint_combo(goal.rel_ob, goal.rel_r2)
         start_key = self._key(s0)
         start_cell = self._cell(s0.col, s0.row)
-        h0 = float(
-            kern.heuristic_value(
-                heur.grid[start_cell], s0.heading, goal.heading, lat.num_headings, self._c_add, self._c_max
-            )
-        )
+        h0 = self._state_h(heur, s0, goal)
         iterations: list[IterationStats] = []
         t0 = time.perf_counter()
 
@@ -506,6 +527,10 @@ class LatticePlanner:
                     goal.heading,
                     goal_ab,
                     heur.grid,
+                    heur.grid2,
+                    heur.gridc,
+                    self._o2_off,
+                    self._oc_off,
                     self._c_add,
                     self._c_max,
                     lat.num_headings,
@@ -714,16 +739,7 @@ class LatticePlanner:
     def heuristic_value(self, state: DiscreteState, goal: DiscreteState) -> float:
         """The heuristic of a state towards a goal [s] (computes or reuses the grid)."""
         heur, _, _ = self._heuristic(goal)
-        return float(
-            kern.heuristic_value(
-                heur.grid[self._cell(state.col, state.row)],
-                state.heading,
-                goal.heading,
-                self.options.lattice.num_headings,
-                self._c_add,
-                self._c_max,
-            )
-        )
+        return self._state_h(heur, state, goal)
 
     def is_goal(self, state: DiscreteState, goal: DiscreteState) -> bool:
         """Whether a state satisfies the goal (tolerance on robot 1's cell, exact angles)."""
@@ -755,6 +771,46 @@ def _heading_costs(table: PrimitiveTable) -> tuple[float, float]:
     c_max = float(table.cost[turns].min())
     c_add = float(max((table.cost[turns] - travel[turns]).min(), 0.0))
     return c_add * (1.0 - 1e-9), c_max * (1.0 - 1e-9)
+
+
+def _max_within(cost: np.ndarray, radius: float, resolution: float) -> np.ndarray:
+    """Largest cost within ``radius`` [m] of each cell (``inf`` beyond the grid)."""
+    n = int(np.floor(max(radius, 0.0) / resolution))
+    yy, xx = np.mgrid[-n : n + 1, -n : n + 1]
+    disc = (np.hypot(xx, yy) * resolution) <= max(radius, 0.0) + 1e-9
+    return ndimage.maximum_filter(cost, footprint=disc, mode="constant", cval=np.inf)
+
+
+def _part_offsets(table: PrimitiveTable) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Rounded cell offsets of robot 2's pelvis and the table centre from robot 1's cell, per combo.
+
+    Also returns the grid scales [s/m] of their heuristic terms: the largest ``s`` such that every
+    primitive costs at least ``s`` times the octile length of the part's rounded cell move, so
+    that the terms are consistent whatever the rounding (with the weight argument of
+    :mod:`baseline.planning.heuristic`: every cell near each part's path is in the sweep).
+    """
+    lat = table.options
+    res = lat.resolution
+    combos = np.arange(lat.num_headings * lat.num_joint_combos)
+    k, ab = np.divmod(combos, lat.num_joint_combos)
+    ja, jb = np.divmod(ab, lat.num_joint_values)
+    dth = lat.heading_step
+    zero = np.zeros(combos.size)
+    cfg = np.stack([zero, zero, k * dth, (ja - lat.joint_limit_steps) * dth,
+                    (jb - lat.joint_limit_steps) * dth], axis=-1)
+    poses = system_poses(cfg, table.footprint)
+    o2 = np.round(poses.robot2[:, :2] / res).astype(np.int64)
+    oc = np.round(poses.table[:, :2] / res).astype(np.int64)
+    prim = np.arange(table.num_primitives)
+    c0 = np.searchsorted(table.comb_ptr, prim, side="right") - 1
+    c1 = table.nk * lat.num_joint_combos + table.nab
+    scales = []
+    for off in (o2, oc):
+        move = np.abs(np.stack([table.di, table.dj], axis=-1) + off[c1] - off[c0])
+        octile = move.max(axis=1) + (np.sqrt(2.0) - 1.0) * move.min(axis=1)
+        moving = octile > 0
+        scales.append(float((table.cost[moving] / (octile[moving] * res)).min()) * (1 - 1e-9))
+    return o2, oc, scales[0], scales[1]
 
 
 def warm_up() -> None:
