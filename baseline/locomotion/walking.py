@@ -103,6 +103,9 @@ class WalkingOptions:
         hand_feedback_time: time constant of the low-pass filter on that deviation [s].
         hand_feedback_lead: phase lead on the deviation (predicted that far ahead from its rate)
             against the arm servos' delay [s].
+        hand_feedback_highpass: if > 0, measure the deviation in the odometry frame (the hands
+            then also ignore where each foot really landed) and remove its slow part, the
+            odometry-to-plan drift, with this time constant [s]; 0: relative to the support sole.
         pid: joint PID options (Sec. 6.1), or ``None`` for none.
         pid_legs: apply the PID to the legs too (otherwise arms only).
         compliance: servo-sag compensation from the expected joint torques, or ``None``.
@@ -122,6 +125,7 @@ class WalkingOptions:
     hand_feedback: float = 0.0
     hand_feedback_time: float = 0.03
     hand_feedback_lead: float = 0.03
+    hand_feedback_highpass: float = 0.0
     pid: PidOptions | None = None
     pid_legs: bool = False
     compliance: FeedforwardOptions | None = field(default_factory=FeedforwardOptions)
@@ -240,6 +244,8 @@ class WalkingController:
         self._qdot_prev = np.zeros(self.model.nv)
         self._measured = Kinematics(self.model)
         self._hand_dev = np.zeros((2, 3))
+        self._hand_dc = np.zeros((2, 3))
+        self._hand_dc_init = False
         self.time = 0.0
         self._tick = 0
 
@@ -295,6 +301,9 @@ class WalkingController:
         )
         if self._pid is not None:
             self._pid.reset()
+        self._hand_dev = np.zeros((2, 3))
+        self._hand_dc = np.zeros((2, 3))
+        self._hand_dc_init = False
         return est
 
     def set_trajectory(self, times: np.ndarray, poses: np.ndarray, stand: bool = False) -> FootstepPlan:
@@ -445,19 +454,30 @@ class WalkingController:
         dev = []
         cmd_sole, est_sole = kin.pose(sole), measured.pose(sole)
         for hand in (o.wbc.left_hand, o.wbc.right_hand):
-            # Both offsets in world axes: the measured one carries the sole's yaw slip and tilt.
-            off_cmd = kin.pose(hand).translation - cmd_sole.translation
-            off_est = measured.pose(hand).translation - est_sole.translation
-            dev.append(off_est - off_cmd)
+            if o.hand_feedback_highpass > 0.0:
+                # Odometry frame against commanded frame; their slow drift is filtered out below.
+                dev.append(measured.pose(hand).translation - kin.pose(hand).translation)
+            else:
+                # Both offsets in world axes: the measured one carries the sole's slip and tilt.
+                off_cmd = kin.pose(hand).translation - cmd_sole.translation
+                off_est = measured.pose(hand).translation - est_sole.translation
+                dev.append(off_est - off_cmd)
         dev = np.array(dev)
+        if o.hand_feedback_highpass > 0.0:
+            b = o.dt / (o.hand_feedback_highpass + o.dt)
+            if not self._hand_dc_init:
+                self._hand_dc, self._hand_dc_init = dev.copy(), True
+            self._hand_dc = (1 - b) * self._hand_dc + b * dev
+            dev = dev - self._hand_dc
         a = o.dt / (o.hand_feedback_time + o.dt)
         prev = self._hand_dev.copy()
         self._hand_dev = (1 - a) * self._hand_dev + a * dev
         predicted = self._hand_dev + o.hand_feedback_lead * (self._hand_dev - prev) / o.dt
+        correction = o.hand_feedback * predicted
         out = []
-        for target, d in zip((lh, rh), predicted, strict=True):
+        for target, d in zip((lh, rh), correction, strict=True):
             shifted = target.copy()
-            shifted.translation = target.translation - o.hand_feedback * d
+            shifted.translation = target.translation - d
             out.append(shifted)
         return out[0], out[1]
 
