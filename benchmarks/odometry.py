@@ -37,6 +37,7 @@ from baseline.perception.transforms import (
     wrap_angle,
 )
 from baseline.perception.visual_odometry import VisualOdometry, VisualOdometryResult
+from baseline.sync.reflection import GraspOffsets, HandPoses, Reflection
 from benchmarks.common import parser, print_table, write_json
 from benchmarks.visual_feedback import (
     FPS,
@@ -47,6 +48,7 @@ from benchmarks.visual_feedback import (
     set_root,
     sway_at,
 )
+from envs.geometry import PELVIS_TO_TABLE_CENTRE
 from envs.scene import SceneOptions, build_scene
 
 SPEED = 0.05
@@ -252,10 +254,17 @@ def run_dynamic(walk: Walk, rec: Any, loss_windows: bool = True) -> dict[str, An
     vo_alive = [True, True]
     dist = [0.0, 0.0]
     anchor = [walk.torso0[i] @ walk.cam_in_chest[i] for i in range(2)]
+    data.qpos[:] = walk.scene.qpos_init
+    mujoco.mj_kinematics(model, data)
+    grasps = [GraspOffsets.from_configuration(hand_poses(model, data, i), _object_in_robot(
+        hand_poses(model, data, i), i)) for i in range(2)]  # fmt: skip
+    reflections = [Reflection(grasps[0], grasps[1]), Reflection(grasps[1], grasps[0])]
+    sync: dict[str, list[list[np.ndarray]]] = {k: [[], []] for k in ("truth", "fused", "encoder")}
     for k, t in enumerate(rec.times):
         data.qpos[:] = rec.qpos[k]
         mujoco.mj_kinematics(model, data)
         mujoco.mj_camlight(model, data)
+        poses: dict[str, list[Any]] = {"truth": [], "fused": [], "encoder": []}
         for i, cam in enumerate(CAMERAS):
             torso = body_pose(model, data, f"r{i + 1}/torso")
             truth = ground_truth_chest(torso)
@@ -278,6 +287,16 @@ def run_dynamic(walk: Walk, rec: Any, loss_windows: bool = True) -> dict[str, An
                 lost = name == "fused_with_losses" and (t % 10.0) >= 7.0
                 out = fs[i].update(enc, _invalid(res) if lost else res, C_now)
                 _record(err, yaw_err, name, i, out.pose, truth)
+                if name == "fused":
+                    poses["fused"].append(out.pose)
+            poses["truth"].append(truth)
+            poses["encoder"].append(compose2d(starts[i], enc))
+        hands = [hand_poses(model, data, i) for i in range(2)]
+        for src, pp in poses.items():
+            for i in range(2):
+                j = 1 - i
+                e = reflections[i].update(hands[i], hands[j], pp[i], pp[j]).error
+                sync[src][i].append(np.array(e))
     result: dict[str, Any] = {"frames": len(rec.times), "recorded_s": float(rec.times[-1]),
                               "fallen": bool(rec.fallen)}  # fmt: skip
     for i in range(2):
@@ -295,7 +314,39 @@ def run_dynamic(walk: Walk, rec: Any, loss_windows: bool = True) -> dict[str, An
                 "final_m": float(e_arr[-1]),
                 "final_yaw_rad": float(yaw_err[name][i][-1]),
             }
+        true_sync = np.array(sync["truth"][i])
+        result[r]["reflection"] = {
+            "true_error_mean": true_sync.mean(axis=0).tolist(),
+            "true_error_std": true_sync.std(axis=0).tolist(),
+            **{
+                f"{src}_estimate_error_mean": (np.array(sync[src][i]) - true_sync).mean(0).tolist()
+                for src in ("fused", "encoder")
+            },
+            **{
+                f"{src}_estimate_error_std": (np.array(sync[src][i]) - true_sync).std(0).tolist()
+                for src in ("fused", "encoder")
+            },
+        }
     return result
+
+
+def hand_poses(model: Any, data: Any, i: int) -> HandPoses:
+    """Robot ``i``'s grasp sites in its chest (torso) frame: forward kinematics of the joints."""
+    torso_inv = invert(body_pose(model, data, f"r{i + 1}/torso"))
+    out = []
+    for side in ("l", "r"):
+        site = model.site(f"r{i + 1}/{side}_grasp").id
+        T = make_transform(data.site_xmat[site].reshape(3, 3), data.site_xpos[site])
+        out.append(torso_inv @ T)
+    return HandPoses(*out)
+
+
+def _object_in_robot(hands: HandPoses, i: int) -> np.ndarray:
+    """The table centre in robot ``i``'s chest frame at the nominal grasp (shared geometry)."""
+    z = 0.5 * (hands.left[2, 3] + hands.right[2, 3])
+    T = transform_from_pose2d((PELVIS_TO_TABLE_CENTRE, 0.0, 0.0 if i == 0 else np.pi))
+    T[2, 3] = z
+    return T
 
 
 def main() -> None:
@@ -364,6 +415,21 @@ def main() -> None:
              "final yaw rad"],
             rows,
         )  # fmt: skip
+    if dynamic is not None:
+        rows = []
+        for r in ("r1", "r2"):
+            x = dynamic[r]["reflection"]
+            rows.append([r, "true error (mean)", *x["true_error_mean"]])
+            rows.append([r, "true error (std)", *x["true_error_std"]])
+            for src in ("fused", "encoder"):
+                rows.append([r, f"{src} - true (mean)", *x[f"{src}_estimate_error_mean"]])
+                rows.append([r, f"{src} - true (std)", *x[f"{src}_estimate_error_std"]])
+        print_table(
+            "Reflection (Eqs. 8-10) on the pair walk: the error robot i should travel, from the "
+            "hands' kinematics and the fused or encoder odometry, against the same from ground truth",
+            ["robot", "quantity", "x m", "y m", "yaw rad"],
+            rows,
+        )
     write_json(args.json, {
         "textured": textured, "plain": plain, "dynamic_walk": dynamic, "kinematic_walk": True,
         "encoder_model": "scale +4 %, yaw drift 0.05 rad/m, random walk (seeded)",
