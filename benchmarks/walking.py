@@ -20,7 +20,6 @@ import mujoco
 import numpy as np
 
 from baseline.locomotion.walking import (
-    WALKING_SERVOS,
     WalkingController,
     WalkingOptions,
     with_hand_loads,
@@ -60,7 +59,7 @@ class SimRobots:
             table=robots == 2,
             walls=False,
             timestep=timestep,
-            robot=robot if robot is not None else WALKING_SERVOS,
+            robot=robot if robot is not None else NaoModelOptions(),
             table_mass=table_mass,
             room=(-3.0, -3.0, 3.0, 3.0),
         )
@@ -149,7 +148,7 @@ class EnvRobots(SimRobots):
             map=spec,
             robots=robots,
             cameras=False,
-            robot=robot if robot is not None else WALKING_SERVOS,
+            robot=robot if robot is not None else NaoModelOptions(),
             table_mass=table_mass,
             max_cycles=100000,
             goal_tolerance=1e-6,

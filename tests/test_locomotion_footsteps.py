@@ -23,9 +23,7 @@ def _relative(stance, swing):
     return c * dx + s * dy, -s * dx + c * dy, float(wrap_angle(swing.yaw - stance.yaw))
 
 
-@pytest.mark.parametrize(
-    "goal", [(1.0, 0.0, 0.0), (-0.5, 0.0, 0.0), (0.0, 0.3, 0.0), (0.0, 0.0, np.pi / 2)]
-)
+@pytest.mark.parametrize("goal", [(1.0, 0.0, 0.0), (-0.5, 0.0, 0.0), (0.0, 0.3, 0.0), (0.0, 0.0, np.pi / 2)])
 def test_plan_alternates_respects_limits_and_reaches_goal(goal):
     o = FootstepOptions()
     planner = FootstepPlanner(o)

@@ -27,14 +27,6 @@ from baseline.locomotion.gait import GaitOptions, GaitState, GaitTimeline
 from baseline.locomotion.preview import PreviewOptions, ZmpPreviewController
 from envs.robot import JOINT_NAMES, NaoModelOptions, joint_group
 
-WALKING_SERVOS = NaoModelOptions(leg_damping=2.0, arm_damping=0.5)
-"""Servo model the controller assumes by default: the env's gains with damped legs and arms.
-
-With ``leg_damping`` 0.3 a leg servo (kp 120, armature 0.01) rings at about 17 Hz with a damping
-ratio of 0.14 and the feet chatter on the floor; 2.0 is near critical damping (a real Nao's geared
-motors are heavily damped by back-EMF). Pass the env's actual ``NaoModelOptions`` if it differs.
-"""
-
 N_JOINTS = 26
 COUPLED_INDEX = 8  # RHipYawPitch in JOINT_NAMES: not in the action (one motor with LHipYawPitch)
 _ACTUATED = np.array([i for i in range(N_JOINTS) if i != COUPLED_INDEX])
@@ -92,6 +84,11 @@ class WalkingOptions:
         estimator: floating-base estimator options.
         balance: IMU / CoM balance feedback, or ``None`` (the default: with damped servos the
             compliance compensation walks better without it; see the module notes).
+        velocity_damping: leg joint-velocity error fed into the position targets [s], i.e. added
+            servo damping ``kp * velocity_damping``. The env's leg servos (kp 120, armature 0.01,
+            damping 0.3) ring at about 17 Hz with a damping ratio of 0.14 and the feet chatter
+            on the floor; 0.015 s adds 1.8 N m s/rad, near critical damping. 0 disables it.
+        arm_velocity_damping: the same for the arm joints (shoulders, elbows, wrists) [s].
         hand_task: hold the hands in the planned walking frame (Sec. 4.1); off, the arms hold the
             posture and follow the torso.
         hand_feedback: share of the measured hand deviation fed back into the hand targets [-]:
@@ -106,6 +103,8 @@ class WalkingOptions:
         hand_feedback_highpass: if > 0, measure the deviation in the odometry frame (the hands
             then also ignore where each foot really landed) and remove its slow part, the
             odometry-to-plan drift, with this time constant [s]; 0: relative to the support sole.
+            (Lead 0.05 s and high-pass 2 s: 4.3 mm in ``benchmarks.hands``; 4.1-4.3 mm over
+            lead 0.05-0.07 s and high-pass 1-3 s.)
         pid: joint PID options (Sec. 6.1), or ``None`` for none.
         pid_legs: apply the PID to the legs too (otherwise arms only).
         compliance: servo-sag compensation from the expected joint torques, or ``None``.
@@ -121,15 +120,17 @@ class WalkingOptions:
     wbc: WbcOptions = field(default_factory=WbcOptions)
     estimator: EstimatorOptions = field(default_factory=EstimatorOptions)
     balance: BalanceOptions | None = None
+    velocity_damping: float = 0.015
+    arm_velocity_damping: float = 0.0
     hand_task: bool = True
     hand_feedback: float = 0.0
     hand_feedback_time: float = 0.03
-    hand_feedback_lead: float = 0.03
-    hand_feedback_highpass: float = 0.0
+    hand_feedback_lead: float = 0.05
+    hand_feedback_highpass: float = 2.0
     pid: PidOptions | None = None
     pid_legs: bool = False
     compliance: FeedforwardOptions | None = field(default_factory=FeedforwardOptions)
-    servo: NaoModelOptions = field(default_factory=lambda: WALKING_SERVOS)
+    servo: NaoModelOptions = field(default_factory=NaoModelOptions)
     alpha: tuple[float, float] = (0.5, 0.5)
 
     def __post_init__(self) -> None:
@@ -243,6 +244,9 @@ class WalkingController:
             )
         self._qdot_prev = np.zeros(self.model.nv)
         self._measured = Kinematics(self.model)
+        groups = [joint_group(n) for n in np.array(JOINT_NAMES)[_ACTUATED]]
+        self._leg_mask = np.array([g == "leg" for g in groups], dtype=float)
+        self._arm_mask = np.array([g == "arm" for g in groups], dtype=float)
         self._hand_dev = np.zeros((2, 3))
         self._hand_dc = np.zeros((2, 3))
         self._hand_dc_init = False
@@ -439,6 +443,12 @@ class WalkingController:
         self._qdot_prev = res.qdot
         if o.balance is not None:
             action += self._balance(obs, gait.support)
+        if o.velocity_damping > 0.0 or o.arm_velocity_damping > 0.0:
+            # Damping through the position target: kp * kd_virtual * (qdot_des - qdot_meas).
+            qd_des = res.qdot[6:][_ACTUATED]
+            err = qd_des - np.asarray(obs["joint_vel"], dtype=float)
+            gain = o.velocity_damping * self._leg_mask + o.arm_velocity_damping * self._arm_mask
+            action += gain * err
         agrees = self._agrees(gait.support, est.contact)
         self.time = t_next
         self._tick += 1
