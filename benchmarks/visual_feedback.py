@@ -246,6 +246,8 @@ def run_case(
             "error": error,
             "paper_error": paper_error,
             "beats_paper": bool(error < paper_error),
+            # the paper prints 3 decimals: an equal error at that precision is a tie
+            "ties_paper": bool(error >= paper_error and round(error, 3) == round(paper_error, 3)),
             "unmatched_pct": 100 * float(np.mean([r.unmatched_ratio for r in results])),
             "rejected_pct": 100 * float(np.mean([r.rejected_ratio for r in results])),
             "valid_pct": 100 * len(valid) / len(results),
@@ -454,7 +456,7 @@ def main() -> None:
                     r["observed_std"],
                     r["error"],
                     r["paper_error"],
-                    "yes" if r["beats_paper"] else "NO",
+                    "yes" if r["beats_paper"] else ("tie" if r["ties_paper"] else "NO"),
                     r["unmatched_pct"],
                     r["rejected_pct"],
                     r["valid_pct"],
@@ -497,6 +499,7 @@ def main() -> None:
     summary = {
         name: {
             "rows_beating_paper": int(sum(r["beats_paper"] for r in rows)),
+            "rows_tying_paper": int(sum(r["ties_paper"] for r in rows)),
             "rows": len(rows),
             "max_time_ms": float(max(r["time_ms"] for r in rows)),
             "mean_time_ms": float(np.mean([r["time_ms"] for r in rows])),
@@ -506,7 +509,8 @@ def main() -> None:
     }
     for name, s in summary.items():
         print(
-            f"{name}: {s['rows_beating_paper']}/{s['rows']} rows below the paper's error; "
+            f"{name}: {s['rows_beating_paper']}/{s['rows']} rows below the paper's error "
+            f"({s['rows_tying_paper']} equal at its 3 printed decimals); "
             f"{s['mean_time_ms']:.2f} ms/frame on average, slowest case {s['max_time_ms']:.2f} "
             f"ms, worst 95th percentile {s['max_time_ms_p95']:.2f} ms (goal 5 ms)"
         )
