@@ -174,3 +174,33 @@ def test_fast_levels_equal_the_task_classes(model):
     v2 = np.concatenate([w * lh.v, w * rh.v, o.torso_weight * torso.v,
                          o.chest_weight * ref.chest_velocity, o.posture_weight * posture.v])  # fmt: skip
     assert np.allclose(level2.J, J2) and np.allclose(level2.v, v2)
+
+
+def test_eq17_keeps_nao_joints_rho_s_inside_limits_on_driven_trajectory(model):
+    wbc = WholeBodyController(model, joint_velocity_limits())
+    rho_s = wbc.options.damper.rho_s
+    q = pin.neutral(model)
+    q[7:] = nominal_posture()
+    q[2] = 0.31
+    ref = _reference(wbc.kin, q)
+    lo, hi = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
+    reached = np.zeros(model.nv - 6, dtype=bool)
+    for k in range(300):
+        # Hands, CoM and feet driven far and fast: many joints run into their limits.
+        phase = 0.02 * k
+        lh = ref.left_hand.copy()
+        lh.translation = lh.translation + 0.4 * np.array([np.sin(phase), np.cos(phase), 0.5])
+        rh = ref.right_hand.copy()
+        rh.translation = rh.translation + 0.4 * np.array([-np.cos(phase), -np.sin(phase), -0.5])
+        lf = ref.left_sole.copy()
+        lf.translation = lf.translation + np.array([0.0, 0.0, 0.2 * abs(np.sin(phase))])
+        from dataclasses import replace
+
+        driven = replace(ref, left_hand=lh, right_hand=rh, left_sole=lf,
+                         com=ref.com + np.array([0.1 * np.sin(phase), 0.0, -0.1]))  # fmt: skip
+        q = wbc.step(q, driven).q
+        joints = q[7:]
+        assert np.all(joints >= lo + rho_s - 1e-9), np.flatnonzero(joints < lo + rho_s - 1e-9)
+        assert np.all(joints <= hi - rho_s + 1e-9), np.flatnonzero(joints > hi - rho_s + 1e-9)
+        reached |= (joints - lo < 2 * rho_s) | (hi - joints < 2 * rho_s)
+    assert reached.sum() >= 3  # the drive did push joints against their margins

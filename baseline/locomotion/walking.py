@@ -1,11 +1,21 @@
 """``WalkingController``: one robot's observations and references in, its 25 joint targets out.
 
-Per 10 ms tick: estimate the floating base (encoders, IMU roll/pitch, FSRs; never simulator state),
-read the gait timeline (footsteps, swing feet, ZMP reference), step the ZMP preview controller for
-the CoM, hold the hands in the planned walking frame (Sec. 4.1), solve the two-level whole-body QP
-(Eq. 16-17) on the commanded configuration and integrate it. Balance feedback from the IMU (torso
-tilt and rate into the stance ankles and hips) and an optional joint PID (Sec. 6.1) are added to the
-integrated joint targets: soft servos need both to walk (NOTES.md).
+Per 10 ms tick: estimate the floating base (encoders, IMU roll/pitch and gyro yaw, FSRs; never
+simulator state), read the gait timeline (footsteps, swing feet, ZMP reference), step the ZMP preview
+controller for the CoM, hold the hands in the planned walking frame (Sec. 4.1), solve the two-level
+whole-body QP (Eq. 16-17) on the commanded configuration and integrate it into joint targets.
+
+What makes the env's soft, under-damped servos walk (measured with ``benchmarks.walking``):
+    * compliance feed-forward: the expected joint torques (RNEA with the planned contact split)
+      divided by the servo gains are added to the targets, so the joints land where the QP wants
+      them (without it a stance hip sags ~16 mrad and the robot falls within a few steps);
+    * velocity damping through the targets (``velocity_damping``): the leg servos ring at ~17 Hz
+      with a damping ratio of 0.14, which makes the feet chatter, slip and spin;
+    * closing the pose on the leg odometry: after the plan, the remaining estimated error is
+      walked off (``command_from_odometry``).
+The IMU balance feedback of :class:`BalanceOptions` (tilt and rate into the stance ankles, CoM
+offset) is available but off by default: with gyro-rate terms it made the feet vibrate and no gain
+tried improved the walks above. The joint PID of Sec. 6.1 is an option (``pid``).
 """
 
 from __future__ import annotations
@@ -36,11 +46,13 @@ _IDX = {"LHipRoll": 3, "LAnklePitch": 6, "LAnkleRoll": 7, "RHipRoll": 9, "RAnkle
 
 @dataclass(frozen=True)
 class BalanceOptions:
-    """IMU balance feedback added to the stance leg's joint targets.
+    """IMU balance feedback added to the stance leg's joint targets (off by default).
 
     The torso's measured roll/pitch (wanted: upright) and rate feed the stance ankles: a forward
     lean lifts the toes' target (moves the centre of pressure forward), a lean to one side rolls
-    the ankle against it; hip roll helps laterally.
+    the ankle against it; hip roll helps laterally. Measured: the gyro-rate terms excite a foot
+    vibration on this model, and the CoM offset terms made the sagittal motion unstable; see the
+    module notes for what the default walking relies on instead.
 
     Attributes:
         ankle_pitch_gain: ankle pitch offset per rad of torso pitch [-].
