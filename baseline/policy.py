@@ -60,6 +60,8 @@ class ScriptedPolicyOptions:
         look_frames: camera frames mapped before the first plan.
         replan_period: interval between checks of the remaining trajectory against the map [s].
         vo_min_depth: pixels nearer than this are not used by visual odometry (table, robot) [m].
+        self_margin: margin around the pair's own footprint cleared from the planner's map: the
+            pair stands there, so what the cameras saw of the robots' own limbs is no obstacle [m].
         planner: ARA* options (``baseline.planning.PlannerOptions``; default when None).
         walking: walking controller options (``WalkingOptions``; default when None).
         mapping: occupancy mapping options (``MappingOptions``; default when None; its
@@ -75,6 +77,7 @@ class ScriptedPolicyOptions:
     look_frames: int = 3
     replan_period: float = 1.0
     vo_min_depth: float = 0.9
+    self_margin: float = 0.08
     planner: Any = None
     walking: Any = None
     mapping: Any = None
@@ -272,9 +275,20 @@ class ScriptedPolicy:
         self.status.fused_poses = {a: p.copy() for a, p in self._fused.items()}
 
     def _costmap(self) -> Any:
+        """The planner's costmap from the fused grid; the pair's own footprint is free space."""
+        from baseline.perception.mapping import pair_footprints
         from baseline.planning import Costmap
 
-        return Costmap.from_occupancy_grid(self.mapper.grid())
+        grid = self.mapper.grid()
+        occupied = grid.occupied.copy()
+        ny, nx = occupied.shape
+        res = grid.resolution
+        xs = grid.origin[0] + (np.arange(nx) + 0.5) * res
+        ys = grid.origin[1] + (np.arange(ny) + 0.5) * res
+        px, py = np.meshgrid(xs, ys)
+        for fp in pair_footprints(self._fused["r1"], self._fused["r2"], margin=self.options.self_margin):
+            occupied &= ~fp.contains(px, py)
+        return Costmap(occupied, res, tuple(grid.origin))
 
     def _plan_or_replan(self) -> None:
         from baseline.planning import LatticePlanner, PlanningError, first_collision
