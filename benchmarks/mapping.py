@@ -1,7 +1,8 @@
 """Occupancy mapping (Sec. 3.1) in simulation: precision and recall of the fused grid.
 
-The pair walks the scripted kinematic path of ``benchmarks.odometry`` (the walking controller
-does not walk the pair yet) through a room with box and cylinder obstacles. Each robot's visual
+The pair walks the scripted kinematic path of ``benchmarks.odometry`` through a room with box and
+cylinder obstacles; then the walking controller's (full-dynamics) pair walk on ``cotransport_v0``
+is replayed in the same room (its configurations and leg odometry recorded at 15 Hz). Each robot's visual
 odometry and fusion run every frame; every third frame both depth images are added to the grids
 at the robots' *fused* poses (and, for comparison, at their ground-truth poses), with the two
 robots and the table excluded by footprints placed from the fused poses. One mapper per robot;
@@ -18,7 +19,8 @@ obstacles with at least one such cell.
 from __future__ import annotations
 
 import time
-from typing import Any
+from collections.abc import Iterator
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -28,10 +30,16 @@ from baseline.perception.mapping import (
     MappingOptions,
     OccupancyGrid,
     OccupancyMapper,
+    footprint_pixel_mask,
     fuse_grids,
     pair_footprints,
 )
-from baseline.perception.transforms import compose2d, pose2d_from_transform, transform_from_pose2d
+from baseline.perception.transforms import (
+    invert,
+    make_transform,
+    pose2d_from_transform,
+    transform_from_pose2d,
+)
 from baseline.perception.visual_odometry import VisualOdometry
 from benchmarks.common import parser, print_table, write_json
 from benchmarks.odometry import (
@@ -40,11 +48,11 @@ from benchmarks.odometry import (
     SPEED,
     STRAIGHT,
     EncoderDrift,
+    Walk,
     build_walk,
     nominal_chest,
-    vo_masks,
 )
-from benchmarks.visual_feedback import FPS
+from benchmarks.visual_feedback import FPS, body_pose, record_pair_walk
 from envs.scene import Box, Cylinder
 
 OBSTACLES = (
@@ -109,84 +117,142 @@ def score(grid: OccupancyGrid, truth_all: np.ndarray, obstacles: list[np.ndarray
     }
 
 
-def main() -> None:
-    p = parser(__doc__.splitlines()[0])
-    p.add_argument("--frames", type=int, default=int((STRAIGHT + ARC_LENGTH) / SPEED * FPS))
-    p.add_argument("--every", type=int, default=3, help="map every N-th frame")
-    p.add_argument("--seed", type=int, default=0)
-    args = p.parse_args()
-    t0 = time.perf_counter()
-    rng = np.random.default_rng(args.seed)
-    walk = build_walk("textured", OBSTACLES)
+def kinematic_steps(walk: Walk, frames: int, rng: np.random.Generator) -> Iterator[Step]:
+    """The scripted kinematic walk with the drift model of the encoder odometry."""
+    starts = [pose2d_from_transform(T) for T in walk.torso0]
+    encs = [EncoderDrift(starts[i], rng) for i in range(2)]
+    for k in range(frames):
+        t = k / FPS
+        s = min(SPEED * t, STRAIGHT + ARC_LENGTH)
+        torsos = walk.place(s, t)
+        enc = [encs[i].step(nominal_chest(walk, i, s)) for i in range(2)]
+        yield Step(torsos, enc)
+
+
+def dynamic_steps(walk: Walk, rec: Any) -> Iterator[Step]:
+    """The walking controller's pair walk replayed, with the env's leg odometry."""
     model, data = walk.scene.model, walk.data
-    masks = vo_masks(walk)
+    for k in range(len(rec.times)):
+        data.qpos[:] = rec.qpos[k]
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_camlight(model, data)
+        torsos = [body_pose(model, data, f"r{i + 1}/torso") for i in range(2)]
+        yield Step(torsos, [rec.odometry[f"r{i + 1}"][k] for i in range(2)])
+
+
+class Step(NamedTuple):
+    """One frame of a walk: true torso poses (metrics only) and the encoder odometry."""
+
+    torsos: list[np.ndarray]
+    encoder: list[Any]
+
+
+def map_walk(walk: Walk, steps: Iterator[Step], every: int) -> dict[str, Any]:
+    """VO + fusion every frame for both robots; every ``every`` frames, add the depth images."""
+    model, data = walk.scene.model, walk.data
+    partner = pose2d_from_transform(invert(walk.torso0[0]) @ walk.torso0[1])
+    own_fps = pair_footprints((0.0, 0.0, 0.0), partner)
     starts = [pose2d_from_transform(T) for T in walk.torso0]
     vos = [VisualOdometry(walk.K) for _ in range(2)]
     fusions = [OdometryFusion(starts[i]) for i in range(2)]
-    encs = [EncoderDrift(starts[i], rng) for i in range(2)]
     modes = {"deterministic": MappingOptions(), "log_odds": MappingOptions(mode="log_odds")}
     mappers = {
         (pose_src, mode): [OccupancyMapper(SHAPE, ORIGIN, opts) for _ in range(2)]
         for pose_src in ("fused", "truth")
         for mode, opts in modes.items()
     }
-    map_time = []
-    for k in range(args.frames):
-        t = k / FPS
-        s = min(SPEED * t, STRAIGHT + ARC_LENGTH)
-        torsos = walk.place(s, t)
-        fused, depths = [], []
+    map_time: list[float] = []
+    fused: list[Any] = []
+    truth: list[Any] = []
+    for k, step in enumerate(steps):
+        fused, depths, cams = [], [], []
         for i, cam in enumerate(CAMERAS):
+            torso = step.torsos[i]
+            C_now = invert(torso) @ walk.views.camera_pose(data, cam)  # head kinematics
+            lift = make_transform(np.eye(3), np.array([0.0, 0.0, float(torso[2, 3])]))
             rgb = walk.views.rgb(data, cam)
             depth = walk.views.depth(data, cam)
-            vo = vos[i].update(rgb, depth, masks[i](depth))
-            enc = encs[i].step(nominal_chest(walk, i, s))
-            fused.append(fusions[i].update(enc, vo, walk.cam_in_chest[i]).pose)
+            mask = footprint_pixel_mask(depth, walk.K, lift @ C_now, own_fps, 0.02)
+            vo = vos[i].update(rgb, depth, mask)
+            fused.append(fusions[i].update(step.encoder[i], vo, C_now).pose)
             depths.append(depth)
-        if k % args.every:
+            cams.append(lift @ C_now)  # camera above the chest's ground point
+        truth = [pose2d_from_transform(T) for T in step.torsos]
+        if k % every:
             continue
-        truth = [pose2d_from_transform(T) for T in torsos]
         for (pose_src, _), ms in mappers.items():
             poses = fused if pose_src == "fused" else truth
             exclude = pair_footprints(poses[0], poses[1])
             for i in range(2):
-                cam_w = transform_from_pose2d(poses[i], z=walk.chest_height)
-                cam_w = cam_w @ walk.cam_in_chest[i]
+                cam_w = transform_from_pose2d(poses[i]) @ cams[i]
                 t1 = time.perf_counter()
                 ms[i].update(depths[i], walk.K, cam_w, exclude)
                 map_time.append(time.perf_counter() - t1)
-    final_fused = [compose2d(f, (0.0, 0.0, 0.0)) for f in fused]
-    truth_final = [pose2d_from_transform(T) for T in torsos]
     mujoco.mj_kinematics(model, data)
     obstacle_geoms = list(walk.scene.obstacle_geoms)
     truth_all = truth_grid(model, data, np.array([*obstacle_geoms, *walk.scene.wall_geoms]))
     per_obstacle = [truth_grid(model, data, np.array([g])) for g in obstacle_geoms]
-    walk.views.close()
     results: dict[str, Any] = {}
-    rows = []
     for (pose_src, mode), ms in mappers.items():
         grids = {"r1": ms[0].grid(), "r2": ms[1].grid()}
         grids["fused"] = fuse_grids([grids["r1"], grids["r2"]])
         for name, g in grids.items():
-            sc = score(g, truth_all, per_obstacle)
-            results[f"{pose_src}/{mode}/{name}"] = sc
-            rows.append([pose_src, mode, name, sc["precision"], sc["precision_strict"],
-                         sc["recall"], f"{sc['detected']}/{sc['obstacles']}",
-                         sc["occupied_cells"]])  # fmt: skip
+            results[f"{pose_src}/{mode}/{name}"] = score(g, truth_all, per_obstacle)
+    pose_err = [float(np.hypot(a[0] - b[0], a[1] - b[1])) for a, b in
+                zip(fused, truth, strict=True)]  # fmt: skip
+    return {
+        "grids": results,
+        "final_fused_pose_error_m": pose_err,
+        "map_ms_per_image": 1e3 * float(np.mean(map_time)),
+    }
+
+
+def print_grids(title: str, result: dict[str, Any]) -> None:
+    rows = []
+    for key, sc in result["grids"].items():
+        pose_src, mode, name = key.split("/")
+        rows.append([pose_src, mode, name, sc["precision"], sc["precision_strict"], sc["recall"],
+                     f"{sc['detected']}/{sc['obstacles']}", sc["occupied_cells"]])  # fmt: skip
     print_table(
-        f"Occupancy grid after a {min(SPEED * args.frames / FPS, STRAIGHT + ARC_LENGTH):.2f} m "
-        f"kinematic walk ({RESOLUTION} m cells)",
+        title,
         ["poses", "mode", "grid", "precision", "strict", "recall", "detected", "occupied"],
         rows,
     )
-    pose_err = [float(np.hypot(a[0] - b[0], a[1] - b[1])) for a, b in
-                zip(final_fused, truth_final, strict=True)]  # fmt: skip
-    print(f"\nfinal fused pose error: r1 {pose_err[0]:.3f} m, r2 {pose_err[1]:.3f} m; "
-          f"mapping {1e3 * np.mean(map_time):.2f} ms per depth image")  # fmt: skip
+    err = result["final_fused_pose_error_m"]
+    print(f"final fused pose error: r1 {err[0]:.3f} m, r2 {err[1]:.3f} m; "
+          f"mapping {result['map_ms_per_image']:.2f} ms per depth image")  # fmt: skip
+
+
+def main() -> None:
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--frames", type=int, default=int((STRAIGHT + ARC_LENGTH) / SPEED * FPS))
+    p.add_argument("--every", type=int, default=3, help="map every N-th frame")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--dynamic-walk", type=float, default=1.0,
+        help="metres of the walking controller's pair walk, replayed in the same room (0: skip)",
+    )  # fmt: skip
+    args = p.parse_args()
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(args.seed)
+    walk = build_walk("textured", OBSTACLES)
+    kinematic = map_walk(walk, kinematic_steps(walk, args.frames, rng), args.every)
+    length = min(SPEED * args.frames / FPS, STRAIGHT + ARC_LENGTH)
+    print_grids(f"Occupancy grid after a {length:.2f} m kinematic walk ({RESOLUTION} m cells)", kinematic)
+    dynamic = None
+    if args.dynamic_walk > 0:
+        rec = record_pair_walk(args.dynamic_walk, 0.0, max_time=args.dynamic_walk / 0.05 + 5.0)
+        dynamic = map_walk(walk, dynamic_steps(walk, rec), args.every)
+        dynamic.update({"recorded_s": float(rec.times[-1]), "fallen": bool(rec.fallen)})
+        print_grids(
+            f"Occupancy grid after the walking controller's pair walk ({args.dynamic_walk} m "
+            f"planned, {rec.times[-1]:.1f} s{', FELL' if rec.fallen else ''}), replayed",
+            dynamic,
+        )
+    walk.views.close()
     write_json(args.json, {
-        "grids": results, "resolution": RESOLUTION, "origin": ORIGIN, "shape": SHAPE,
-        "final_fused_pose_error_m": pose_err, "map_ms_per_image": 1e3 * float(np.mean(map_time)),
-        "kinematic_walk": True, "wall_s": time.perf_counter() - t0,
+        "kinematic_walk": kinematic, "dynamic_walk": dynamic, "resolution": RESOLUTION,
+        "origin": ORIGIN, "shape": SHAPE, "wall_s": time.perf_counter() - t0,
     })  # fmt: skip
 
 
