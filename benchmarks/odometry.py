@@ -1,16 +1,20 @@
 """Visual odometry and odometry fusion (Sec. 3.2) in simulation.
 
-The walking controller does not walk the pair yet, so the pair is moved kinematically: both robots
+Two walks. (1) Kinematic, for a longer path with a turn and a plain-floor twin: both robots
 and the table follow a scripted path (1.2 m straight, then a 0.9 m arc of radius 1.5 m, at
 0.05 m/s) by setting their free joints, each torso swaying as in walking (lateral +-15 mm at 1 Hz,
 vertical +-5 mm at 2 Hz, yaw +-0.02 rad). The head cameras render RGB-D at 15 Hz. The encoder
 odometry is a drift model of the firmware's leg odometry (scale error +4 %, yaw drift 0.05 rad/m,
-and a seeded random walk), since legs that do not step give no leg odometry.
+and a seeded random walk), since legs that do not step give no leg odometry. (2) The walking
+controller's full-dynamics pair walk on ``cotransport_v0`` (1 m straight by default), recorded at
+15 Hz and replayed for rendering, with the env's own leg odometry as the encoder odometry and the
+camera's pose from the head kinematics; on it, the reflection error (Eqs. 8-10) computed from the
+hands' kinematics and the fused (or encoder) odometry is compared with the same from ground truth.
 
 Figures: the visual odometry's drift per metre on the textured floor, its loss rate on the plain
-floor, and the fused pose error with and without visual loss windows (3 s lost out of every 10 s),
-against the encoder odometry alone. Pixels of the partner robot and the table are hidden from the
-visual odometry by a geometric mask from the nominal relative position.
+floor (a 0.5 m stretch), and the fused pose error with and without visual loss windows (3 s lost
+out of every 10 s), against the encoder odometry alone. Pixels of the partner robot and the table
+are hidden from the visual odometry by a geometric mask from the nominal relative position.
 
     python -m benchmarks.odometry --json runs/odometry.json
 """
