@@ -82,3 +82,15 @@ def test_hands_moved_in_the_chest_frame_shift_the_reflection(hands):
 def test_options_are_validated():
     with pytest.raises(PerceptionConfigError, match="gain"):
         ReflectionOptions(gain=-1.0)
+
+
+def test_pair_grasp_offsets_and_the_same_yaw_pitfall(hands):
+    from baseline.sync.reflection import pair_grasp_offsets
+
+    g1, g2 = pair_grasp_offsets(hands, hands, geo.PELVIS_TO_TABLE_CENTRE)
+    p1, p2 = _pair()
+    res = Reflection(g1, g2).update(hands, hands, p1, p2)
+    np.testing.assert_allclose(res.error, 0.0, atol=1e-12)
+    wrong = _grasp(hands, 0.0)  # robot 2 describing the object with robot 1's yaw
+    res = Reflection(g1, wrong).update(hands, hands, p1, p2)
+    assert abs(res.error.yaw) == pytest.approx(np.pi)

@@ -13,6 +13,7 @@ from baseline.sync.reflection import (
     ReflectionOptions,
     ReflectionResult,
     object_from_hands,
+    pair_grasp_offsets,
 )
 from baseline.sync.visual_feedback import (
     HomographyDecomposer,
@@ -37,5 +38,6 @@ __all__ = [
     "VisualFeedbackOptions",
     "VisualFeedbackResult",
     "object_from_hands",
+    "pair_grasp_offsets",
     "robot_mask",
 ]

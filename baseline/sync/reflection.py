@@ -46,6 +46,11 @@ class GraspOffsets(NamedTuple):
     def from_configuration(hands: HandPoses, object_in_robot: np.ndarray) -> GraspOffsets:
         """Offsets from one known configuration (the nominal grasp).
 
+        Both robots must describe the *same* physical object frame: for two robots facing each
+        other across the table, the object's yaw is 0 in one chest frame and pi in the other
+        (see :func:`pair_grasp_offsets`). With the same yaw in both, Eq. 9 puts each robot's
+        reflection at the other robot's place.
+
         Args:
             hands: hand poses in the robot's chest frame at that configuration.
             object_in_robot: the object centre's pose in the same chest frame (4 x 4).
@@ -55,6 +60,28 @@ class GraspOffsets(NamedTuple):
             invert(check_transform(hands.left, "hands.left")) @ T,
             invert(check_transform(hands.right, "hands.right")) @ T,
         )
+
+
+def pair_grasp_offsets(
+    hands_r1: HandPoses, hands_r2: HandPoses, chest_to_centre: float
+) -> tuple[GraspOffsets, GraspOffsets]:
+    """Grasp offsets of two robots facing each other, the object centre between them.
+
+    The object frame's x axis points from robot 1 to robot 2: yaw 0 in robot 1's chest frame,
+    pi in robot 2's; the centre is ``chest_to_centre`` [m] ahead of each chest, at the mean height
+    of that robot's hands.
+
+    Args:
+        hands_r1: robot 1's hands in its chest frame at the nominal grasp.
+        hands_r2: robot 2's hands in its chest frame at the nominal grasp.
+        chest_to_centre: distance from each chest frame to the object centre [m].
+    """
+    out = []
+    for hands, yaw in ((hands_r1, 0.0), (hands_r2, np.pi)):
+        T = transform_from_pose2d((chest_to_centre, 0.0, yaw))
+        T[2, 3] = 0.5 * (hands.left[2, 3] + hands.right[2, 3])
+        out.append(GraspOffsets.from_configuration(hands, T))
+    return out[0], out[1]
 
 
 @dataclass(frozen=True)
