@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import proxsuite
 
+from baseline.control._kernels import closed_form_levels
 from baseline.errors import OptionsError, QPError
 
 _BIG = 1e10  # proxsuite wants finite box bounds: unbounded coordinates (the floating base) get this.
@@ -167,6 +168,10 @@ class TwoLevelQP:
         ub = np.minimum(upper, _BIG)
         o = self.options
         warm = o.warm_start
+        if o.closed_form:
+            status, x1, x2 = closed_form_levels(J1, v1, J2, v2, lb, ub, o.level1_damping, o.level2_damping)
+            if status == 0:
+                return CascadeResult(x2, CascadeStatus.SOLVED, *self._errors(x2, J1, v1, J2, v2), (0, 0))
         closed1 = self._closed_level1(J1, v1, lb, ub) if o.closed_form else None
         if closed1 is not None:
             ok1 = True

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from baseline.control._kernels import pose_rows
 from baseline.control.cascade import CascadeOptions, CascadeResult, TwoLevelQP
 from baseline.control.limits import DamperOptions, VelocityDamper
 from baseline.control.tasks import (
@@ -24,7 +25,6 @@ from baseline.control.tasks import (
     Kinematics,
     PostureTask,
     TaskRows,
-    pose_error,
 )
 from baseline.errors import OptionsError
 
@@ -197,6 +197,7 @@ class WholeBodyController:
         jb = model.joints[model.getJointId(self.coupling.joint_b)]
         self._hyp = np.array([ja.idx_v, jb.idx_v])
         self._hand_w = np.array([o.hand_weight] * 3 + [o.hand_orientation_weight] * 3)
+        self._ones6 = np.ones(6)
         self._posture_idx_all = np.arange(nv - 6)
         self._posture_idx_hands = np.flatnonzero(~self._arm_mask)
 
@@ -221,20 +222,26 @@ class WholeBodyController:
             )
         ):
             r = 3 + 6 * k
-            J1[r : r + 6] = pin.getFrameJacobian(model, data, fid, _LWA)
-            v1[r : r + 6] = twist + o.foot_gain * pose_error(data.oMf[fid], target)
+            M = data.oMf[fid]
+            pose_rows(
+                pin.getFrameJacobian(model, data, fid, _LWA), M.translation, M.rotation,
+                target.translation, target.rotation, np.asarray(twist, dtype=float),
+                o.foot_gain, self._ones6, J1[r : r + 6], v1[r : r + 6],
+            )  # fmt: skip
         J1[15, self._hyp] = (1.0, -1.0)
         v1[15] = -self.coupling.gain * (q[7 + self._hyp[0] - 6] - q[7 + self._hyp[1] - 6])
         J2, v2 = self._J2, self._v2
         row = 0
         hands = ref.left_hand is not None and ref.right_hand is not None
         if hands:
+            twist = np.asarray(ref.hand_twist, dtype=float)
             for fid, target in ((self._fid_lh, ref.left_hand), (self._fid_rh, ref.right_hand)):
-                J = pin.getFrameJacobian(model, data, fid, _LWA)
-                J2[row : row + 6] = self._hand_w[:, None] * J
-                v2[row : row + 6] = self._hand_w * (
-                    ref.hand_twist + o.hand_gain * pose_error(data.oMf[fid], target)
-                )
+                M = data.oMf[fid]
+                pose_rows(
+                    pin.getFrameJacobian(model, data, fid, _LWA), M.translation, M.rotation,
+                    target.translation, target.rotation, twist, o.hand_gain, self._hand_w,
+                    J2[row : row + 6], v2[row : row + 6],
+                )  # fmt: skip
                 row += 6
         Jt = pin.getFrameJacobian(model, data, self._fid_torso, _LWA)
         rot_err = pin.log3(np.asarray(ref.torso_rotation) @ data.oMf[self._fid_torso].rotation.T)
