@@ -3,7 +3,7 @@ import pytest
 
 from baseline.perception.errors import PerceptionConfigError, PerceptionInputError
 from baseline.sync.mask import MJOBJ_GEOM, MaskBuilder, MaskOptions, robot_mask
-from baseline.sync.visual_feedback import ReferencePlane, VisualFeedback
+from baseline.sync.visual_feedback import ReferencePlane, VisualFeedback, VisualFeedbackOptions
 
 
 def _synthetic(rng):
@@ -36,7 +36,8 @@ def test_features_lie_on_the_robot_only():
     img, seg = _synthetic(rng)
     ref = MaskBuilder().build(img, seg, [7])
     K = np.array([[150.0, 0, 79.5], [0, 150.0, 59.5], [0, 0, 1]])
-    vf = VisualFeedback(ref, K, ReferencePlane.fronto_parallel(1.0), np.eye(4), np.eye(4))
+    opts = VisualFeedbackOptions(estimator="homography")
+    vf = VisualFeedback(ref, K, ReferencePlane.fronto_parallel(1.0), np.eye(4), np.eye(4), opts)
     u, v = np.rint(vf.reference_points).astype(int).T
     assert ref.mask[v, u].all()
     assert vf.n_features > 20

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from baseline.perception.errors import PerceptionConfigError, PerceptionStateError
+from baseline.perception.errors import PerceptionConfigError, PerceptionInputError, PerceptionStateError
 from baseline.perception.transforms import invert, make_transform, rot_z
 from baseline.sync.mask import MaskBuilder, MaskOptions, ReferenceMask
 from baseline.sync.visual_feedback import (
@@ -52,8 +52,12 @@ def setup():
     return tex, T0, ref
 
 
+HOMOGRAPHY = VisualFeedbackOptions(estimator="homography")  # the paper's Eqs. 11-15
+
+
 def _vf(ref, **kw):
     # camera in observer = identity rotation convention irrelevant here: use identity frames
+    kw.setdefault("estimator", "homography")
     return VisualFeedback(
         ref, K, ReferencePlane.fronto_parallel(D), np.eye(4), np.eye(4), VisualFeedbackOptions(**kw)
     )
@@ -115,7 +119,7 @@ def test_identity_gives_zero_velocity_and_halves_sum_to_the_relative_one(setup):
         ReferencePlane.fronto_parallel(D),
         C,
         N,
-        VisualFeedbackOptions(gain=1.0, max_linear_speed=1.0),
+        VisualFeedbackOptions(estimator="homography", gain=1.0, max_linear_speed=1.0),
     )
     M = make_transform(np.eye(3), np.array([0.0, 0.0, -0.02]))  # closer to the camera
     img2, _ = _render(tex, M @ T0)
@@ -145,7 +149,7 @@ def test_errors_name_the_problem(setup):
         np.full((H, W), 128, np.uint8), np.ones((H, W), bool), np.full((H, W), 255, np.uint8)
     )
     with pytest.raises(PerceptionStateError, match="GFTT features"):
-        VisualFeedback(flat, K, ReferencePlane.fronto_parallel(D), np.eye(4), np.eye(4))
+        VisualFeedback(flat, K, ReferencePlane.fronto_parallel(D), np.eye(4), np.eye(4), HOMOGRAPHY)
 
 
 def test_fitted_plane_matches_fronto_parallel():
@@ -181,7 +185,7 @@ def test_head_rotation_from_kinematics_is_not_a_displacement(setup):
     C_now = C0 @ make_transform(Rc, np.zeros(3))  # the camera turned in the chest frame
     img, _ = _render(tex, make_transform(Rc.T, np.zeros(3)) @ T0)
     N = make_transform(rot_z(np.pi), np.array([0.96, 0, 0]))
-    vf = VisualFeedback(ref, K, ReferencePlane.fronto_parallel(D), C0, N)
+    vf = VisualFeedback(ref, K, ReferencePlane.fronto_parallel(D), C0, N, HOMOGRAPHY)
     for _ in range(3):
         res = vf.update(img, C_now)
     assert res.valid
@@ -204,3 +208,21 @@ def test_reacquisition_after_a_loss_finds_a_large_jump(setup):
         res = [vf.update(img) for _ in range(3)][-1]
         right = res.valid and abs(res.camera_motion[0, 3] - 0.1) < 3e-3
         assert right == (margin > 0), res.reason
+
+
+@pytest.mark.parametrize("R, t", [(np.eye(3), np.array([0.03, -0.01, -0.04])), (_rot_y(0.17), np.zeros(3))])
+def test_pnp_with_the_reference_depth_recovers_the_motion(setup, R, t):
+    tex, T0, ref = setup
+    depth = np.full((H, W), D, np.float32)  # the plane is fronto-parallel at D
+    vf = VisualFeedback(ref, K, ReferencePlane.fronto_parallel(D), np.eye(4), np.eye(4),
+                        VisualFeedbackOptions(), depth)  # fmt: skip
+    assert vf.options.estimator == "pnp"
+    M = T0 @ make_transform(R, t) @ invert(T0)
+    img, _ = _render(tex, M @ T0)
+    for _ in range(3):
+        res = vf.update(img)
+    assert res.valid, res.reason
+    np.testing.assert_allclose(res.camera_motion[:3, 3], M[:3, 3], atol=3e-3)
+    np.testing.assert_allclose(res.camera_motion[:3, :3], R, atol=1e-2)
+    with pytest.raises(PerceptionInputError, match="reference depth"):
+        VisualFeedback(ref, K, ReferencePlane.fronto_parallel(D), np.eye(4), np.eye(4))

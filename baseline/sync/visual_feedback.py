@@ -63,9 +63,10 @@ class VisualFeedbackOptions:
             into the current image and back must land this close to where it started); catches
             points "tracked" onto an empty or flat image (None: no check; it rejects points near
             the cut-out contour, whose backward window sees the grey background).
-        estimator: ``"homography"`` (the paper: reference points on a plane, Eqs. 11-15) or
-            ``"pnp"`` (each reference point at its own depth from the reference depth image, then
-            PnP RANSAC: same tracking, no planar assumption).
+        estimator: ``"pnp"`` (default: each reference point at its own depth from the reference
+            depth image, then PnP RANSAC; same tracking, no planar assumption) or
+            ``"homography"`` (the paper: reference points on a plane, Eqs. 11-15). The default
+            is the one with the smaller errors in ``benchmarks.visual_feedback``.
         method: robust homography estimator, ``"ransac"`` or ``"lmeds"``.
         ransac_threshold_px: RANSAC reprojection threshold [px].
         singular_tolerance: largest relative deviation of a singular value of R' from 1 (10 %).
@@ -95,7 +96,7 @@ class VisualFeedbackOptions:
     lk_max_error: float = 60.0
     min_patch_std: float = 6.0
     fb_max_px: float | None = None
-    estimator: Literal["homography", "pnp"] = "homography"
+    estimator: Literal["homography", "pnp"] = "pnp"
     method: Literal["ransac", "lmeds"] = "ransac"
     ransac_threshold_px: float = 1.0
     singular_tolerance: float = 0.10
