@@ -204,3 +204,19 @@ def test_eq17_keeps_nao_joints_rho_s_inside_limits_on_driven_trajectory(model):
         assert np.all(joints <= hi - rho_s + 1e-9), np.flatnonzero(joints > hi - rho_s + 1e-9)
         reached |= (joints - lo < 2 * rho_s) | (hi - joints < 2 * rho_s)
     assert reached.sum() >= 3  # the drive did push joints against their margins
+
+
+def test_chest_sync_velocity_acts_only_in_level2(model):
+    from dataclasses import replace
+
+    q = pin.neutral(model)
+    q[7:] = nominal_posture()
+    q[2] = 0.31
+    a = WholeBodyController(model, joint_velocity_limits())
+    b = WholeBodyController(model, joint_velocity_limits())
+    ref = _reference(a.kin, q)
+    still = a.step(q, replace(ref, chest_velocity=np.zeros(3)))
+    moved = b.step(q, replace(ref, chest_velocity=np.array([0.05, 0.03, 0.2])))
+    level1, _ = a.levels(q, ref)
+    assert np.allclose(level1.J @ still.qdot, level1.J @ moved.qdot, atol=1e-8)
+    assert np.linalg.norm(moved.qdot - still.qdot) > 1e-4
