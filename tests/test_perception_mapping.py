@@ -116,3 +116,16 @@ def test_footprint_pixel_mask_hides_the_box_but_keeps_the_floor(tex):
     K2 = pinhole_intrinsics(45.0, 320, 240)
     assert K2[0, 2] == 159.5 and K2[1, 2] == 119.5
     assert K2[1, 1] == pytest.approx(120.0 / np.tan(np.radians(22.5)))
+
+
+def test_pair_pixel_mask_matches_the_footprint_mask(tex):
+    from baseline.perception.mapping import footprint_pixel_mask, pair_pixel_mask
+    from baseline.perception.transforms import invert, make_transform
+
+    T = camera_pose(0.0, 0.0, 0.0, height=0.45, pitch=0.5)  # chest at (0, 0), 0.3 m high
+    chest = make_transform(np.eye(3), np.array([0.0, 0.0, 0.3]))
+    _, depth = render_floor(tex, T, (BOX,))
+    partner = (1.15, -0.05, np.pi)
+    got = pair_pixel_mask(depth, K, invert(chest) @ T, 0.3, partner, margin=0.05)
+    want = footprint_pixel_mask(depth, K, T, pair_footprints((0, 0, 0), partner, margin=0.05))
+    assert (got == want).all() and not got.all()

@@ -23,6 +23,7 @@ from baseline.perception.mapping import (
     footprint_pixel_mask,
     fuse_grids,
     pair_footprints,
+    pair_pixel_mask,
 )
 from baseline.perception.transforms import ChestVelocity, Pose2D
 from baseline.perception.visual_odometry import (
@@ -52,4 +53,5 @@ __all__ = [
     "footprint_pixel_mask",
     "fuse_grids",
     "pair_footprints",
+    "pair_pixel_mask",
 ]

@@ -333,3 +333,36 @@ def footprint_pixel_mask(
         hidden |= fp.contains(px, py)
     hidden &= pz > min_height
     return ~hidden.reshape(h, w)
+
+
+def pair_pixel_mask(
+    depth: np.ndarray,
+    K: np.ndarray,
+    camera_in_chest: np.ndarray,
+    chest_height: float,
+    partner_in_chest: Sequence[float],
+    margin: float = 0.05,
+) -> np.ndarray:
+    """Mask for the visual odometry: hide the partner robot and the table (True = usable).
+
+    Features on the partner and the table move with the camera, so they would tell the visual
+    odometry that the robot stands still. Their place is known from the synchronised relative
+    position, so a geometric mask (:func:`footprint_pixel_mask` of :func:`pair_footprints`) hides
+    them; the floor under them stays usable.
+
+    Args:
+        depth: planar depth (H, W) [m].
+        K: intrinsics (3 x 3) [px].
+        camera_in_chest: pose (4 x 4) of the OpenCV camera frame in the chest frame (kinematics).
+        chest_height: height of the chest frame above the floor [m] (leg kinematics).
+        partner_in_chest: the partner's nominal chest pose (x, y, yaw) in this chest frame, for
+            example ``(2 * PELVIS_TO_TABLE_CENTRE, 0, pi)`` [m, m, rad].
+        margin: added around each footprint [m].
+
+    Returns:
+        (H, W) bool mask.
+    """
+    lift = np.eye(4)
+    lift[2, 3] = float(chest_height)
+    fps = pair_footprints((0.0, 0.0, 0.0), tuple(partner_in_chest), margin=margin)
+    return footprint_pixel_mask(depth, K, lift @ check_transform(camera_in_chest, "camera_in_chest"), fps)
