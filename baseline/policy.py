@@ -59,9 +59,9 @@ class ScriptedPolicyOptions:
         map_size: side of the square occupancy grid, centred between start and goal [m].
         look_frames: camera frames mapped before the first plan.
         replan_period: interval between checks of the remaining trajectory against the map [s].
-        vo_min_depth: pixels nearer than this are not used by visual odometry (table, robot) [m].
-        self_margin: margin around the pair's own footprint cleared from the planner's map: the
-            pair stands there, so what the cameras saw of the robots' own limbs is no obstacle [m].
+        self_margin: margin around the pair's footprint whose depth points are not mapped, and
+            that is cleared from the planner's map: the pair stands there, so what the cameras see
+            of the robots' own limbs is no obstacle [m].
         planner: ARA* options (``baseline.planning.PlannerOptions``; default when None).
         walking: walking controller options (``WalkingOptions``; default when None).
         mapping: occupancy mapping options (``MappingOptions``; default when None; its
@@ -76,8 +76,7 @@ class ScriptedPolicyOptions:
     map_size: float = 8.0
     look_frames: int = 3
     replan_period: float = 1.0
-    vo_min_depth: float = 0.9
-    self_margin: float = 0.08
+    self_margin: float = 0.12
     planner: Any = None
     walking: Any = None
     mapping: Any = None
@@ -98,7 +97,8 @@ class PolicyStatus:
     """What the pipeline is doing (for logs and evaluation; no ground truth).
 
     Attributes:
-        phase: ``"looking"``, ``"walking"``, ``"arrived"`` or ``"stopped"`` (no safe path).
+        phase: ``"looking"``, ``"walking"``, ``"arrived"`` or ``"stopped"`` (no safe path: the
+            pair stands and tries a fresh plan every ``replan_period``).
         fused_poses: fused torso pose of each robot in the map frame [m, rad].
         plans: number of plans made (first plan and replans).
         plan_results: every ``PlanResult``.
@@ -138,7 +138,8 @@ class ScriptedPolicy:
         self.options = options or ScriptedPolicyOptions()
         self.K = camera_intrinsics(*camera_size)
         self.control_dt = control_dt
-        self.planner_options = self.options.planner or PlannerOptions()
+        # Online, the first solutions matter: ARA* gets 1 s per (re)plan, not the offline 5 s.
+        self.planner_options = self.options.planner or PlannerOptions(time_limit=1.0)
         self.kinematics = {a: RobotKinematics() for a in AGENTS}
         self.status = PolicyStatus()
 
@@ -162,12 +163,13 @@ class ScriptedPolicy:
         from baseline.perception.fusion import OdometryFusion
         from baseline.perception.mapping import MappingOptions, OccupancyMapper
         from baseline.perception.visual_odometry import VisualOdometry
-        from baseline.sync.reflection import GraspOffsets, HandPoses, Reflection
+        from baseline.sync.reflection import HandPoses, Reflection, pair_grasp_offsets
 
         o = self.options
         self.status = PolicyStatus()
         self.time = 0.0
         self.plan = None
+        self.planner = None
         self._last_check = 0.0
         self._frames_seen = 0
         nominal = np.array([2 * geo.PELVIS_TO_TABLE_CENTRE, 0.0, math.pi])
@@ -188,13 +190,8 @@ class ScriptedPolicy:
         self.mapper = OccupancyMapper((n, n), (centre[0] - 0.5 * n * res, centre[1] - 0.5 * n * res), mapping)
         chest = {a: self.kinematics[a].chest(_joints(observations[a]["joint_pos"])) for a in AGENTS}
         hands = {a: HandPoses(chest[a].left_hand, chest[a].right_hand) for a in AGENTS}
-        table_in = {
-            "r1": _planar_transform(np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]), 0.0),
-            "r2": _planar_transform(np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]), 0.0),
-        }
-        for a in AGENTS:  # the table centre sits at the hands' height in each chest frame
-            table_in[a][2, 3] = 0.5 * (chest[a].left_hand[2, 3] + chest[a].right_hand[2, 3])
-        grasp = {a: GraspOffsets.from_configuration(hands[a], table_in[a]) for a in AGENTS}
+        grasp_r1, grasp_r2 = pair_grasp_offsets(hands["r1"], hands["r2"], geo.PELVIS_TO_TABLE_CENTRE)
+        grasp = {"r1": grasp_r1, "r2": grasp_r2}
         self.reflection = {
             "r1": Reflection(grasp["r1"], grasp["r2"], o.reflection),
             "r2": Reflection(grasp["r2"], grasp["r1"], o.reflection),
@@ -253,14 +250,15 @@ class ScriptedPolicy:
         return actions
 
     def _perceive(self, observations: dict[str, Any], fresh: bool) -> None:
-        from baseline.perception.mapping import pair_footprints
+        from baseline.perception.mapping import pair_footprints, pair_pixel_mask
 
         for a in AGENTS:
             obs = observations[a]
             chest = self.kinematics[a].chest(_joints(obs["joint_pos"]))
             visual = None
             if fresh and "rgb" in obs:
-                vo_mask = obs["depth"] > self.options.vo_min_depth
+                partner = (2 * geo.PELVIS_TO_TABLE_CENTRE, 0.0, math.pi)  # the synchronised position
+                vo_mask = pair_pixel_mask(obs["depth"], self.K, chest.camera, chest.height, partner)
                 visual = self.vo[a].update(obs["rgb"], obs["depth"], vo_mask)
                 self.status.visual_valid[a] = bool(visual.valid)
             fused = self.fusion[a].update(np.asarray(obs["odometry"], dtype=float), visual, chest.camera)
@@ -270,7 +268,10 @@ class ScriptedPolicy:
                 cam = chest_in_world(self._fused[a], roll, pitch, chest.height) @ chest.camera
                 self._map_camera = cam
                 self.mapper.update(
-                    obs["depth"], self.K, cam, pair_footprints(self._fused["r1"], self._fused["r2"])
+                    obs["depth"],
+                    self.K,
+                    cam,
+                    pair_footprints(self._fused["r1"], self._fused["r2"], margin=self.options.self_margin),
                 )
         self.status.fused_poses = {a: p.copy() for a, p in self._fused.items()}
 
@@ -291,34 +292,54 @@ class ScriptedPolicy:
         return Costmap(occupied, res, tuple(grid.origin))
 
     def _plan_or_replan(self) -> None:
-        from baseline.planning import LatticePlanner, PlanningError, first_collision
+        from baseline.planning import first_collision
 
-        if self.status.phase in ("stopped", "arrived"):
+        phase = self.status.phase
+        if phase == "arrived":
             return
-        if self.plan is None:
-            if self._frames_seen < self.options.look_frames:
-                return
-            table = _compose(self._fused["r1"], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
-            self.planner = LatticePlanner(self._costmap(), self.planner_options)
-            try:
-                result = self.planner.plan(table, self.goal)
-            except PlanningError as exc:
-                self._stop(f"no plan: {exc}")
-                return
-            self._record(result)
-            if not result.found:
-                self._stop(f"no path ({result.status.name})")
-                return
-            self._follow(result.trajectory, 0.0)
-            self.status.phase = "walking"
+        if phase == "looking":
+            if self._frames_seen >= self.options.look_frames:
+                self._plan_fresh()
             return
         if self.time - self._last_check < self.options.replan_period:
             return
         self._last_check = self.time
         costmap = self._costmap()
+        if phase == "stopped":  # standing still: resume as soon as a safe path exists again
+            self._plan_fresh(costmap)
+            return
         index = self._trajectory_index()
         if first_collision(self.plan, costmap, self.planner_options.footprint, index) is None:
             return
+        self._deform(costmap, index)
+
+    def _plan_fresh(self, costmap: Any = None) -> None:
+        """Plans from the pair's current fused pose; stops (stands) when there is no path."""
+        from baseline.planning import LatticePlanner, PlanningError
+
+        table = _compose(self._fused["r1"], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
+        costmap = costmap if costmap is not None else self._costmap()
+        if self.planner is None:
+            self.planner = LatticePlanner(costmap, self.planner_options)
+        else:
+            self.planner.set_costmap(costmap)
+        try:
+            result = self.planner.plan(table, self.goal)
+        except PlanningError as exc:
+            self._stop(f"no plan: {exc}")
+            return
+        self._record(result)
+        if not result.found:
+            self._stop(f"no path ({result.status.name})")
+            return
+        self._follow(result.trajectory, 0.0)
+        self.status.phase = "walking"
+        self.status.reason = ""
+
+    def _deform(self, costmap: Any, index: int) -> None:
+        """Sec. 5.2: replan from a state ahead, keeping what is being executed; stop if it collides."""
+        from baseline.planning import PlanningError
+
         try:
             replanned = self.planner.replan(self.plan, min(index + 1, len(self.plan) - 1), self.goal, costmap)
         except PlanningError as exc:
@@ -371,7 +392,7 @@ class ScriptedPolicy:
         hands = {a: HandPoses(chest[a].left_hand, chest[a].right_hand) for a in AGENTS}
         if self.visual_feedback is not None and fresh:
             # A new frame replaces the held correction; an invalid frame drops it.
-            result = self.visual_feedback.update(observations["r1"]["rgb"])
+            result = self.visual_feedback.update(observations["r1"]["rgb"], chest["r1"].camera)
             self.status.vf_valid = bool(result.valid)
             self._visual = {a: None for a in AGENTS}
             if result.valid:
