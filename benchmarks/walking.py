@@ -205,6 +205,7 @@ class WalkResult:
     wall_time: float
     log: dict = field(default_factory=dict, repr=False)
     corrections: int = 0
+    fsr_agreement: float = 0.0
 
 
 def straight_trajectory(goal: tuple[float, float, float], speed: float = 0.1, turn_rate: float = 0.3):
@@ -239,6 +240,7 @@ def walk_single(
     t_end = min(ctrl.timeline.end_time + extra_time, max_time)
     fallbacks = 0
     fallen = False
+    agree = ticks = 0
     trace: dict[str, list] = {"t": [], "torso": [], "com_ref": [], "est_com": [], "cop": []}
     wall = time.perf_counter()
     corrections = 0
@@ -260,6 +262,8 @@ def walk_single(
             corrections += 1
         out = ctrl.step(obs["r1"])
         fallbacks += out.wbc.qp.status.value != "solved"
+        agree += out.support_agrees
+        ticks += 1
         obs = sim.step({"r1": out.action})
         if log:
             trace["t"].append(ctrl.time)
@@ -291,6 +295,8 @@ def walk_single(
         int(fallbacks),
         wall,
         trace,
+        corrections=corrections,
+        fsr_agreement=agree / max(ticks, 1),
     )
 
 
@@ -422,7 +428,8 @@ def main() -> None:
         rows.append(r)
         print(
             f"{name:15s} fallen={r.fallen!s:5s} t={r.time:5.1f}s pos_err={100 * r.position_error:5.1f} cm "
-            f"yaw_err={math.degrees(r.yaw_error):5.1f} deg corrections={r.corrections} "
+            f"yaw_err={math.degrees(r.yaw_error):5.1f} deg fsr_agree={100 * r.fsr_agreement:3.0f}% "
+            f"corrections={r.corrections} "
             f"qp_fallbacks={r.qp_fallbacks} wall={r.wall_time:5.1f}s",
             flush=True,
         )
