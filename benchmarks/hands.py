@@ -21,7 +21,7 @@ import numpy as np
 
 from baseline.control.pid import PidOptions
 from baseline.locomotion.walking import WalkingController, WalkingOptions
-from benchmarks.walking import EnvRobots, straight_trajectory
+from benchmarks.walking import EnvRobots, straight_trajectory, walk_pair
 
 PAPER_MM = {
     "no_hand_task": 47.6,
@@ -85,6 +85,19 @@ def peak_to_peak(run: dict) -> float:
     return float(np.mean(values)) if values else float("nan")
 
 
+def pair_table_sway(options: WalkingOptions, distance: float = 1.0) -> float:
+    """Mean per-cycle peak-to-peak lateral table motion while the pair carries it [m]."""
+    p = walk_pair(straight=distance, turn=0.0, options=options, log=True, log_every=1)
+    t = np.array(p.log["t"])
+    y = np.array(p.log["table"])[:, 1]
+    values, k = [], 3.0
+    while k + 1.0 <= p.time - 3.0:
+        m = (t >= k) & (t < k + 1.0)
+        values.append(float(np.ptp(y[m])))
+        k += 1.0
+    return float(np.mean(values)) if values else float("nan")
+
+
 def plot(runs: dict, figures: dict, path: str) -> None:
     """Lateral hand position against time for each variant (left hand), like Fig. 10."""
     import matplotlib
@@ -131,6 +144,14 @@ def main() -> None:
             "paper_mm": PAPER_MM[name],
             "fallen": runs[name]["fallen"],
         }
+    # The pair's table (both robots walking, hands welded): the paper's actual setting.
+    pair = {
+        "no_hand_task": pair_table_sway(WalkingOptions(hand_task=False)),
+        "hand_task": pair_table_sway(WalkingOptions(hand_task=True)),
+    }
+    for name, value in pair.items():
+        print(f"pair table, {name:11s} {1000 * value:9.1f} mm peak-to-peak (lateral, per second)")
+    out["pair_table_mm"] = {k: 1000 * v for k, v in pair.items()}
     best = min(v for k, v in figures.items() if k != "no_hand_task")
     goal = {"reduction>=80%": 1 - best / base >= 0.8, "<=5mm": 1000 * best <= 5.0}
     print(f"goal: {goal}")

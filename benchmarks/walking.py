@@ -356,6 +356,7 @@ def walk_pair(
     table_mass: float = 0.4,
     extra_time: float = 2.0,
     log: bool = False,
+    log_every: int = 10,
 ) -> PairResult:
     """The pair carries the table ``straight`` metres, then turns it by ``turn`` in place."""
     sim = EnvRobots(2, robot, table_mass=table_mass)
@@ -383,7 +384,7 @@ def walk_pair(
         max_gap = max(max_gap, float(gaps.max()))
         zaxis = sim.data.xmat[table].reshape(3, 3)[:, 2]
         max_tilt = max(max_tilt, float(math.acos(min(1.0, zaxis[2]))))
-        if log and int(round(t / 0.01)) % 10 == 0:
+        if log and int(round(t / 0.01)) % log_every == 0:
             trace["t"].append(t)
             trace["gap"].append(gaps.tolist())
             trace["table"].append(sim.data.xpos[table].tolist())
