@@ -28,7 +28,7 @@ PAPER_MM = {
     "hand_task": 16.4,
     "hand_task_pid": 10.3,
     "hand_task_pid_damped": 10.3,
-    "hand_task_feedback": float("nan"),
+    "hand_task_feedback": None,
 }
 VARIANTS = {
     "no_hand_task": WalkingOptions(hand_task=False),
@@ -135,7 +135,8 @@ def main() -> None:
     for name, value in figures.items():
         reduction = 1.0 - value / base
         print(
-            f"{name:22s} {1000 * value:9.1f} {100 * reduction:9.1f}% {PAPER_MM[name]:11.1f} "
+            f"{name:22s} {1000 * value:9.1f} {100 * reduction:9.1f}% "
+            f"{'-' if PAPER_MM[name] is None else f'{PAPER_MM[name]:.1f}':>11s} "
             f"{runs[name]['fallen']!s:>7s}"
         )
         out[name] = {

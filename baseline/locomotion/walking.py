@@ -320,6 +320,8 @@ class WalkingController:
         self._hand_dev = np.zeros((2, 3))
         self._hand_dc = np.zeros((2, 3))
         self._hand_dc_init = False
+        self._com_err: np.ndarray | None = None
+        self._com_err_rate = np.zeros(2)
         return est
 
     def set_trajectory(self, times: np.ndarray, poses: np.ndarray, stand: bool = False) -> FootstepPlan:
@@ -511,9 +513,9 @@ class WalkingController:
             return offset
         # Deviation of the estimated CoM from the commanded one, both relative to the support sole.
         err = est.com[:2] - self.wbc.kin.com[:2]
-        prev = getattr(self, "_com_err", err)
+        prev = err if self._com_err is None else self._com_err
         rate = (err - prev) / self.options.dt
-        self._com_err_rate = 0.7 * getattr(self, "_com_err_rate", rate) + 0.3 * rate
+        self._com_err_rate = 0.7 * self._com_err_rate + 0.3 * rate
         self._com_err = err
         raw = -(b.com_gain * err + b.com_damping * self._com_err_rate)
         lim = b.com_offset_limit
