@@ -98,3 +98,18 @@ def test_eq17_formula_values():
     assert b.lower[0] == pytest.approx(-2.0)
     with pytest.raises(OptionsError, match="rho_s < rho_i"):
         DamperOptions(rho_i=0.1, rho_s=0.2)
+
+
+@pytest.mark.parametrize("limit", [5.0, 0.3])
+def test_closed_form_option_gives_the_proxsuite_optimum(limit):
+    rng = np.random.default_rng(7)
+    plain, fast = TwoLevelQP(N), TwoLevelQP(N, CascadeOptions(closed_form=True))
+    for _ in range(10):
+        J1, J2 = rng.normal(size=(16, N)), rng.normal(size=(18, N))
+        v1, v2 = 0.1 * rng.normal(size=16), rng.normal(size=18)
+        a = plain.solve(J1, v1, J2, v2, *_bounds(limit))
+        b = fast.solve(J1, v1, J2, v2, *_bounds(limit))
+        assert a.status is b.status is CascadeStatus.SOLVED
+        assert np.allclose(a.qdot, b.qdot, atol=1e-5)
+        if limit > 1.0:
+            assert b.iterations == (0, 0)  # no bound binds: no proxsuite iteration at all

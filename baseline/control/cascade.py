@@ -168,11 +168,13 @@ class TwoLevelQP:
         ub = np.minimum(upper, _BIG)
         o = self.options
         warm = o.warm_start
+        closed1 = None
         if o.closed_form:
             status, x1, x2 = closed_form_levels(J1, v1, J2, v2, lb, ub, o.level1_damping, o.level2_damping)
             if status == 0:
                 return CascadeResult(x2, CascadeStatus.SOLVED, *self._errors(x2, J1, v1, J2, v2), (0, 0))
-        closed1 = self._closed_level1(J1, v1, lb, ub) if o.closed_form else None
+            if status == 2:  # level 1 is exact and inside the bounds; only level 2 needs proxsuite
+                closed1 = x1
         if closed1 is not None:
             ok1 = True
         else:
@@ -200,12 +202,6 @@ class TwoLevelQP:
         H2.flat[:: self.n + 1] += o.level2_damping
         g2 = -J2.T @ v2
         b2 = J1 @ qdot1
-        if o.closed_form:
-            closed2 = self._closed_level2(H2, g2, J1, b2, lb, ub)
-            if closed2 is not None:
-                return CascadeResult(
-                    closed2, CascadeStatus.SOLVED, *self._errors(closed2, J1, v1, J2, v2), (it1, 0)
-                )
         ok2 = self._solve(self._qp2, self._fresh2, H2, g2, J1, b2, lb, ub, warm)
         self._fresh2 = False
         if not ok2:
@@ -236,33 +232,6 @@ class TwoLevelQP:
                     raise QPError(f"{name} holds NaN or infinite values")
         if not np.all(lower <= upper):
             raise QPError("velocity bounds must satisfy lower <= upper without NaN")
-
-    def _closed_level1(self, J1, v1, lb, ub) -> np.ndarray | None:
-        """Damped least squares without bounds; ``None`` if it breaks a bound or fails."""
-        try:
-            G = J1 @ J1.T
-            G.flat[:: G.shape[0] + 1] += max(self.options.level1_damping, 1e-12)
-            x = J1.T @ np.linalg.solve(G, v1)
-        except np.linalg.LinAlgError:
-            return None
-        # NaN fails both comparisons, so this also rejects a non-finite result.
-        if not ((x >= lb).all() and (x <= ub).all()):
-            return None
-        return x if np.abs(J1 @ x - v1).max() < 1e-7 else None
-
-    def _closed_level2(self, H2, g2, J1, b2, lb, ub) -> np.ndarray | None:
-        """Equality-constrained least squares without bounds (Schur complement of the KKT)."""
-        try:
-            X = np.linalg.solve(H2, np.column_stack([g2, J1.T]))
-            Hi_g, Hi_At = X[:, 0], X[:, 1:]
-            y = np.linalg.solve(J1 @ Hi_At, -J1 @ Hi_g - b2)
-        except np.linalg.LinAlgError:
-            return None
-        x = -Hi_g - Hi_At @ y
-        if not ((x >= lb).all() and (x <= ub).all()):
-            return None
-        # A near-singular J1 makes the Schur solve inaccurate: then proxsuite decides.
-        return x if np.abs(J1 @ x - b2).max() < 1e-9 else None
 
     @staticmethod
     def _orthonormal_rows(J1: np.ndarray) -> np.ndarray:
