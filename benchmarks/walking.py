@@ -19,12 +19,12 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from baseline.locomotion.trajectories import robot_pelvis_trajectory, straight_trajectory
 from baseline.locomotion.walking import (
     WalkingController,
     WalkingOptions,
     with_hand_loads,
 )
-from envs.geometry import PELVIS_TO_TABLE_CENTRE
 from envs.robot import NaoModelOptions
 from envs.scene import SceneOptions, build_scene, weld_residuals
 
@@ -208,16 +208,6 @@ class WalkResult:
     fsr_agreement: float = 0.0
 
 
-def straight_trajectory(goal: tuple[float, float, float], speed: float = 0.1, turn_rate: float = 0.3):
-    """A timed pelvis trajectory from the origin to ``goal`` (x, y, yaw) at the given rates."""
-    dist = math.hypot(goal[0], goal[1])
-    duration = max(dist / speed, abs(goal[2]) / turn_rate, 0.5)
-    times = np.linspace(0.0, duration, 50)
-    s = times / duration
-    poses = np.outer(s, np.asarray(goal, dtype=float))
-    return times, poses
-
-
 def walk_single(
     goal: tuple[float, float, float],
     options: WalkingOptions | None = None,
@@ -332,22 +322,6 @@ def pair_path(
     return times, np.column_stack([x, np.zeros_like(x), yaw])
 
 
-def robot_trajectory(times, centre, index: int):
-    """A robot's pelvis trajectory in its own start frame from the table-centre path (world)."""
-    d = PELVIS_TO_TABLE_CENTRE
-    out = np.empty_like(centre)
-    sign = -1.0 if index == 0 else 1.0
-    heading = 0.0 if index == 0 else math.pi
-    out[:, 0] = centre[:, 0] + sign * d * np.cos(centre[:, 2])
-    out[:, 1] = centre[:, 1] + sign * d * np.sin(centre[:, 2])
-    out[:, 2] = centre[:, 2] + heading
-    start = out[0].copy()
-    c, s = math.cos(start[2]), math.sin(start[2])
-    rel = out - start
-    local = np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1], rel[:, 2]])
-    return times, local
-
-
 def walk_pair(
     straight: float = 1.5,
     turn: float = math.pi / 2,
@@ -368,7 +342,7 @@ def walk_pair(
     times, centre = pair_path(straight, turn)
     for i, a in enumerate(sim.agents):
         ctrls[a].reset(obs[a])
-        ctrls[a].set_trajectory(*robot_trajectory(times, centre, i))
+        ctrls[a].set_trajectory(*robot_pelvis_trajectory(times, centre, i))
     t_end = max(c.timeline.end_time for c in ctrls.values()) + extra_time
     table = sim.model.body("table").id
     trace: dict[str, list] = {"t": [], "gap": [], "table": []}
