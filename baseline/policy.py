@@ -181,13 +181,20 @@ class ScriptedPolicy:
             self.walkers[a].reset(observations[a])
         self.vo = {a: VisualOdometry(self.K, o.visual_odometry) for a in AGENTS}
         self.fusion = {a: OdometryFusion(self.start[a], o.fusion) for a in AGENTS}
-        mapping = o.mapping or MappingOptions()
+        # Obstacles in the maps stand 0.3 m or more; a higher band floor keeps the walking sway
+        # (a degree of camera pitch is 3.5 cm of height at 2 m) from turning floor into obstacles.
+        mapping = o.mapping or MappingOptions(obstacle_min_height=0.12, ground_max_height=0.05, min_hits=3)
         res = self.planner_options.lattice.resolution
         if mapping.resolution != res:
             mapping = MappingOptions(**{**mapping.__dict__, "resolution": res})
         centre = 0.5 * (np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0]) + self.goal[:2])
         n = int(math.ceil(o.map_size / res))
         self.mapper = OccupancyMapper((n, n), (centre[0] - 0.5 * n * res, centre[1] - 0.5 * n * res), mapping)
+        ny, nx = self.mapper.shape
+        xs = self.mapper.origin[0] + (np.arange(nx) + 0.5) * res
+        ys = self.mapper.origin[1] + (np.arange(ny) + 0.5) * res
+        self._cell_centres = np.meshgrid(xs, ys)
+        self._traversed = np.zeros((ny, nx), dtype=bool)
         chest = {a: self.kinematics[a].chest(_joints(observations[a]["joint_pos"])) for a in AGENTS}
         hands = {a: HandPoses(chest[a].left_hand, chest[a].right_hand) for a in AGENTS}
         grasp_r1, grasp_r2 = pair_grasp_offsets(hands["r1"], hands["r2"], geo.PELVIS_TO_TABLE_CENTRE)
@@ -197,10 +204,11 @@ class ScriptedPolicy:
             "r2": Reflection(grasp["r2"], grasp["r1"], o.reflection),
         }
         self.visual_feedback = None
-        if calibration is not None and o.sync == "reflection+visual":
+        if calibration is not None:
             self.visual_feedback = self._visual_feedback(observations, calibration, chest["r1"].camera)
         self._fused = {a: self.start[a].copy() for a in AGENTS}
         self._visual: dict[str, Any] = {a: None for a in AGENTS}
+        self._vf_result: Any = None
         self._estimates = {a: None for a in AGENTS}
         self.status.fused_poses = dict(self._fused)
 
@@ -236,8 +244,9 @@ class ScriptedPolicy:
         self._perceive(observations, fresh)
         if fresh:
             self._frames_seen += 1
+            self._mark_traversed()
         self._plan_or_replan()
-        sync = self._synchronise(observations, fresh)
+        sync = self._synchronise(observations)
         actions = {}
         for a in AGENTS:
             rs, rv = sync[a]
@@ -271,9 +280,27 @@ class ScriptedPolicy:
                     obs["depth"],
                     self.K,
                     cam,
-                    pair_footprints(self._fused["r1"], self._fused["r2"], margin=self.options.self_margin),
+                    pair_footprints(*self._pair_poses(), margin=self.options.self_margin),
                 )
+        if self.visual_feedback is not None and fresh and "rgb" in observations["r1"]:
+            # A new frame replaces the last measurement; an invalid frame drops it.
+            chest = self.kinematics["r1"].chest(_joints(observations["r1"]["joint_pos"]))
+            self._vf_result = self.visual_feedback.update(observations["r1"]["rgb"], chest.camera)
+            self.status.vf_valid = bool(self._vf_result.valid)
         self.status.fused_poses = {a: p.copy() for a, p in self._fused.items()}
+
+    def _pair_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """Robot 1's fused pose and robot 2's best estimate in the map frame.
+
+        Robot 2 walks backward, where its own odometry is weakest; while the visual feedback sees
+        it, robot 1's fused pose composed with the synchronised offset and the measured
+        displacement places it better than robot 2's own fusion.
+        """
+        r1 = self._fused["r1"]
+        vf = self._vf_result
+        if vf is not None and vf.valid:
+            return r1, _compose(_compose(r1, self.start["r2"]), np.array(vf.displacement, dtype=float))
+        return r1, self._fused["r2"]
 
     def _costmap(self) -> Any:
         """The planner's costmap from the fused grid; the pair's own footprint is free space."""
@@ -281,15 +308,17 @@ class ScriptedPolicy:
         from baseline.planning import Costmap
 
         grid = self.mapper.grid()
-        occupied = grid.occupied.copy()
-        ny, nx = occupied.shape
-        res = grid.resolution
-        xs = grid.origin[0] + (np.arange(nx) + 0.5) * res
-        ys = grid.origin[1] + (np.arange(ny) + 0.5) * res
-        px, py = np.meshgrid(xs, ys)
-        for fp in pair_footprints(self._fused["r1"], self._fused["r2"], margin=self.options.self_margin):
-            occupied &= ~fp.contains(px, py)
-        return Costmap(occupied, res, tuple(grid.origin))
+        occupied = grid.occupied & ~self._traversed
+        for fp in pair_footprints(*self._pair_poses(), margin=self.options.self_margin):
+            occupied &= ~fp.contains(*self._cell_centres)
+        return Costmap(occupied, grid.resolution, tuple(grid.origin))
+
+    def _mark_traversed(self) -> None:
+        """Where the pair stands is free space: it cannot hold an obstacle (static obstacles)."""
+        from baseline.perception.mapping import pair_footprints
+
+        for fp in pair_footprints(*self._pair_poses(), margin=0.0):
+            self._traversed |= fp.contains(*self._cell_centres)
 
     def _plan_or_replan(self) -> None:
         from baseline.planning import first_collision
@@ -379,9 +408,9 @@ class ScriptedPolicy:
         for a in AGENTS:
             est = self._estimates[a]
             here = est.torso_planar if est is not None else np.zeros(3)
-            self.walkers[a].set_trajectory(np.array([0.0]), here[None, :])
+            self.walkers[a].set_trajectory(np.array([0.0, 2.0]), np.stack([here, here]))
 
-    def _synchronise(self, observations: dict[str, Any], fresh: bool) -> dict[str, tuple]:
+    def _synchronise(self, observations: dict[str, Any]) -> dict[str, tuple]:
         from baseline.sync.reflection import HandPoses
 
         mode = self.options.sync
@@ -390,16 +419,10 @@ class ScriptedPolicy:
             return out
         chest = {a: self.kinematics[a].chest(_joints(observations[a]["joint_pos"])) for a in AGENTS}
         hands = {a: HandPoses(chest[a].left_hand, chest[a].right_hand) for a in AGENTS}
-        if self.visual_feedback is not None and fresh:
-            # A new frame replaces the held correction; an invalid frame drops it.
-            result = self.visual_feedback.update(observations["r1"]["rgb"], chest["r1"].camera)
-            self.status.vf_valid = bool(result.valid)
-            self._visual = {a: None for a in AGENTS}
-            if result.valid:
-                self._visual = {
-                    "r1": np.array(result.velocity_observer),
-                    "r2": np.array(result.velocity_observed),
-                }
+        vf = self._vf_result
+        self._visual = {a: None for a in AGENTS}
+        if vf is not None and vf.valid and mode == "reflection+visual":
+            self._visual = {"r1": np.array(vf.velocity_observer), "r2": np.array(vf.velocity_observed)}
         visual = self._visual
         for a, b in (("r1", "r2"), ("r2", "r1")):
             r = self.reflection[a].update(hands[a], hands[b], self._fused[a], self._fused[b])
