@@ -1,5 +1,6 @@
 """Whole-body control: Eq. 16 tasks, Eq. 17 bounds, the strict two-level cascade, hands, PID.
 
+Stages:
     * ``cascade.TwoLevelQP.solve``: two persistent proxsuite QPs (level 2 keeps level 1's task
       velocities as equalities), warm started, status checked, with explicit fallbacks.
     * ``limits.VelocityDamper.bounds``: Eq. 17 velocity / joint-limit damper.
