@@ -1,0 +1,57 @@
+"""The scripted pipeline end to end, and its option checks."""
+
+import numpy as np
+import pytest
+
+from baseline.errors import OptionsError
+from baseline.evaluate import FAULTS, main, run_episode
+from baseline.policy import ScriptedPolicy, ScriptedPolicyOptions
+from envs import cotransport_v0
+
+
+@pytest.mark.slow
+def test_policy_delivers_the_table_on_a_short_straight_map():
+    m = run_episode("configs/maps/straight.yaml", 0, "none", "reflection+visual", 40.0, progress=False)
+    assert m.termination == "goal_reached", (m.termination, m.phase, m.reason)
+    assert m.success and not m.fell and m.collisions == 0
+    assert m.final_distance_m < 0.1
+    assert m.plans >= 1 and m.max_hand_drift_mm < 20
+
+
+def test_policy_uses_observations_only_and_returns_valid_actions():
+    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    obs, _ = env.reset(seed=0)
+    policy = ScriptedPolicy.for_env(env)
+    policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
+    for _ in range(30):
+        actions = policy.act(obs)
+        for a in env.agents:
+            assert actions[a].shape == (25,) and np.all(np.isfinite(actions[a]))
+        obs, *_ = env.step(actions)
+    assert policy.status.phase in ("looking", "walking")
+    assert policy.status.plans == 1  # planned once the first frames were mapped
+
+
+def test_bad_policy_options_are_named():
+    with pytest.raises(OptionsError, match="sync"):
+        ScriptedPolicyOptions(sync="telepathy")
+    with pytest.raises(ValueError, match="unknown fault"):
+        run_episode("configs/maps/straight.yaml", 0, "earthquake", progress=False)
+    assert "blackout" in FAULTS and "plain" in FAULTS
+
+
+def test_evaluate_cli_writes_json_csv_and_plots(tmp_path):
+    rows = main(
+        [
+            "--maps",
+            "configs/maps/straight.yaml",
+            "--max-seconds",
+            "2",
+            "--out",
+            str(tmp_path),
+            "--no-progress",
+        ]
+    )
+    assert len(rows) == 1
+    assert (tmp_path / "episodes.json").exists() and (tmp_path / "episodes.csv").exists()
+    assert list(tmp_path.glob("*_map.png")) and list(tmp_path.glob("*_sync.png"))
