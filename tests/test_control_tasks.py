@@ -220,3 +220,12 @@ def test_chest_sync_velocity_acts_only_in_level2(model):
     level1, _ = a.levels(q, ref)
     assert np.allclose(level1.J @ still.qdot, level1.J @ moved.qdot, atol=1e-8)
     assert np.linalg.norm(moved.qdot - still.qdot) > 1e-4
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-8, 0.5, 3.0, np.pi - 1e-6, np.pi])
+def test_numba_log3_matches_pinocchio(angle):
+    from baseline.control._kernels import log3
+
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    R = pin.exp3(axis * angle)
+    assert np.allclose(log3(R), pin.log3(R), atol=1e-6)
