@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: venv demo test lint bench clean
+.PHONY: venv demo standing test lint clean
 
 $(VENV)/.installed: pyproject.toml scripts/setup.sh
 	bash scripts/setup.sh
@@ -14,8 +14,13 @@ $(VENV)/.installed: pyproject.toml scripts/setup.sh
 
 venv: $(VENV)/.installed
 
+# The main job: the scripted pipeline carries the table on paper_1; video, plots and metrics.
 demo: venv
-	$(PY) -m envs.demo --out runs/demo
+	$(PY) -m baseline.evaluate --maps paper_1 --video --out runs/demo
+
+# The standing pair for 10 s (MP4 + PNG): the simulation alone.
+standing: venv
+	$(PY) -m envs.demo --out runs/standing
 
 test: venv
 	$(PY) -m pytest -x -p no:cacheprovider

@@ -309,16 +309,31 @@ class ScriptedPolicy:
 
         grid = self.mapper.grid()
         occupied = grid.occupied & ~self._traversed
-        for fp in pair_footprints(*self._pair_poses(), margin=self.options.self_margin):
-            occupied &= ~fp.contains(*self._cell_centres)
+        occupied &= ~self._footprint_cells(
+            pair_footprints(*self._pair_poses(), margin=self.options.self_margin)
+        )
         return Costmap(occupied, grid.resolution, tuple(grid.origin))
 
     def _mark_traversed(self) -> None:
         """Where the pair stands is free space: it cannot hold an obstacle (static obstacles)."""
         from baseline.perception.mapping import pair_footprints
 
-        for fp in pair_footprints(*self._pair_poses(), margin=0.0):
-            self._traversed |= fp.contains(*self._cell_centres)
+        self._traversed |= self._footprint_cells(pair_footprints(*self._pair_poses(), margin=0.0))
+
+    def _footprint_cells(self, footprints: Any) -> np.ndarray:
+        """Grid cells whose centres lie in any footprint (tested in the pair's bounding window)."""
+        out = np.zeros(self._traversed.shape, dtype=bool)
+        xs, ys = self._cell_centres
+        res = self.mapper.options.resolution
+        x0, y0 = self.mapper.origin
+        ny, nx = out.shape
+        for fp in footprints:
+            r = 0.5 * math.hypot(fp.length, fp.width)
+            c0, c1 = int(max((fp.x - r - x0) / res, 0)), int(min((fp.x + r - x0) / res + 1, nx))
+            r0, r1 = int(max((fp.y - r - y0) / res, 0)), int(min((fp.y + r - y0) / res + 1, ny))
+            if c0 < c1 and r0 < r1:
+                out[r0:r1, c0:c1] |= fp.contains(xs[r0:r1, c0:c1], ys[r0:r1, c0:c1])
+        return out
 
     def _plan_or_replan(self) -> None:
         from baseline.planning import first_collision

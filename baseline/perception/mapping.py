@@ -17,6 +17,7 @@ Grid convention (what the planner takes): ``occupied[row, col]`` with row = y, c
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -321,18 +322,33 @@ def footprint_pixel_mask(
     Returns:
         (H, W) bool mask.
     """
-    depth = np.asarray(depth, dtype=np.float64)
+    depth = np.asarray(depth, dtype=np.float32)
     T = check_transform(camera_in_ground, "camera_in_ground")
     h, w = depth.shape
-    v, u = np.mgrid[0:h, 0:w]
-    z = np.where(np.isfinite(depth), depth, 0.0)
-    pts = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z]).reshape(3, -1)
-    px, py, pz = T[:3, :3] @ pts + T[:3, 3:4]
+    z = np.where(np.isfinite(depth), depth, 0.0).reshape(-1)
+    # Each pixel's point is its ray times its depth: rotate the (cached) rays once, scale by z.
+    rays = (T[:3, :3] @ _pixel_rays(h, w, np.asarray(K, dtype=float))).astype(np.float32)
+    t = T[:3, 3].astype(np.float32)
+    px, py, pz = rays[0] * z + t[0], rays[1] * z + t[1], rays[2] * z + t[2]
     hidden = np.zeros(px.shape, dtype=bool)
     for fp in footprints:
         hidden |= fp.contains(px, py)
     hidden &= pz > min_height
     return ~hidden.reshape(h, w)
+
+
+@functools.lru_cache(maxsize=4)
+def _pixel_rays_cached(h: int, w: int, k: tuple[float, float, float, float]) -> np.ndarray:
+    fx, fy, cx, cy = k
+    v, u = np.mgrid[0:h, 0:w]
+    rays = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones((h, w))]).reshape(3, -1)
+    rays.setflags(write=False)
+    return rays
+
+
+def _pixel_rays(h: int, w: int, K: np.ndarray) -> np.ndarray:
+    """Unit-depth rays ``K^-1 [u v 1]`` of every pixel (3, H*W), cached per image size and K."""
+    return _pixel_rays_cached(h, w, (float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2])))
 
 
 def pair_pixel_mask(
