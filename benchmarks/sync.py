@@ -5,8 +5,8 @@
 The same walk (the scripted pipeline on one map and seed) is run with no synchronisation, with
 reflection only (the paper's earlier method) and with reflection plus visual feedback; the error is
 robot 2's torso pose in robot 1's frame minus the nominal, from the env's ground-truth infos,
-sampled every 10 ms while the pair walks. ``--map straight`` is a 2 m straight carry in an empty
-room (built in here); any env map name works too.
+sampled every 10 ms. ``--map`` defaults to ``configs/maps/straight.yaml`` (a 1 m straight carry);
+any env map works.
 """
 
 from __future__ import annotations
@@ -15,28 +15,18 @@ import numpy as np
 
 from baseline.evaluate import run_episode
 from benchmarks.common import parser, print_table, write_json
-from envs.maps import MapSpec, Pose2D
 
 PAPER = {
     "reflection": {"x": (5.14e-2, 6.51e-2), "y": (-2.44e-2, 3.21e-2), "yaw": (4.10e-4, 3.43e-2)},
     "reflection+visual": {"x": (7.34e-3, 1.21e-2), "y": (-1.14e-3, 1.09e-2), "yaw": (3.81e-4, 2.03e-3)},
 }
-STRAIGHT = MapSpec(
-    name="straight",
-    room=(0.0, 0.0, 5.0, 3.0),
-    obstacles=(),
-    start=Pose2D(1.2, 1.5, 0.0),
-    goal=Pose2D(3.2, 1.5, 0.0),
-)
-
-
 def main() -> None:
     p = parser(__doc__.splitlines()[0])
-    p.add_argument("--map", default="straight")
+    p.add_argument("--map", default="configs/maps/straight.yaml")
     p.add_argument("--seconds", type=float, default=60.0)
     p.add_argument("--seeds", default="0")
     args = p.parse_args()
-    target = STRAIGHT if args.map == "straight" else args.map
+    target = args.map
     seeds = [int(s) for s in args.seeds.split(",")]
     results = {}
     rows = []
