@@ -261,33 +261,32 @@ class ScriptedPolicy:
     def _perceive(self, observations: dict[str, Any], fresh: bool) -> None:
         from baseline.perception.mapping import pair_footprints, pair_pixel_mask
 
+        chest = {a: self.kinematics[a].chest(_joints(observations[a]["joint_pos"])) for a in AGENTS}
+        images = fresh and "rgb" in observations["r1"]
         for a in AGENTS:
             obs = observations[a]
-            chest = self.kinematics[a].chest(_joints(obs["joint_pos"]))
             visual = None
-            if fresh and "rgb" in obs:
+            if images:
                 partner = (2 * geo.PELVIS_TO_TABLE_CENTRE, 0.0, math.pi)  # the synchronised position
-                vo_mask = pair_pixel_mask(obs["depth"], self.K, chest.camera, chest.height, partner)
+                vo_mask = pair_pixel_mask(obs["depth"], self.K, chest[a].camera, chest[a].height, partner)
                 visual = self.vo[a].update(obs["rgb"], obs["depth"], vo_mask)
                 self.status.visual_valid[a] = bool(visual.valid)
-            fused = self.fusion[a].update(np.asarray(obs["odometry"], dtype=float), visual, chest.camera)
+            fused = self.fusion[a].update(np.asarray(obs["odometry"], dtype=float), visual, chest[a].camera)
             self._fused[a] = np.array(fused.pose, dtype=float)
-            if fresh and "depth" in obs:
-                roll, pitch = (float(v) for v in obs["torso_rp"])
-                cam = chest_in_world(self._fused[a], roll, pitch, chest.height) @ chest.camera
-                self._map_camera = cam
-                self.mapper.update(
-                    obs["depth"],
-                    self.K,
-                    cam,
-                    pair_footprints(*self._pair_poses(), margin=self.options.self_margin),
-                )
-        if self.visual_feedback is not None and fresh and "rgb" in observations["r1"]:
+        if images and self.visual_feedback is not None:
             # A new frame replaces the last measurement; an invalid frame drops it.
-            chest = self.kinematics["r1"].chest(_joints(observations["r1"]["joint_pos"]))
-            self._vf_result = self.visual_feedback.update(observations["r1"]["rgb"], chest.camera)
+            self._vf_result = self.visual_feedback.update(observations["r1"]["rgb"], chest["r1"].camera)
             self.status.vf_valid = bool(self._vf_result.valid)
         self.status.fused_poses = {a: p.copy() for a, p in self._fused.items()}
+        if not images:
+            return
+        poses = dict(zip(AGENTS, self._pair_poses(), strict=True))
+        exclude = pair_footprints(poses["r1"], poses["r2"], margin=self.options.self_margin)
+        for a in AGENTS:
+            obs = observations[a]
+            roll, pitch = (float(v) for v in obs["torso_rp"])
+            cam = chest_in_world(poses[a], roll, pitch, chest[a].height) @ chest[a].camera
+            self.mapper.update(obs["depth"], self.K, cam, exclude)
 
     def _pair_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """Robot 1's fused pose and robot 2's best estimate in the map frame.
