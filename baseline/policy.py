@@ -62,6 +62,10 @@ class ScriptedPolicyOptions:
         self_margin: margin around the pair's footprint whose depth points are not mapped, and
             that is cleared from the planner's map: the pair stands there, so what the cameras see
             of the robots' own limbs is no obstacle [m].
+        encoder_odometry: what the fusion takes as encoder odometry: ``"estimator"`` (the walking
+            controller's floating-base estimate: leg kinematics, FSRs and gyro-integrated yaw) or
+            ``"firmware"`` (the robot's own leg odometry observation, whose yaw drifts when the feet
+            spin).
         planner: ARA* options (``baseline.planning.PlannerOptions``; default when None).
         walking: walking controller options (``WalkingOptions``; default when None).
         mapping: occupancy mapping options (``MappingOptions``; default when None; its
@@ -77,6 +81,7 @@ class ScriptedPolicyOptions:
     look_frames: int = 3
     replan_period: float = 1.0
     self_margin: float = 0.12
+    encoder_odometry: str = "estimator"
     planner: Any = None
     walking: Any = None
     mapping: Any = None
@@ -88,6 +93,10 @@ class ScriptedPolicyOptions:
     def __post_init__(self) -> None:
         if self.sync not in SYNC_MODES:
             raise OptionsError(f"sync must be one of {SYNC_MODES}, got {self.sync!r}")
+        if self.encoder_odometry not in ("estimator", "firmware"):
+            raise OptionsError(
+                f"encoder_odometry must be 'estimator' or 'firmware', got {self.encoder_odometry!r}"
+            )
         if not self.map_size > 0 or self.look_frames < 0 or not self.replan_period > 0:
             raise OptionsError("map_size and replan_period must be > 0 and look_frames >= 0")
 
@@ -271,7 +280,7 @@ class ScriptedPolicy:
                 vo_mask = pair_pixel_mask(obs["depth"], self.K, chest[a].camera, chest[a].height, partner)
                 visual = self.vo[a].update(obs["rgb"], obs["depth"], vo_mask)
                 self.status.visual_valid[a] = bool(visual.valid)
-            fused = self.fusion[a].update(np.asarray(obs["odometry"], dtype=float), visual, chest[a].camera)
+            fused = self.fusion[a].update(self._encoder_pose(a, obs), visual, chest[a].camera)
             self._fused[a] = np.array(fused.pose, dtype=float)
         if images and self.visual_feedback is not None:
             # A new frame replaces the last measurement; an invalid frame drops it.
@@ -287,6 +296,17 @@ class ScriptedPolicy:
             roll, pitch = (float(v) for v in obs["torso_rp"])
             cam = chest_in_world(poses[a], roll, pitch, chest[a].height) @ chest[a].camera
             self.mapper.update(obs["depth"], self.K, cam, exclude)
+
+    def _encoder_pose(self, agent: str, obs: dict[str, Any]) -> np.ndarray:
+        """The robot's proprioceptive odometry for the fusion.
+
+        The walking controller's estimate (encoders, FSRs, gyro yaw) once it runs, the firmware
+        leg odometry before.
+        """
+        est = self._estimates[agent]
+        if est is None or self.options.encoder_odometry == "firmware":
+            return np.asarray(obs["odometry"], dtype=float)
+        return est.torso_planar
 
     def _pair_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """Robot 1's fused pose and robot 2's best estimate in the map frame.
