@@ -5,7 +5,9 @@
 The same walk (the scripted pipeline on one map and seed) is run with no synchronisation, with
 reflection only (the paper's earlier method) and with reflection plus visual feedback; the error is
 robot 2's torso pose in robot 1's frame minus the nominal, from the env's ground-truth infos,
-sampled every 10 ms. ``--map`` defaults to ``configs/maps/straight.yaml`` (a 1 m straight carry);
+sampled every 10 ms ("raw", the gait's lateral sway included) and averaged over 1 s windows (one
+gait cycle of two 0.5 s steps, "gait-avg": the sway removed, what the synchronisation controls).
+``--map`` defaults to ``configs/maps/straight.yaml`` (a 1 m straight carry);
 any env map works.
 """
 
@@ -20,6 +22,20 @@ PAPER = {
     "reflection": {"x": (5.14e-2, 6.51e-2), "y": (-2.44e-2, 3.21e-2), "yaw": (4.10e-4, 3.43e-2)},
     "reflection+visual": {"x": (7.34e-3, 1.21e-2), "y": (-1.14e-3, 1.09e-2), "yaw": (3.81e-4, 2.03e-3)},
 }
+
+
+def _stats(err: np.ndarray) -> dict[str, float]:
+    mean, std = err.mean(axis=0), err.std(axis=0)
+    return {"x_mean": mean[0], "x_std": std[0], "y_mean": mean[1], "y_std": std[1], "yaw_mean": mean[2],
+            "yaw_std": std[2], "samples": len(err)}  # fmt: skip
+
+
+def _window_average(err: np.ndarray, window: int) -> np.ndarray:
+    """Means over consecutive windows of ``window`` samples (10 ms each)."""
+    n = len(err) // window
+    return err[: n * window].reshape(n, window, 3).mean(axis=1) if n else err[:0]
+
+
 def main() -> None:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--map", default="configs/maps/straight.yaml")
