@@ -320,7 +320,8 @@ def record_pair_walk(straight: float, turn: float, max_time: float) -> WalkRecor
     or at ``max_time`` [s] of simulated time.
     """
     from baseline.locomotion.walking import WalkingController, with_hand_loads
-    from benchmarks.walking import EnvRobots, pair_path, robot_trajectory
+    from baseline.locomotion.trajectories import robot_pelvis_trajectory as robot_trajectory
+    from benchmarks.walking import EnvRobots, pair_path
     from envs.robot import build_pinocchio_model
 
     sim = EnvRobots(2, None, table_mass=0.4)
