@@ -55,15 +55,13 @@ def main() -> None:
             summary.append({"termination": m.termination, "phase": m.phase, "time_s": m.time_s,
                             "path_length_m": m.path_length_m, "fell": m.fell})  # fmt: skip
         err = np.concatenate(errors) if errors else np.zeros((0, 3))
-        mean, std = err.mean(axis=0), err.std(axis=0)
-        results[mode] = {
-            "x_mean": mean[0], "x_std": std[0], "y_mean": mean[1], "y_std": std[1],
-            "yaw_mean": mean[2], "yaw_std": std[2], "samples": len(err), "episodes": summary,
-        }  # fmt: skip
+        avg = np.concatenate([_window_average(e, 100) for e in errors]) if errors else np.zeros((0, 3))
+        results[mode] = {"raw": _stats(err), "gait_avg": _stats(avg), "episodes": summary}
         paper = PAPER.get(mode)
-        rows.append(
-            [mode, "sim", mean[0], std[0], mean[1], std[1], mean[2], std[2], summary[0]["termination"]]
-        )
+        for source, e in (("sim raw", err), ("sim gait-avg", avg)):
+            st = _stats(e)
+            rows.append([mode, source, st["x_mean"], st["x_std"], st["y_mean"], st["y_std"], st["yaw_mean"],
+                         st["yaw_std"], summary[0]["termination"]])  # fmt: skip
         if paper:
             rows.append([mode, "paper", *paper["x"], *paper["y"], *paper["yaw"], ""])
     print_table(
