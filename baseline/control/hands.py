@@ -34,6 +34,8 @@ class HandStabilizer:
     def __init__(self, frame0: pin.SE3, left_hand: pin.SE3, right_hand: pin.SE3) -> None:
         self.left_rel = frame0.actInv(left_hand)
         self.right_rel = frame0.actInv(right_hand)
+        self.pivot = 0.5 * (self.left_rel.translation + self.right_rel.translation)[:2]
+        """Midpoint of the hands in the walking frame ``(x, y)`` [m]: the table turns about it."""
 
     def targets(self, frame: pin.SE3) -> tuple[pin.SE3, pin.SE3]:
         """Hand targets (left, right) for the planned frame ``frame`` of this tick."""

@@ -297,8 +297,9 @@ class FootstepPlanner:
 
     def _first_side(self, footprints: list[Footprint], times: np.ndarray, poses: np.ndarray) -> str:
         """Lead with the foot on the side the pelvis first moves or turns to (right by default)."""
+        # Two steps into the walk (a trajectory may hold still until the first step).
         p0 = poses[0]
-        p1 = _interp_pose(times, poses, times[0] + 2.0 * self.options.step_time)
+        p1 = _interp_pose(times, poses, times[0] + self.options.initial_wait + 2.0 * self.options.step_time)
         c, s = np.cos(p0[2]), np.sin(p0[2])
         lateral = -s * (p1[0] - p0[0]) + c * (p1[1] - p0[1])
         turn = float(wrap_angle(p1[2] - p0[2]))

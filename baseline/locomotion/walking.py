@@ -32,7 +32,14 @@ from baseline.control.tasks import Kinematics
 from baseline.control.wbc import WbcOptions, WbcReference, WbcResult, WholeBodyController
 from baseline.errors import OptionsError, TrajectoryError
 from baseline.locomotion.estimation import BaseEstimate, BaseEstimator, EstimatorOptions
-from baseline.locomotion.footsteps import LEFT, RIGHT, FootstepOptions, FootstepPlan, FootstepPlanner
+from baseline.locomotion.footsteps import (
+    LEFT,
+    RIGHT,
+    FootstepOptions,
+    FootstepPlan,
+    FootstepPlanner,
+    wrap_angle,
+)
 from baseline.locomotion.gait import GaitOptions, GaitState, GaitTimeline
 from baseline.locomotion.preview import PreviewOptions, ZmpPreviewController
 from envs.robot import JOINT_NAMES, NaoModelOptions, joint_group
@@ -122,6 +129,10 @@ class WalkingOptions:
         compliance: servo-sag compensation from the expected joint torques, or ``None``.
         servo: the servo gains the compensation assumes (the robot's spec, not simulator state).
         alpha: ``(a1, a2)`` mix of the reflection and the visual chest velocities, a1 + a2 = 1.
+        delay_start: a trajectory handed over while standing starts when the first step does
+            (``footsteps.initial_wait`` later), and later trajectories keep that delay. Without it
+            the first steps catch up the wait's worth of motion (6 cm diagonal steps at the
+            planner's 5 cm/s, which the pair does not survive), and every replacement jumps.
     """
 
     dt: float = 0.01
@@ -144,6 +155,7 @@ class WalkingOptions:
     compliance: FeedforwardOptions | None = field(default_factory=FeedforwardOptions)
     servo: NaoModelOptions = field(default_factory=NaoModelOptions)
     alpha: tuple[float, float] = (0.5, 0.5)
+    delay_start: bool = True
 
     def __post_init__(self) -> None:
         if abs(self.wbc.dt - self.dt) > 1e-12:
@@ -209,6 +221,12 @@ def joints_from_observation(joint_pos: np.ndarray) -> np.ndarray:
 
 def _sole_se3(sole: np.ndarray) -> pin.SE3:
     return pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, float(sole[3])), np.asarray(sole[:3], dtype=float))
+
+
+def _interp_poses(times: np.ndarray, poses: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Poses ``(x, y, yaw)`` interpolated at ``at`` (held at the ends)."""
+    yaw = np.unwrap(poses[:, 2])
+    return np.column_stack([np.interp(at, times, poses[:, i]) for i in (0, 1)] + [np.interp(at, times, yaw)])
 
 
 def _twist(a: np.ndarray, b: np.ndarray, dt: float) -> np.ndarray:
@@ -322,9 +340,16 @@ class WalkingController:
         self._hand_dc_init = False
         self._com_err: np.ndarray | None = None
         self._com_err_rate = np.zeros(2)
+        self._last_estimate = est
         return est
 
-    def set_trajectory(self, times: np.ndarray, poses: np.ndarray, stand: bool = False) -> FootstepPlan:
+    def set_trajectory(
+        self,
+        times: np.ndarray,
+        poses: np.ndarray,
+        stand: bool = False,
+        table: np.ndarray | None = None,
+    ) -> FootstepPlan:
         """Follow a timed pelvis trajectory in the odometry frame, starting now.
 
         While walking, the footprints being stepped to and the next ``keep_steps`` are kept
@@ -334,6 +359,10 @@ class WalkingController:
             times: sample times (N,) [s]; ``times[0]`` is now.
             poses: pelvis ``(x, y, yaw)`` samples (N, 3) [m, m, rad].
             stand: ignore the trajectory and stand on the initial feet (used by :meth:`reset`).
+            table: the commanded table-centre poses ``(x, y, yaw)`` (N, 3) in the same frame, or
+                ``None`` (the table keeps its pose relative to the robot). The table's yaw relative
+                to the pelvis (the planner's ``rel_ob`` / ``rel_r2``) turns the hands about their
+                midpoint (the pivot), so that they follow the table rather than the robot's path.
 
         Returns:
             The new footstep plan.
@@ -341,23 +370,72 @@ class WalkingController:
         times = np.asarray(times, dtype=float)
         if times.ndim != 1 or times.size == 0:
             raise TrajectoryError(f"times must be a non-empty 1-D array, got shape {times.shape}")
+        poses = np.asarray(poses, dtype=float)
         if stand:
             left, right = self._initial_feet
             plan = self.planner.stand(left, right, self.time)
+            self._delay = 0.0
+            self._executed = None
         else:
-            absolute = times - times[0] + self.time
-            if self.time < self.plan.end_time:
+            rel = self._table_yaw(poses, table)
+            walking = self.time < self.plan.end_time
+            if not walking:
+                self._delay = self.options.footsteps.initial_wait if self.options.delay_start else 0.0
+            absolute = np.concatenate([[self.time], times - times[0] + self.time + self._delay])
+            poses = np.concatenate([poses[:1], poses])
+            rel = np.concatenate([rel[:1], rel])
+            if walking and self._delay > 0.0 and self._executed is not None:
+                # What is being executed until the new trajectory's first sample comes due.
+                at, old_poses, old_rel = self._executed
+                head = self.time + np.arange(0.0, self._delay, 0.05)
+                absolute = np.concatenate([head, absolute[1:]])
+                poses = np.concatenate([_interp_poses(at, old_poses, head), poses[1:]])
+                rel = np.concatenate([np.interp(head, at, old_rel), rel[1:]])
+            keep = np.concatenate([[True], np.diff(absolute) > 1e-9])
+            absolute, poses, rel = absolute[keep], poses[keep], rel[keep]
+            if walking:
                 plan = self.planner.replan(self.plan, absolute, poses, self.time)
             else:
                 plan = self.planner.plan(absolute, poses, initial=self._current_feet())
+            self._executed = (absolute, poses, rel)
         self.plan = plan
         self.timeline = GaitTimeline(plan, self.options.gait)
-        self._trajectory = (times, poses)
+        self._relative_yaw = None if stand or table is None else (self._executed[0], self._executed[2])
         dt = self.options.dt
         count = int(np.ceil((self.timeline.end_time - self.time) / dt)) + self.preview.options.horizon + 2
         self._zmp_t0 = self._tick
         self._zmp = self.timeline.zmp_reference(self.time, count, dt)
         return plan
+
+    @staticmethod
+    def _table_yaw(poses: np.ndarray, table: np.ndarray | None) -> np.ndarray:
+        """Table yaw relative to the pelvis (N,), the nominal 0 or pi removed; zeros without a table."""
+        if table is None:
+            return np.zeros(len(poses))
+        table = np.asarray(table, dtype=float)
+        if table.shape != poses.shape:
+            raise TrajectoryError(f"table poses {table.shape} must match the pelvis poses {poses.shape}")
+        rel = np.asarray(wrap_angle(table[:, 2] - poses[:, 2]), dtype=float)
+        nominal = np.pi if abs(float(rel[0])) > 0.5 * np.pi else 0.0
+        return np.asarray(wrap_angle(rel - nominal), dtype=float)
+
+    def _hand_frame(self, frame: pin.SE3, t: float) -> pin.SE3:
+        """The walking frame turned about the hands' pivot by the table's relative yaw at ``t``."""
+        if self._relative_yaw is None:
+            return frame
+        at, rel = self._relative_yaw
+        yaw = float(np.interp(t, at, rel))
+        if abs(yaw) < 1e-9:
+            return frame
+        pivot = self.hands.pivot
+        turn = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, yaw), np.zeros(3))
+        shift = pin.SE3(np.eye(3), np.array([pivot[0], pivot[1], 0.0]))
+        return frame * shift * turn * shift.inverse()
+
+    @property
+    def last_estimate(self) -> BaseEstimate:
+        """The floating-base estimate of the last tick (of :meth:`reset` before the first)."""
+        return self._last_estimate
 
     def command_from_odometry(self, pose: np.ndarray, estimate: BaseEstimate) -> np.ndarray:
         """Map an odometry-frame pose ``(x, y, yaw)`` into the commanded (planning) frame.
@@ -408,6 +486,7 @@ class WalkingController:
         dt = o.dt
         joints = joints_from_observation(obs["joint_pos"])
         est = self.estimator.update(joints, obs["torso_rp"], obs["fsr"], obs.get("gyro"))
+        self._last_estimate = est
         t, t_next = self.time, self.time + dt
         gait, gait_next = self.timeline.state(t), self.timeline.state(t_next)
         k = self._tick - self._zmp_t0
@@ -420,13 +499,15 @@ class WalkingController:
             mid_feet_frame(gait.left, gait.right),
             mid_feet_frame(gait_next.left, gait_next.right),
         )
-        lh, rh = self.hands.targets(frame)
+        hframe, hframe_next = self._hand_frame(frame, t), self._hand_frame(frame_next, t_next)
+        lh, rh = self.hands.targets(hframe)
         if o.hand_task and o.hand_feedback > 0.0:
             lh, rh = self._hand_feedback(est, lh, rh)
-        hand_twist = HandStabilizer.twist(frame, frame_next, 0.5 * (lh.translation + rh.translation), dt)
+        hand_twist = HandStabilizer.twist(hframe, hframe_next, 0.5 * (lh.translation + rh.translation), dt)
         a1, a2 = o.alpha
         chest = _twist(np.array([*frame.translation, 0.0]), np.array([*frame_next.translation, 0.0]), dt)
-        chest_v = np.array([chest[0], chest[1], hand_twist[5]])
+        yaw_rate = float(pin.log3(frame_next.rotation @ frame.rotation.T)[2]) / dt
+        chest_v = np.array([chest[0], chest[1], yaw_rate])
         if chest_reflection is not None:
             chest_v = chest_v + a1 * np.asarray(chest_reflection, dtype=float)
         if chest_visual is not None:
