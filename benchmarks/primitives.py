@@ -56,6 +56,7 @@ class PrimitiveResult:
         max_weld_gap: largest hand weld gap [m].
         max_tilt: largest table tilt [rad].
         wall_time: wall-clock time of the run [s].
+        termination: the env's termination cause ("" if none).
     """
 
     name: str
@@ -69,6 +70,7 @@ class PrimitiveResult:
     max_weld_gap: float
     max_tilt: float
     wall_time: float
+    termination: str = ""
 
 
 def _compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -201,6 +203,7 @@ def run_case(
         duration=traj.duration,
         fell=fell,
         grasp_broken="grasp" in sim.termination,
+        termination=sim.termination,
         time=t,
         position_error=float(np.hypot(*(got[:2] - want[:2]))),
         yaw_error=abs(_wrap(float(got[2] - want[2]))),
@@ -239,7 +242,7 @@ def format_row(r: PrimitiveResult) -> str:
         f"{r.name:28s} T={r.duration:5.1f}s fell={r.fell!s:5s} grasp_broken={r.grasp_broken!s:5s} "
         f"t={r.time:5.1f}s pos_err={100 * r.position_error:5.1f} cm "
         f"yaw_err={math.degrees(r.yaw_error):5.1f} deg max_gap={1000 * r.max_weld_gap:5.1f} mm "
-        f"max_tilt={math.degrees(r.max_tilt):4.1f} deg wall={r.wall_time:5.1f}s"
+        f"max_tilt={math.degrees(r.max_tilt):4.1f} deg wall={r.wall_time:5.1f}s {r.termination}"
     )
 
 
@@ -257,8 +260,8 @@ def main() -> None:
         if args.json:
             with open(args.json, "w") as f:
                 json.dump([asdict(x) for x in rows], f, indent=2)
-    ok = sum(not (r.fell or r.grasp_broken) for r in rows)
-    print(f"{ok}/{len(rows)} cases without a fall or a broken grasp")
+    ok = sum(not (r.fell or r.termination) for r in rows)
+    print(f"{ok}/{len(rows)} cases without a fall, a broken grasp or another termination")
 
 
 if __name__ == "__main__":

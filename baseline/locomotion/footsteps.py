@@ -176,6 +176,14 @@ def _check_trajectory(times: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray,
     return times, poses
 
 
+def _moving_until(times: np.ndarray, poses: np.ndarray, tolerance: float) -> float:
+    """Time of the last sample that differs from the final pose (``times[0]`` for a hold) [s]."""
+    err = np.abs(poses - poses[-1])
+    err[:, 2] = np.abs(wrap_angle(poses[:, 2] - poses[-1, 2]))
+    moving = np.flatnonzero(np.max(err, axis=1) > tolerance)
+    return float(times[min(moving[-1] + 1, len(times) - 1)]) if moving.size else float(times[0])
+
+
 class FootstepPlanner:
     """Turns a timed pelvis trajectory into alternating footprints within the step limits.
 
@@ -281,7 +289,7 @@ class FootstepPlanner:
         )
         while True:
             k = len(footprints) - 2
-            if self._done(footprints, final, times[-1], t0):
+            if self._done(footprints, final, _moving_until(times, poses, o.tolerance), t0):
                 break
             if k >= o.max_steps:
                 raise TrajectoryError(
@@ -312,7 +320,8 @@ class FootstepPlanner:
     def _done(
         self, footprints: list[Footprint], final: dict[str, np.ndarray], t_end: float, t0: float
     ) -> bool:
-        if len(footprints) > 2 and t0 + (len(footprints) - 2) * self.options.step_time < t_end:
+        # Step as long as the trajectory still moves (it may come back to where it started).
+        if t0 + (len(footprints) - 2) * self.options.step_time < t_end:
             return False
         for side, target in final.items():
             last = next(fp for fp in reversed(footprints) if fp.side == side)

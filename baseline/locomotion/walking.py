@@ -379,12 +379,14 @@ class WalkingController:
         else:
             rel = self._table_yaw(poses, table)
             walking = self.time < self.plan.end_time
-            if not walking:
+            # A trajectory still being executed (stepping, or standing through a pivot) is spliced.
+            active = walking or (self._executed is not None and self.time < self._executed[0][-1])
+            if not active:
                 self._delay = self.options.footsteps.initial_wait if self.options.delay_start else 0.0
             absolute = np.concatenate([[self.time], times - times[0] + self.time + self._delay])
             poses = np.concatenate([poses[:1], poses])
             rel = np.concatenate([rel[:1], rel])
-            if walking and self._delay > 0.0 and self._executed is not None:
+            if active and self._delay > 0.0 and self._executed is not None:
                 # What is being executed until the new trajectory's first sample comes due.
                 at, old_poses, old_rel = self._executed
                 head = self.time + np.arange(0.0, self._delay, 0.05)
