@@ -56,6 +56,8 @@ class PrimitiveResult:
         max_weld_gap: largest hand weld gap [m].
         max_tilt: largest table tilt [rad].
         wall_time: wall-clock time of the run [s].
+        max_yaw_deviation: largest table yaw error against the plan along the way, the
+            controllers' start delay (``footsteps.initial_wait``) allowed for [rad].
         termination: the env's termination cause ("" if none).
     """
 
@@ -70,6 +72,7 @@ class PrimitiveResult:
     max_weld_gap: float
     max_tilt: float
     wall_time: float
+    max_yaw_deviation: float = 0.0
     termination: str = ""
 
 
@@ -133,7 +136,7 @@ def run_case(
     options: WalkingOptions | None = None,
     table_mass: float = 0.4,
     settle: float = 3.0,
-    table_hands: bool = True,
+    table_hands: bool = False,
 ) -> PrimitiveResult:
     """Walk one trajectory with the pair; optionally hand over a spliced copy every ``replace_every`` s."""
     sim = EnvRobots(2, table_mass=table_mass)
@@ -171,7 +174,9 @@ def run_case(
     plan_start = 0.0
     next_replace = replace_every if replace_every > 0 else math.inf
     t_end = max(c.timeline.end_time for c in ctrls.values()) + settle
-    max_gap = max_tilt = 0.0
+    max_gap = max_tilt = max_dev = 0.0
+    delay = ctrls["r1"].options.footsteps.initial_wait if ctrls["r1"].options.delay_start else 0.0
+    plan_yaw = np.unwrap(traj.table[:, 2])
     fell = False
     wall = time.perf_counter()
     t = 0.0
@@ -191,6 +196,8 @@ def run_case(
             max_gap = max(max_gap, float(gaps.max()))
         zaxis = sim.data.xmat[table_id].reshape(3, 3)[:, 2]
         max_tilt = max(max_tilt, float(math.acos(min(1.0, zaxis[2]))))
+        planned = world_from_map[2] + np.interp(t - delay, traj.times, plan_yaw)
+        max_dev = max(max_dev, abs(_wrap(float(table_pose()[2] - planned))))
         if sim.fallen(0) or sim.fallen(1):
             fell = True
             break
@@ -210,6 +217,7 @@ def run_case(
         max_weld_gap=max_gap,
         max_tilt=max_tilt,
         wall_time=wall,
+        max_yaw_deviation=max_dev,
     )
 
 
@@ -242,7 +250,7 @@ def format_row(r: PrimitiveResult) -> str:
         f"{r.name:28s} T={r.duration:5.1f}s fell={r.fell!s:5s} grasp_broken={r.grasp_broken!s:5s} "
         f"t={r.time:5.1f}s pos_err={100 * r.position_error:5.1f} cm "
         f"yaw_err={math.degrees(r.yaw_error):5.1f} deg max_gap={1000 * r.max_weld_gap:5.1f} mm "
-        f"max_tilt={math.degrees(r.max_tilt):4.1f} deg wall={r.wall_time:5.1f}s {r.termination}"
+        f"max_tilt={math.degrees(r.max_tilt):4.1f} deg yaw_dev={math.degrees(r.max_yaw_deviation):4.1f} deg wall={r.wall_time:5.1f}s {r.termination}"
     )
 
 
@@ -250,11 +258,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", help="write the results to this JSON file")
     parser.add_argument("--only", nargs="*", default=None, help="subset of the case names")
-    parser.add_argument("--no-table", action="store_true", help="hands follow the robot, not the table")
+    parser.add_argument(
+        "--table-hands", action="store_true", help="hands turn with the commanded table (set_trajectory(table=...))"
+    )
     args = parser.parse_args()
     rows = []
     for name, traj, every in cases(args.only):
-        r = run_case(name, traj, every, table_hands=not args.no_table)
+        r = run_case(name, traj, every, table_hands=args.table_hands)
         rows.append(r)
         print(format_row(r), flush=True)
         if args.json:

@@ -363,6 +363,11 @@ class WalkingController:
                 ``None`` (the table keeps its pose relative to the robot). The table's yaw relative
                 to the pelvis (the planner's ``rel_ob`` / ``rel_r2``) turns the hands about their
                 midpoint (the pivot), so that they follow the table rather than the robot's path.
+                Measured with ``benchmarks.primitives --table-hands``: the Nao's 5-joint arms
+                reach about 18 of the 22.5 deg by trading hand roll and pitch, which tilts the
+                welded table (8-41 deg) and made the S-turns fall; holding the hands in the
+                walking frame (``None``) lets the compliant chain follow instead (no fall, tilt
+                about 1 deg). Kept as an option for stiffer arms.
 
         Returns:
             The new footstep plan.
