@@ -250,7 +250,8 @@ def format_row(r: PrimitiveResult) -> str:
         f"{r.name:28s} T={r.duration:5.1f}s fell={r.fell!s:5s} grasp_broken={r.grasp_broken!s:5s} "
         f"t={r.time:5.1f}s pos_err={100 * r.position_error:5.1f} cm "
         f"yaw_err={math.degrees(r.yaw_error):5.1f} deg max_gap={1000 * r.max_weld_gap:5.1f} mm "
-        f"max_tilt={math.degrees(r.max_tilt):4.1f} deg yaw_dev={math.degrees(r.max_yaw_deviation):4.1f} deg wall={r.wall_time:5.1f}s {r.termination}"
+        f"max_tilt={math.degrees(r.max_tilt):4.1f} deg yaw_dev={math.degrees(r.max_yaw_deviation):4.1f} deg "
+        f"wall={r.wall_time:5.1f}s {r.termination}"
     )
 
 
@@ -259,7 +260,9 @@ def main() -> None:
     parser.add_argument("--json", help="write the results to this JSON file")
     parser.add_argument("--only", nargs="*", default=None, help="subset of the case names")
     parser.add_argument(
-        "--table-hands", action="store_true", help="hands turn with the commanded table (set_trajectory(table=...))"
+        "--table-hands",
+        action="store_true",
+        help="hands turn with the commanded table (set_trajectory(table=...))",
     )
     args = parser.parse_args()
     rows = []
