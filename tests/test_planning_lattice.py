@@ -196,7 +196,7 @@ def test_costmap_eq5_values_and_adapter():
 
 
 def test_envs_maps_adapter():
-    maps = pytest.importorskip("envs.maps")
+    import envs.maps as maps
     spec = maps.load_map(maps.named_maps()[0])
     cm = Costmap.from_occupancy_grid(spec.occupancy_grid(0.025))
     planner = LatticePlanner(cm)

@@ -44,16 +44,14 @@ def test_features_lie_on_the_robot_only():
 
 
 def test_mask_from_mujoco_segmentation_rendering():
-    mujoco = pytest.importorskip("mujoco")
+    import mujoco
+
     from envs.scene import SceneOptions, build_scene
 
     scene = build_scene(SceneOptions())
     data = mujoco.MjData(scene.model)
     scene.reset(data)
-    try:
-        renderer = mujoco.Renderer(scene.model, 120, 160)
-    except Exception as exc:  # no GL on this machine
-        pytest.skip(f"no offscreen rendering: {exc}")
+    renderer = mujoco.Renderer(scene.model, 120, 160)  # headless EGL: part of the set-up
     renderer.update_scene(data, camera="r1/head_camera")
     rgb = renderer.render().copy()
     renderer.enable_segmentation_rendering()

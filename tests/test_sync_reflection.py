@@ -16,7 +16,8 @@ from envs import geometry as geo
 @pytest.fixture(scope="module")
 def hands():
     """Nominal hand poses in the torso frame, from the robot model's kinematics (Pinocchio)."""
-    pin = pytest.importorskip("pinocchio")
+    import pinocchio as pin
+
     from envs.robot import build_pinocchio_model, nominal_posture
 
     model = build_pinocchio_model()

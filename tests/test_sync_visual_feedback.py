@@ -160,13 +160,9 @@ def test_fitted_plane_matches_fronto_parallel():
 
 
 def test_scene_rendering_recovers_a_displacement_of_the_observed_robot():
-    pytest.importorskip("mujoco")
     import benchmarks.visual_feedback as bench
 
-    try:
-        rig = bench.build_rig()
-    except Exception as exc:  # no offscreen GL on this machine
-        pytest.skip(f"no offscreen rendering: {exc}")
+    rig = bench.build_rig()  # headless EGL rendering is part of the set-up
     try:
         rng = np.random.default_rng(0)
         case = bench.run_case(rig, "idle", "y", 0.1, 5, rng)
