@@ -1,0 +1,1 @@
+"""The paper's pipeline as a scripted policy: planning, perception, sync, locomotion, control."""

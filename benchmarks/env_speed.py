@@ -64,7 +64,13 @@ def main() -> None:
     rows = [
         ["raw mj_step x substeps", 1 / raw_s, dt / raw_s, 0.0, raw_s * 1e6],
         ["env, cameras off", 1 / off_s, dt / off_s, off_s / raw_s - 1, off_s * 1e6],
-        [f"env, cameras on ({on.options.camera_rate_hz:g} Hz)", 1 / on_s, dt / on_s, on_s / raw_s - 1, on_s * 1e6],
+        [
+            f"env, cameras on ({on.options.camera_rate_hz:g} Hz)",
+            1 / on_s,
+            dt / on_s,
+            on_s / raw_s - 1,
+            on_s * 1e6,
+        ],
     ]
     print_table(
         f"cotransport_v0 speed on {args.map} (best of 3 x {args.steps} steps, one core)",
