@@ -133,6 +133,8 @@ class WalkingOptions:
             (``footsteps.initial_wait`` later), and later trajectories keep that delay. Without it
             the first steps catch up the wait's worth of motion (6 cm diagonal steps at the
             planner's 5 cm/s, which the pair does not survive), and every replacement jumps.
+        table_yaw_share: share of the commanded table's relative yaw by which the hands turn
+            about their pivot, when ``set_trajectory`` gets the table path [-].
     """
 
     dt: float = 0.01
@@ -156,6 +158,7 @@ class WalkingOptions:
     servo: NaoModelOptions = field(default_factory=NaoModelOptions)
     alpha: tuple[float, float] = (0.5, 0.5)
     delay_start: bool = True
+    table_yaw_share: float = 1.0
 
     def __post_init__(self) -> None:
         if abs(self.wbc.dt - self.dt) > 1e-12:
@@ -367,7 +370,8 @@ class WalkingController:
                 reach about 18 of the 22.5 deg by trading hand roll and pitch, which tilts the
                 welded table (8-41 deg) and made the S-turns fall; holding the hands in the
                 walking frame (``None``) lets the compliant chain follow instead (no fall, tilt
-                about 1 deg). Kept as an option for stiffer arms.
+                about 1 deg); turning them by 40 % of it (``table_yaw_share``) still tilted the
+                table 5-7 deg without following its yaw better. Kept as an option for stiffer arms.
 
         Returns:
             The new footstep plan.
@@ -431,7 +435,7 @@ class WalkingController:
         if self._relative_yaw is None:
             return frame
         at, rel = self._relative_yaw
-        yaw = float(np.interp(t, at, rel))
+        yaw = self.options.table_yaw_share * float(np.interp(t, at, rel))
         if abs(yaw) < 1e-9:
             return frame
         pivot = self.hands.pivot
