@@ -55,8 +55,8 @@ class EpisodeMetrics:
         time_s: simulated duration [s].
         wall_s: wall-clock duration [s].
         real_time_factor: simulated seconds per wall second.
-        path_length_m: table-centre path length [m].
-        mean_velocity: path length over time [m/s].
+        path_length_m: table-centre path length, over a 1 s moving average (sway excluded) [m].
+        mean_velocity: path length over the episode's time [m/s].
         final_distance_m: table-centre distance to the goal at the end [m].
         sync_x_mean: mean X sync error [m]; ``sync_x_std`` its std, likewise Y [m] and yaw [rad].
         hand_oscillation_mm: peak-to-peak lateral deviation of the table centre from its
@@ -222,13 +222,14 @@ def _summarise(m: EpisodeMetrics, trace: dict[str, list], info: dict, policy: An
     m.final_distance_m = float(info.get("distance_to_goal", math.nan))
     table = np.array(trace["table"]) if trace["table"] else np.zeros((0, 3))
     if len(table) > 1:
-        m.path_length_m = float(np.sum(np.hypot(*np.diff(table[:, :2], axis=0).T)))
+        # The table's path and speed over a 1 s moving average: the gait's sway is not travel.
+        k = max(1, min(101, len(table) // 2 * 2 - 1))
+        kernel = np.ones(k) / k
+        smooth = np.stack([np.convolve(table[:, j], kernel, mode="valid") for j in (0, 1)], axis=1)
+        m.path_length_m = float(np.sum(np.hypot(*np.diff(smooth, axis=0).T))) if len(smooth) > 1 else 0.0
         m.mean_velocity = m.path_length_m / m.time_s if m.time_s > 0 else 0.0
-        # Lateral oscillation about a 1 s moving average of the table's path.
-        k = min(101, len(table) // 2 * 2 - 1)
+        # Lateral oscillation about that moving average.
         if k >= 3:
-            kernel = np.ones(k) / k
-            smooth = np.stack([np.convolve(table[:, j], kernel, mode="valid") for j in (0, 1)], axis=1)
             body = table[k // 2 : k // 2 + len(smooth)]
             heading = body[:, 2]
             lateral = -(body[:, 0] - smooth[:, 0]) * np.sin(heading) + (body[:, 1] - smooth[:, 1]) * np.cos(
