@@ -392,13 +392,17 @@ class WalkingController:
             active = walking or (self._executed is not None and self.time < self._executed[0][-1])
             if not active:
                 self._delay = self.options.footsteps.initial_wait if self.options.delay_start else 0.0
-            absolute = np.concatenate([[self.time], times - times[0] + self.time + self._delay])
+            # A hold (a stop) applies at once: executing the old path first would walk past it.
+            dev = np.abs(poses - poses[-1])
+            dev[:, 2] = np.abs(wrap_angle(dev[:, 2]))
+            delay = 0.0 if float(dev.max()) < 1e-6 else self._delay
+            absolute = np.concatenate([[self.time], times - times[0] + self.time + delay])
             poses = np.concatenate([poses[:1], poses])
             rel = np.concatenate([rel[:1], rel])
-            if active and self._delay > 0.0 and self._executed is not None:
+            if active and delay > 0.0 and self._executed is not None:
                 # What is being executed until the new trajectory's first sample comes due.
                 at, old_poses, old_rel = self._executed
-                head = self.time + np.arange(0.0, self._delay, 0.05)
+                head = self.time + np.arange(0.0, delay, 0.05)
                 absolute = np.concatenate([head, absolute[1:]])
                 poses = np.concatenate([_interp_poses(at, old_poses, head), poses[1:]])
                 rel = np.concatenate([np.interp(head, at, old_rel), rel[1:]])
