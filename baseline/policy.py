@@ -423,25 +423,33 @@ class ScriptedPolicy:
         return int(np.clip(np.searchsorted(self.plan.times, elapsed), 0, len(self.plan) - 1))
 
     def _follow(self, trajectory: Any, already: float) -> None:
-        """Hands each robot its pelvis trajectory, from now on, in its controller's frame."""
+        """Hands each robot its pelvis trajectory, from now on, in its controller's frame.
+
+        Map -> the controller's odometry (``E F^-1``: estimate and best pose agree now), then into
+        the controller's commanded frame (``command_from_odometry``), so that the footsteps close
+        the loop on where the robot really is.
+        """
         self.plan = trajectory
         self._plan_start = self.time - already
         times = trajectory.times
         keep = times >= already
+        best = dict(zip(AGENTS, self._pair_poses(), strict=True))
         for a, poses in (("r1", trajectory.robot1), ("r2", trajectory.robot2)):
-            est = self._estimates[a]
-            here = est.torso_planar if est is not None else self.start[a] * 0.0
-            # map -> controller odometry: E * F^-1 (the fused pose and the estimate agree now)
-            to_odom = _compose(here, _inverse(self._fused[a]))
-            local = np.array([_compose(to_odom, p) for p in poses[keep]])
-            self.walkers[a].set_trajectory(times[keep] - times[keep][0], local)
+            walker, est = self.walkers[a], self._estimates[a]
+            if est is None:
+                local = poses[keep] - poses[keep][0]
+            else:
+                to_odom = _compose(est.torso_planar, _inverse(best[a]))
+                local = np.array(
+                    [walker.command_from_odometry(_compose(to_odom, p), est) for p in poses[keep]]
+                )
+            walker.set_trajectory(times[keep] - times[keep][0], local)
 
     def _stop(self, reason: str) -> None:
         self.status.phase = "stopped"
         self.status.reason = reason
         for a in AGENTS:
-            est = self._estimates[a]
-            here = est.torso_planar if est is not None else np.zeros(3)
+            here = self.walkers[a].commanded_torso()
             self.walkers[a].set_trajectory(np.array([0.0, 2.0]), np.stack([here, here]))
 
     def _synchronise(self, observations: dict[str, Any]) -> dict[str, tuple]:
