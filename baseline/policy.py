@@ -192,7 +192,7 @@ class ScriptedPolicy:
         self.fusion = {a: OdometryFusion(self.start[a], o.fusion) for a in AGENTS}
         # Obstacles in the maps stand 0.3 m or more; a higher band floor keeps the walking sway
         # (a degree of camera pitch is 3.5 cm of height at 2 m) from turning floor into obstacles.
-        mapping = o.mapping or MappingOptions(obstacle_min_height=0.12, ground_max_height=0.05, min_hits=3)
+        mapping = o.mapping or MappingOptions(obstacle_min_height=0.12, ground_max_height=0.05, mode="log_odds")
         res = self.planner_options.lattice.resolution
         if mapping.resolution != res:
             mapping = MappingOptions(**{**mapping.__dict__, "resolution": res})
