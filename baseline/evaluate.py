@@ -171,6 +171,7 @@ def run_episode(
     bar = _Progress(max_cycles, f"{map_name} seed {seed} {fault}") if progress else None
     start = time.perf_counter()
     info = infos["r1"]
+    stopped_for = 0
     try:
         while env.agents:
             obs, _, _, _, infos = env.step(policy.act(obs))
@@ -191,7 +192,9 @@ def run_episode(
                 writer.append_data(env.render_camera("overview", 480, 480))
             if bar is not None:
                 bar.update(1)
-            if policy.status.phase in ("arrived", "stopped") and _settled(trace):
+            # Arrived and still, or stopped (no safe path) and still for 10 s: nothing more happens.
+            stopped_for = stopped_for + 1 if policy.status.phase == "stopped" else 0
+            if (policy.status.phase == "arrived" or stopped_for > 1000) and _settled(trace):
                 break
     finally:
         if writer is not None:

@@ -192,7 +192,9 @@ class ScriptedPolicy:
         self.fusion = {a: OdometryFusion(self.start[a], o.fusion) for a in AGENTS}
         # Obstacles in the maps stand 0.3 m or more; a higher band floor keeps the walking sway
         # (a degree of camera pitch is 3.5 cm of height at 2 m) from turning floor into obstacles.
-        mapping = o.mapping or MappingOptions(obstacle_min_height=0.12, ground_max_height=0.05, mode="log_odds")
+        mapping = o.mapping or MappingOptions(
+            obstacle_min_height=0.12, ground_max_height=0.05, mode="log_odds"
+        )
         res = self.planner_options.lattice.resolution
         if mapping.resolution != res:
             mapping = MappingOptions(**{**mapping.__dict__, "resolution": res})
@@ -419,7 +421,7 @@ class ScriptedPolicy:
         self.status.plan_results.append(result)
 
     def _trajectory_index(self) -> int:
-        elapsed = self.time - self._plan_start
+        elapsed = max(self.time - self._plan_start, 0.0)
         return int(np.clip(np.searchsorted(self.plan.times, elapsed), 0, len(self.plan) - 1))
 
     def _follow(self, trajectory: Any, already: float) -> None:
@@ -430,7 +432,10 @@ class ScriptedPolicy:
         the loop on where the robot really is.
         """
         self.plan = trajectory
-        self._plan_start = self.time - already
+        # The controllers start a handed trajectory after their start delay (splicing meanwhile).
+        w = self.walkers["r1"].options
+        delay = w.footsteps.initial_wait if getattr(w, "delay_start", False) else 0.0
+        self._plan_start = self.time - already + delay
         times = trajectory.times
         keep = times >= already
         best = dict(zip(AGENTS, self._pair_poses(), strict=True))
