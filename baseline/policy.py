@@ -66,6 +66,8 @@ class ScriptedPolicyOptions:
             controller's floating-base estimate: leg kinematics, FSRs and gyro-integrated yaw) or
             ``"firmware"`` (the robot's own leg odometry observation, whose yaw drifts when the feet
             spin).
+        payload_mass: mass of the carried table, known to the controllers (a quarter at each of
+            the four hands) [kg].
         planner: ARA* options (``baseline.planning.PlannerOptions``; default when None).
         walking: walking controller options (``WalkingOptions``; default when None).
         mapping: occupancy mapping options (``MappingOptions``; default when None; its
@@ -82,6 +84,7 @@ class ScriptedPolicyOptions:
     replan_period: float = 1.0
     self_margin: float = 0.12
     encoder_odometry: str = "estimator"
+    payload_mass: float = 0.4
     planner: Any = None
     walking: Any = None
     mapping: Any = None
@@ -154,8 +157,11 @@ class ScriptedPolicy:
 
     @classmethod
     def for_env(cls, env: Any, options: ScriptedPolicyOptions | None = None) -> ScriptedPolicy:
-        """A policy sized for an env (camera resolution and control tick: robot configuration)."""
+        """A policy configured for an env's set-up: camera resolution, control tick and payload."""
         o = env.options
+        options = options or ScriptedPolicyOptions()
+        if options.payload_mass != o.table_mass:  # the payload is part of the task's set-up
+            options = ScriptedPolicyOptions(**{**options.__dict__, "payload_mass": o.table_mass})
         return cls(options, (o.camera_width, o.camera_height), o.control_dt)
 
     # ------------------------------------------------------------------ set-up
@@ -168,7 +174,7 @@ class ScriptedPolicy:
                 (the paper's one-off background cut-out, Sec. 6.2); without it the visual feedback
                 is off.
         """
-        from baseline.locomotion.walking import WalkingController, WalkingOptions
+        from baseline.locomotion.walking import WalkingController, WalkingOptions, with_hand_loads
         from baseline.perception.fusion import OdometryFusion
         from baseline.perception.mapping import MappingOptions, OccupancyMapper
         from baseline.perception.visual_odometry import VisualOdometry
@@ -185,7 +191,9 @@ class ScriptedPolicy:
         self.start = {"r1": np.zeros(3), "r2": nominal}
         self.goal = np.asarray(observations["r1"]["goal"], dtype=float)
         walking = o.walking or WalkingOptions()
-        self.walkers = {a: WalkingController(self.kinematics[a].model, walking) for a in AGENTS}
+        # The controllers' model carries each robot's share of the known payload at its hands.
+        loaded = with_hand_loads(self.kinematics["r1"].model, o.payload_mass / 4.0)
+        self.walkers = {a: WalkingController(loaded, walking) for a in AGENTS}
         for a in AGENTS:
             self.walkers[a].reset(observations[a])
         self.vo = {a: VisualOdometry(self.K, o.visual_odometry) for a in AGENTS}
