@@ -9,7 +9,8 @@ targets for both robots; the learned agent adds a bounded residual to them:
 Observation: both robots' proprioceptive fields (``envs.wrappers.PROPRIOCEPTIVE_KEYS``, 72 values
 each) and the base action (25 each), concatenated in agent order: only what the robots and the
 base policy know, never ground truth. The reward is the env's shared reward (its named terms stay
-in ``info["reward_terms"]``). Centralised, like the paper's single external computer.
+under the step info's ``reward_terms`` key, for logging only). Centralised, like the paper's single
+external computer.
 """
 
 from __future__ import annotations
