@@ -27,27 +27,11 @@ from baseline.errors import OptionsError
 from baseline.kinematics import RobotKinematics, chest_in_world
 from envs import geometry as geo
 from envs.robot import camera_intrinsics
+from envs.sensors import compose, inverse, joints_to_full
 
 SYNC_MODES = ("none", "reflection", "reflection+visual")
 """Synchronisation modes: no correction, reflection only (the paper's earlier method), both."""
 AGENTS = ("r1", "r2")
-
-
-def _compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    c, s = math.cos(a[2]), math.sin(a[2])
-    yaw = (a[2] + b[2] + math.pi) % (2 * math.pi) - math.pi
-    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], yaw])
-
-
-def _inverse(a: np.ndarray) -> np.ndarray:
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return np.array([-c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2]])
-
-
-def _joints(joint_pos: np.ndarray) -> np.ndarray:
-    """25 encoder angles -> 26 joints (RHipYawPitch = LHipYawPitch)."""
-    q = np.asarray(joint_pos, dtype=float)
-    return np.concatenate([q[:8], q[2:3], q[8:]])
 
 
 @dataclass(frozen=True)
@@ -214,7 +198,7 @@ class ScriptedPolicy:
         ys = self.mapper.origin[1] + (np.arange(ny) + 0.5) * res
         self._cell_centres = np.meshgrid(xs, ys)
         self._traversed = np.zeros((ny, nx), dtype=bool)
-        chest = {a: self.kinematics[a].chest(_joints(observations[a]["joint_pos"])) for a in AGENTS}
+        chest = {a: self.kinematics[a].chest(joints_to_full(observations[a]["joint_pos"])) for a in AGENTS}
         hands = {a: HandPoses(chest[a].left_hand, chest[a].right_hand) for a in AGENTS}
         grasp_r1, grasp_r2 = pair_grasp_offsets(hands["r1"], hands["r2"], geo.PELVIS_TO_TABLE_CENTRE)
         grasp = {"r1": grasp_r1, "r2": grasp_r2}
@@ -232,6 +216,7 @@ class ScriptedPolicy:
         self.status.fused_poses = dict(self._fused)
 
     def _visual_feedback(self, observations: dict, calibration: dict, camera: np.ndarray) -> Any:
+        from baseline.perception.transforms import transform_from_pose2d
         from baseline.sync.mask import MaskBuilder
         from baseline.sync.visual_feedback import ReferencePlane, VisualFeedback
 
@@ -240,7 +225,7 @@ class ScriptedPolicy:
         ref = MaskBuilder().build(obs["rgb"], mask.astype(np.int32), [1])
         depth = obs["depth"]
         plane = ReferencePlane.fronto_parallel(float(np.median(depth[ref.mask & (depth > 0)])))
-        nominal = _planar_transform(self.start["r2"], 0.0)
+        nominal = transform_from_pose2d(self.start["r2"])
         vf = VisualFeedback(ref, self.K, plane, camera, nominal, self.options.visual_feedback, depth)
         vf.calibrate(obs["rgb"])
         return vf
@@ -260,12 +245,14 @@ class ScriptedPolicy:
             ``{agent: 25 joint targets}``.
         """
         fresh = bool(observations["r1"].get("frame_fresh", 0))
-        self._perceive(observations, fresh)
+        # The robots' kinematics from this tick's encoders, shared by perception and sync.
+        chest = {a: self.kinematics[a].chest(joints_to_full(observations[a]["joint_pos"])) for a in AGENTS}
+        self._perceive(observations, chest, fresh)
         if fresh:
             self._frames_seen += 1
             self._mark_traversed()
         self._plan_or_replan()
-        sync = self._synchronise(observations)
+        sync = self._synchronise(chest)
         actions = {}
         for a in AGENTS:
             rs, rv = sync[a]
@@ -277,10 +264,9 @@ class ScriptedPolicy:
             self.status.phase = "arrived"
         return actions
 
-    def _perceive(self, observations: dict[str, Any], fresh: bool) -> None:
+    def _perceive(self, observations: dict[str, Any], chest: dict[str, Any], fresh: bool) -> None:
         from baseline.perception.mapping import pair_footprints, pair_pixel_mask
 
-        chest = {a: self.kinematics[a].chest(_joints(observations[a]["joint_pos"])) for a in AGENTS}
         images = fresh and "rgb" in observations["r1"]
         for a in AGENTS:
             obs = observations[a]
@@ -328,7 +314,7 @@ class ScriptedPolicy:
         r1 = self._fused["r1"]
         vf = self._vf_result
         if vf is not None and vf.valid:
-            return r1, _compose(_compose(r1, self.start["r2"]), np.array(vf.displacement, dtype=float))
+            return r1, compose(compose(r1, self.start["r2"]), np.array(vf.displacement, dtype=float))
         return r1, self._fused["r2"]
 
     def _costmap(self) -> Any:
@@ -390,7 +376,7 @@ class ScriptedPolicy:
         """Plans from the pair's current fused pose; stops (stands) when there is no path."""
         from baseline.planning import LatticePlanner, PlanningError
 
-        table = _compose(self._fused["r1"], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
+        table = compose(self._fused["r1"], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
         costmap = costmap if costmap is not None else self._costmap()
         if self.planner is None:
             self.planner = LatticePlanner(costmap, self.planner_options)
@@ -452,9 +438,9 @@ class ScriptedPolicy:
             if est is None:
                 local = poses[keep] - poses[keep][0]
             else:
-                to_odom = _compose(est.torso_planar, _inverse(best[a]))
+                to_odom = compose(est.torso_planar, inverse(best[a]))
                 local = np.array(
-                    [walker.command_from_odometry(_compose(to_odom, p), est) for p in poses[keep]]
+                    [walker.command_from_odometry(compose(to_odom, p), est) for p in poses[keep]]
                 )
             walker.set_trajectory(times[keep] - times[keep][0], local)
 
@@ -465,14 +451,13 @@ class ScriptedPolicy:
             here = self.walkers[a].commanded_torso()
             self.walkers[a].set_trajectory(np.array([0.0, 2.0]), np.stack([here, here]))
 
-    def _synchronise(self, observations: dict[str, Any]) -> dict[str, tuple]:
+    def _synchronise(self, chest: dict[str, Any]) -> dict[str, tuple]:
         from baseline.sync.reflection import HandPoses
 
         mode = self.options.sync
         out: dict[str, tuple] = {a: (None, None) for a in AGENTS}
         if mode == "none" or self.status.phase != "walking":
             return out
-        chest = {a: self.kinematics[a].chest(_joints(observations[a]["joint_pos"])) for a in AGENTS}
         hands = {a: HandPoses(chest[a].left_hand, chest[a].right_hand) for a in AGENTS}
         vf = self._vf_result
         self._visual = {a: None for a in AGENTS}
@@ -484,11 +469,3 @@ class ScriptedPolicy:
             out[a] = (np.array(r.velocity), visual[a])
             self.status.sync_velocity[a] = out[a][0]
         return out
-
-
-def _planar_transform(pose: np.ndarray, z: float) -> np.ndarray:
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    T = np.eye(4)
-    T[:2, :2] = [[c, -s], [s, c]]
-    T[:3, 3] = (pose[0], pose[1], z)
-    return T
