@@ -85,8 +85,8 @@ from envs import geometry as geo
 from envs.config import RENDER_MODES, CotransportOptions
 from envs.errors import ActionError, ConfigError
 from envs.robot import ACTUATED_JOINT_NAMES, CAMERA_WIDTH, joint_limits
-from envs.scene import Scene, SceneOptions, build_scene, robot_start_poses
-from envs.sensors import CameraRig, LegOdometry, planar_from_matrix, relative, wrap_angle
+from envs.scene import Scene, SceneOptions, build_scene, robot_start_poses, weld_residuals
+from envs.sensors import CameraRig, LegOdometry, joints_to_full, planar_from_matrix, relative, wrap_angle
 
 AGENTS = ("r1", "r2")
 """Agent names: the paper's robot 1 (walks forward at the start) and robot 2."""
@@ -250,8 +250,6 @@ class CotransportEnv(ParallelEnv):
         self._head_yaw_dof = [int(model.jnt_dofadr[model.joint(x + "HeadYaw").id]) for x in p]
         self._cameras = [model.camera(x + "head_camera").id for x in p]
         self._table = model.body("table").id if n == 2 else -1
-        welds = list(self.scene.weld_ids)
-        self._weld_bodies = (model.eq_obj1id[welds], model.eq_obj2id[welds], model.eq_data[welds, 3:6].copy())
         # Per-geom owner: 0 none, 1 robot 1, 2 robot 2, 3 table; obstacle / wall flags.
         owner = np.zeros(model.ngeom, dtype=np.int8)
         for i, g in enumerate(self.scene.robot_geoms):
@@ -464,10 +462,8 @@ class CotransportEnv(ParallelEnv):
         if std > 0:
             q = q + self._rng.normal(0.0, std, size=q.shape)
         q = np.minimum(np.maximum(q, self._act_low), self._act_high)
-        full = np.empty(26)
-        full[:8], full[8], full[9:] = q[:8], q[2], q[8:]
         self._last_joints[i] = q
-        return full
+        return joints_to_full(q)
 
     def _observe(self) -> dict[str, dict[str, Any]]:
         opts = self.options
@@ -579,16 +575,6 @@ class CotransportEnv(ParallelEnv):
         b = self._table
         return planar_from_matrix(self.data.xpos[b], self.data.xmat[b].reshape(3, 3))
 
-    def _weld_gaps(self) -> np.ndarray:
-        """Hand weld gaps [m] (vectorised ``weld_residuals``)."""
-        if self._table < 0:
-            return np.zeros(0)
-        data = self.data
-        b1, b2, rel = self._weld_bodies
-        rot = data.xmat[b1].reshape(-1, 3, 3)
-        want = data.xpos[b1] + np.einsum("kij,kj->ki", rot, rel)
-        return np.sqrt(((data.xpos[b2] - want) ** 2).sum(axis=1))
-
     def _ground_truth(self) -> GroundTruth:
         data = self.data
         torsos = [self._torso_planar(i) for i in range(len(self.possible_agents))]
@@ -609,7 +595,7 @@ class CotransportEnv(ParallelEnv):
             tilt = math.acos(max(-1.0, min(1.0, data.xmat[b][8])))
             fallen.append(bool(data.xpos[b][2] < self.options.fall_height or tilt > self.options.fall_tilt))
         table_tilt = math.acos(max(-1.0, min(1.0, data.xmat[self._table][8]))) if self._table >= 0 else 0.0
-        gaps = self._weld_gaps()
+        gaps = weld_residuals(self.scene, self.data)
         return GroundTruth(
             torso_poses=torsos,
             table_pose=table,

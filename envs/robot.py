@@ -20,7 +20,7 @@ import json
 import math
 import os
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -461,19 +461,6 @@ def robot_sensors_xml(prefix: str = "") -> str:
     ]
     lines += [f'    <touch name="{prefix}{n}" site="{prefix}{n}"/>' for n in FSR_NAMES]
     return "\n".join(lines)
-
-
-@dataclass(frozen=True)
-class StandaloneOptions:
-    """Options of the one-robot MJCF used by Pinocchio and kinematic tests.
-
-    Attributes:
-        model: servo and contact parameters.
-        timestep: physics step [s].
-    """
-
-    model: NaoModelOptions = field(default_factory=NaoModelOptions)
-    timestep: float = 0.002
 
 
 def standalone_robot_mjcf(options: NaoModelOptions | None = None, timestep: float = 0.002) -> str:

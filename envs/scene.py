@@ -564,9 +564,10 @@ def weld_residuals(scene: Scene, data: Any) -> np.ndarray:
         One distance per weld (``scene.weld_ids`` order).
     """
     model = scene.model
-    out = np.zeros(len(scene.weld_ids))
-    for k, eq in enumerate(scene.weld_ids):
-        b1, b2 = model.eq_obj1id[eq], model.eq_obj2id[eq]
-        want = data.xpos[b1] + data.xmat[b1].reshape(3, 3) @ model.eq_data[eq, 3:6]
-        out[k] = float(np.linalg.norm(data.xpos[b2] - want))
-    return out
+    welds = list(scene.weld_ids)
+    if not welds:
+        return np.zeros(0)
+    b1, b2 = model.eq_obj1id[welds], model.eq_obj2id[welds]
+    rot = data.xmat[b1].reshape(-1, 3, 3)
+    want = data.xpos[b1] + np.einsum("kij,kj->ki", rot, model.eq_data[welds, 3:6])
+    return np.sqrt(((data.xpos[b2] - want) ** 2).sum(axis=1))
