@@ -5,8 +5,10 @@ A single Nao walks forward in MuJoCo (``cotransport_v0``); every tick the whole-
 is timed on its own in the loop, then again replayed on the recorded ticks without the simulator
 in between (MuJoCo's working set evicts the controller's from the caches in the loop), and the whole
 ``WalkingController`` tick (estimation, preview control, compliance feed-forward included) is timed
-in the loop. Goal: a median <= 150 us for the QP tick. Two configurations: proxsuite solving both
-levels every tick (the default), and the exact closed form kept whenever no bound binds.
+in the loop. Goal: a median <= 150 us for the QP tick, judged on the in-loop median of the default
+configuration (the replayed median is reported beside it). Two configurations: the default (each
+level's exact closed form, proxsuite for a level whenever a bound binds: ``proxsuite_ticks`` counts
+those ticks) and ``CascadeOptions(closed_form=False)``, proxsuite solving both levels every tick.
 
     python -m benchmarks.wbc_speed --json runs/wbc_speed.json
 """
@@ -29,8 +31,8 @@ from benchmarks.walking import EnvRobots, straight_trajectory
 from envs.robot import joint_velocity_limits
 
 
-def measure(seconds: float = 6.0, closed_form: bool = False) -> dict:
-    """Walk for ``seconds`` and time every tick."""
+def measure(seconds: float = 6.0, closed_form: bool = True) -> dict:
+    """Walk for ``seconds`` and time every tick (``closed_form``: ``CascadeOptions.closed_form``)."""
     sim = EnvRobots(1)
     obs = sim.reset()
     base = WalkingOptions()
@@ -84,7 +86,8 @@ def measure(seconds: float = 6.0, closed_form: bool = False) -> dict:
         "controller_tick_p90_us": float(np.percentile(tick, 90)),
         "level1_iterations_median": float(np.median(its[:, 0])),
         "level2_iterations_median": float(np.median(its[:, 1])),
-        "goal_wbc_median_le_150us": bool(min(np.median(wbc), np.median(replay_us)) <= 150.0),
+        "proxsuite_ticks": int(np.count_nonzero(its.sum(axis=1))),
+        "goal_wbc_median_le_150us": bool(np.median(wbc) <= 150.0),
     }
 
 
@@ -94,20 +97,24 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=6.0, help="simulated walking time [s]")
     args = parser.parse_args()
     r = {
+        "default": measure(args.seconds, closed_form=True),
         "proxsuite_every_tick": measure(args.seconds, closed_form=False),
-        "closed_form_when_no_bound_binds": measure(args.seconds, closed_form=True),
     }
     try:
         r["load_average_1min"] = os.getloadavg()[0]
         r["cpu_count"] = os.cpu_count()
     except OSError:
         pass
-    print(f"{'quantity':34s} {'proxsuite':>12s} {'closed form':>12s}")
-    a, b = r["proxsuite_every_tick"], r["closed_form_when_no_bound_binds"]
+    print(f"{'quantity':34s} {'default':>12s} {'proxsuite':>12s}")
+    a, b = r["default"], r["proxsuite_every_tick"]
     for key in a:
         fa = f"{a[key]:12.1f}" if isinstance(a[key], float) else f"{a[key]!s:>12s}"
         fb = f"{b[key]:12.1f}" if isinstance(b[key], float) else f"{b[key]!s:>12s}"
         print(f"{key:34s} {fa} {fb}")
+    print(
+        "goal (in-loop median of the default <= 150 us):",
+        "met" if a["goal_wbc_median_le_150us"] else "not met",
+    )
     print(f"machine: {r.get('cpu_count')} CPUs, 1-min load average {r.get('load_average_1min', 0):.2f}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

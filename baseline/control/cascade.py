@@ -6,8 +6,11 @@ equalities, so level 2 can never trade level-1 accuracy away (a single weighted 
 singular configurations). When level 1 is feasible its optimum is exact: the equalities hold to the
 solver tolerance.
 
-Both QPs are built once and then updated each tick and warm started from the previous solution.
-Every solve's status is checked. A failed level 1 is retried from a cold start, then gives zero
+Each level first tries its closed-form optimum without the velocity box
+(``CascadeOptions.closed_form``): when it satisfies every bound and its equalities it is the QP's
+exact optimum and no iterative solve is needed. Otherwise (a bound binds) the level goes to
+proxsuite: both QPs are built once and then updated and warm started from their previous solution.
+Every proxsuite solve's status is checked. A failed level 1 is retried from a cold start, then gives zero
 velocity (the robot holds its targets). A failed level 2 is retried with the level-1 equalities
 rewritten with orthonormal rows (well conditioned near singularities), then falls back to the
 level-1 solution. The result says which happened.
@@ -21,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import proxsuite
 
-from baseline.control._kernels import closed_form_levels
+from baseline.control._kernels import CF_BAD_INPUT, CF_LEVEL2, CF_SOLVED, closed_form_levels
 from baseline.errors import OptionsError, QPError
 
 _BIG = 1e10  # proxsuite wants finite box bounds: unbounded coordinates (the floating base) get this.
@@ -51,11 +54,13 @@ class CascadeOptions:
         max_iter: iteration cap of one solve.
         warm_start: warm start each solve from the previous tick's solution.
         strict: raise :class:`~baseline.errors.QPError` instead of returning ``HOLD``.
-        closed_form: first try each level's closed-form optimum without the bounds (a Cholesky
-            solve of its normal or KKT equations) and keep it when it satisfies every bound: it
-            is then the QP's exact optimum. proxsuite solves the level only when a bound binds.
-            Off by default (proxsuite every tick, as specified); ``benchmarks.wbc_speed`` times
-            both.
+        closed_form: first try each level's closed-form optimum without the box (a Cholesky
+            solve of its normal or KKT equations) and keep it when it satisfies every bound and
+            its equalities: a convex QP whose unconstrained optimum is feasible has it as its
+            optimum, so this is exact, not an approximation. The persistent proxsuite QP of a
+            level (warm started, status checked, with the fallbacks) solves it whenever a bound
+            binds or the closed form fails its checks. On by default; ``False`` runs proxsuite on
+            both levels every tick (``benchmarks.wbc_speed`` times both).
     """
 
     level1_damping: float = 1e-10
@@ -64,7 +69,7 @@ class CascadeOptions:
     max_iter: int = 200
     warm_start: bool = True
     strict: bool = False
-    closed_form: bool = False
+    closed_form: bool = True
 
     def __post_init__(self) -> None:
         if self.level1_damping < 0.0 or self.level2_damping < 0.0:
@@ -163,18 +168,35 @@ class TwoLevelQP:
             QPError: on inconsistent shapes or non-finite inputs, and with ``strict`` when level 1
                 cannot be solved.
         """
-        self._check(J1, v1, J2, v2, lower, upper)
-        lb = np.maximum(lower, -_BIG)
-        ub = np.minimum(upper, _BIG)
+        n = self.n
+        lower, upper = _f64(lower), _f64(upper)
+        if (
+            J1.ndim != 2
+            or J1.shape[1] != n
+            or v1.shape != (J1.shape[0],)
+            or J2.ndim != 2
+            or (J2.shape[1] != n or v2.shape != (J2.shape[0],) or lower.shape != (n,) or upper.shape != (n,))
+        ):
+            self._check(J1, v1, J2, v2, lower, upper)  # raises with the precise message
         o = self.options
-        warm = o.warm_start
         closed1 = None
         if o.closed_form:
-            status, x1, x2 = closed_form_levels(J1, v1, J2, v2, lb, ub, o.level1_damping, o.level2_damping)
-            if status == 0:
-                return CascadeResult(x2, CascadeStatus.SOLVED, *self._errors(x2, J1, v1, J2, v2), (0, 0))
-            if status == 2:  # level 1 is exact and inside the bounds; only level 2 needs proxsuite
+            x1, x2 = np.empty(n), np.empty(n)
+            status, e1, e2 = closed_form_levels(
+                _f64(J1), _f64(v1), _f64(J2), _f64(v2), _f64(lower), _f64(upper),
+                o.level1_damping, o.level2_damping, x1, x2,
+            )  # fmt: skip
+            if status == CF_SOLVED:
+                return CascadeResult(x2, CascadeStatus.SOLVED, e1, e2, (0, 0))
+            if status == CF_LEVEL2:  # level 1 is exact and inside the bounds; level 2 needs proxsuite
                 closed1 = x1
+            elif status == CF_BAD_INPUT:
+                self._check(J1, v1, J2, v2, lower, upper)  # raises with the precise message
+        else:
+            self._check(J1, v1, J2, v2, lower, upper)
+        lb = np.maximum(lower, -_BIG)
+        ub = np.minimum(upper, _BIG)
+        warm = o.warm_start
         if closed1 is not None:
             ok1 = True
         else:
@@ -219,6 +241,7 @@ class TwoLevelQP:
 
     def _check(self, J1, v1, J2, v2, lower, upper) -> None:
         n = self.n
+        lower, upper = _f64(lower), _f64(upper)
         if J1.ndim != 2 or J1.shape[1] != n or v1.shape != (J1.shape[0],):
             raise QPError(f"level 1 needs J1 (m, {n}) and v1 (m,), got {J1.shape} and {v1.shape}")
         if J2.ndim != 2 or J2.shape[1] != n or v2.shape != (J2.shape[0],):
@@ -244,3 +267,8 @@ class TwoLevelQP:
         e1 = float(np.max(np.abs(J1 @ qdot - v1))) if v1.size else 0.0
         e2 = float(np.max(np.abs(J2 @ qdot - v2))) if v2.size else 0.0
         return e1, e2
+
+
+def _f64(x) -> np.ndarray:
+    """``x`` as a float64 array (no copy when it already is one)."""
+    return x if type(x) is np.ndarray and x.dtype == np.float64 else np.asarray(x, dtype=np.float64)

@@ -40,6 +40,12 @@ class Kinematics:
         self.data = model.createData()
         self.q = pin.neutral(model)
         self._frames: dict[str, int] = {}
+        # Views of Pinocchio's buffers, filled in place by every update (read by the numba kernels
+        # without a Python attribute access per tick): the joints' world Jacobians (6, nv), the CoM
+        # Jacobian (3, nv) and the CoM (3,).
+        self.joint_jacobians = self.data.J
+        self.com_jacobian_view = self.data.Jcom
+        self.com_view = self.data.com[0]
 
     def frame_id(self, name: str) -> int:
         """Pinocchio frame index of ``name``."""
@@ -56,6 +62,20 @@ class Kinematics:
         pin.updateFramePlacements(self.model, self.data)
         # Uses the joint Jacobians above and also updates data.com[0].
         pin.jacobianCenterOfMass(self.model, self.data, False)
+
+    def frame_views(self, frame: str) -> tuple[np.ndarray, np.ndarray]:
+        """Views of a frame's world position (3,) and rotation (3, 3), refreshed by :meth:`update`."""
+        M = self.data.oMf[self.frame_id(frame)]
+        return M.translation, M.rotation
+
+    def frame_support(self, frame: str) -> np.ndarray:
+        """Mask (nv,) of the velocity columns of the joints that move ``frame`` (its supports)."""
+        mask = np.zeros(self.model.nv, dtype=np.bool_)
+        for jid in self.model.supports[self.model.frames[self.frame_id(frame)].parentJoint]:
+            if jid > 0:
+                j = self.model.joints[jid]
+                mask[j.idx_v : j.idx_v + j.nv] = True
+        return mask
 
     def pose(self, frame: str) -> pin.SE3:
         """World pose of a frame (after :meth:`update`)."""

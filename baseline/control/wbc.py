@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from baseline.control._kernels import pose_rows
+from baseline.control import _kernels as _k
 from baseline.control.cascade import CascadeOptions, CascadeResult, TwoLevelQP
 from baseline.control.limits import DamperOptions, VelocityDamper
 from baseline.control.tasks import (
@@ -27,8 +27,6 @@ from baseline.control.tasks import (
     TaskRows,
 )
 from baseline.errors import OptionsError
-
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 @dataclass(frozen=True)
@@ -182,83 +180,87 @@ class WholeBodyController:
         self._arm_mask = np.array(
             [("Shoulder" in n or "Elbow" in n) for n in list(model.names)[2:]], dtype=bool
         )
-        self._lower = np.full(model.nv, -np.inf)
-        self._upper = np.full(model.nv, np.inf)
         nv = model.nv
-        self._J1 = np.zeros((16, nv))
-        self._v1 = np.zeros(16)
-        self._J2 = np.zeros((12 + 6 + nv, nv))
-        self._v2 = np.zeros(12 + 6 + nv)
         fid = self.kin.frame_id
-        self._fid_lf, self._fid_rf = fid(o.left_sole), fid(o.right_sole)
-        self._fid_lh, self._fid_rh = fid(o.left_hand), fid(o.right_hand)
-        self._fid_torso = fid(o.torso)
+        frames = (o.left_sole, o.right_sole, o.left_hand, o.right_hand, o.torso)
+        for name in frames:
+            fid(name)  # unknown frame names fail here, with the name
         ja = model.joints[model.getJointId(self.coupling.joint_a)]
         jb = model.joints[model.getJointId(self.coupling.joint_b)]
-        self._hyp = np.array([ja.idx_v, jb.idx_v])
-        self._hand_w = np.array([o.hand_weight] * 3 + [o.hand_orientation_weight] * 3)
-        self._ones6 = np.ones(6)
-        self._posture_idx_all = np.arange(nv - 6)
-        self._posture_idx_hands = np.flatnonzero(~self._arm_mask)
+        self._hyp = np.array([ja.idx_v, jb.idx_v], dtype=np.int64)
+        self._posture_idx_all = np.arange(nv - 6, dtype=np.int64)
+        self._posture_idx_hands = np.flatnonzero(~self._arm_mask).astype(np.int64)
+        # Constant inputs of the row kernel, in the order of its slots.
+        self._support = np.array([self.kin.frame_support(name) for name in frames])
+        self._frame_views = tuple(v for name in frames for v in self.kin.frame_views(name))
+        par = np.zeros(_k.N_PARAMS)
+        par[_k.P_COM_GAIN], par[_k.P_FOOT_GAIN], par[_k.P_HAND_GAIN] = o.com_gain, o.foot_gain, o.hand_gain
+        par[_k.P_TORSO_GAIN], par[_k.P_POSTURE_GAIN] = o.torso_gain, o.posture_gain
+        par[_k.P_HAND_W], par[_k.P_HAND_OW] = o.hand_weight, o.hand_orientation_weight
+        par[_k.P_TORSO_W], par[_k.P_CHEST_W] = o.torso_weight, o.chest_weight
+        par[_k.P_POSTURE_W], par[_k.P_COUPLING_GAIN] = o.posture_weight, self.coupling.gain
+        par[_k.P_RHO_I], par[_k.P_RHO_S], par[_k.P_DT] = o.damper.rho_i, o.damper.rho_s, o.dt
+        self._par = par
+        self._all_cols = np.arange(nv, dtype=np.int64)
+        self._passive_qdot = np.zeros(self._passive.size)
+        self._no_passive = np.zeros(0, dtype=np.int64)
+        # Preallocated rows: full width for levels(), active columns for step().
+        m2 = 12 + 6 + nv
+        self._full = (
+            np.zeros((16, nv)),
+            np.zeros(16),
+            np.zeros((m2, nv)),
+            np.zeros(m2),
+            np.zeros(nv),
+            np.zeros(nv),
+        )
+        na = self._active.size
+        self._act = (
+            np.zeros((16, na)),
+            np.zeros(16),
+            np.zeros((m2, na)),
+            np.zeros(m2),
+            np.zeros(na),
+            np.zeros(na),
+        )
+        self._dummy_p, self._dummy_R = np.zeros(3), np.eye(3)
+
+    def _rows(
+        self, q: np.ndarray, ref: WbcReference, hands: bool, cols: np.ndarray, out: tuple, passive
+    ) -> int:
+        """Run the kinematics at ``q`` and write both levels' rows on ``cols`` into ``out``."""
+        kin = self.kin
+        kin.update(q)
+        if hands:
+            lh, rh = ref.left_hand, ref.right_hand
+            lh_p, lh_R, rh_p, rh_R = lh.translation, lh.rotation, rh.translation, rh.rotation
+        else:
+            lh_p = rh_p = self._dummy_p
+            lh_R = rh_R = self._dummy_R
+        lf, rf = ref.left_sole, ref.right_sole
+        d = self.damper
+        return _k.build_rows(
+            kin.q, kin.joint_jacobians, kin.com_jacobian_view, kin.com_view, *self._frame_views,
+            _f64(ref.com), _f64(ref.com_vel), lf.translation, lf.rotation, _f64(ref.left_sole_twist),
+            rf.translation, rf.rotation, _f64(ref.right_sole_twist), _f64(ref.torso_rotation), hands,
+            lh_p, lh_R, rh_p, rh_R, _f64(ref.hand_twist), _f64(ref.chest_velocity), _f64(ref.posture),
+            self._par, self._hyp, self._support, cols,
+            self._posture_idx_hands if hands else self._posture_idx_all,
+            d.q_min, d.q_max, d.qdot_max, passive, *out, self._passive_qdot,
+        )  # fmt: skip
 
     def levels(self, q: np.ndarray, ref: WbcReference) -> tuple[TaskRows, TaskRows]:
         """Build both levels' rows at the configuration ``q`` (runs the kinematics).
 
         The rows are those of the task classes (``ComTask``, ``FrameTask``, ``CouplingTask``,
-        ``PostureTask``; a test checks they agree), written into preallocated arrays: this runs
-        every 10 ms tick and Python overhead dominates it.
+        ``PostureTask``; a test checks they agree), written by one numba kernel into preallocated
+        arrays (returned as views, overwritten by the next call): this runs every 10 ms tick and
+        Python overhead dominates it.
         """
-        o = self.options
-        kin = self.kin
-        kin.update(q)
-        model, data = kin.model, kin.data
-        J1, v1 = self._J1, self._v1
-        J1[0:3] = data.Jcom
-        v1[0:3] = ref.com_vel + o.com_gain * (ref.com - data.com[0])
-        for k, (fid, target, twist) in enumerate(
-            (
-                (self._fid_lf, ref.left_sole, ref.left_sole_twist),
-                (self._fid_rf, ref.right_sole, ref.right_sole_twist),
-            )
-        ):
-            r = 3 + 6 * k
-            M = data.oMf[fid]
-            pose_rows(
-                pin.getFrameJacobian(model, data, fid, _LWA), M.translation, M.rotation,
-                target.translation, target.rotation, np.asarray(twist, dtype=float),
-                o.foot_gain, self._ones6, J1[r : r + 6], v1[r : r + 6],
-            )  # fmt: skip
-        J1[15, self._hyp] = (1.0, -1.0)
-        v1[15] = -self.coupling.gain * (q[7 + self._hyp[0] - 6] - q[7 + self._hyp[1] - 6])
-        J2, v2 = self._J2, self._v2
-        row = 0
         hands = ref.left_hand is not None and ref.right_hand is not None
-        if hands:
-            twist = np.asarray(ref.hand_twist, dtype=float)
-            for fid, target in ((self._fid_lh, ref.left_hand), (self._fid_rh, ref.right_hand)):
-                M = data.oMf[fid]
-                pose_rows(
-                    pin.getFrameJacobian(model, data, fid, _LWA), M.translation, M.rotation,
-                    target.translation, target.rotation, twist, o.hand_gain, self._hand_w,
-                    J2[row : row + 6], v2[row : row + 6],
-                )  # fmt: skip
-                row += 6
-        Jt = pin.getFrameJacobian(model, data, self._fid_torso, _LWA)
-        rot_err = pin.log3(np.asarray(ref.torso_rotation) @ data.oMf[self._fid_torso].rotation.T)
-        J2[row : row + 3] = o.torso_weight * Jt[3:]
-        v2[row : row + 3] = o.torso_weight * o.torso_gain * rot_err
-        row += 3
-        J2[row : row + 3] = o.chest_weight * Jt[[0, 1, 5]]
-        v2[row : row + 3] = o.chest_weight * np.asarray(ref.chest_velocity, dtype=float)
-        row += 3
-        # The posture regulariser holds the arms only when no hand task drives them.
-        idx = self._posture_idx_hands if hands else self._posture_idx_all
-        n = idx.size
-        J2[row : row + n] = 0.0
-        J2[row + np.arange(n), 6 + idx] = o.posture_weight
-        v2[row : row + n] = o.posture_weight * o.posture_gain * (np.asarray(ref.posture)[idx] - q[7 + idx])
-        row += n
-        return TaskRows(J1, v1), TaskRows(J2[:row], v2[:row])
+        J1, v1, J2, v2 = self._full[:4]
+        m2 = self._rows(q, ref, hands, self._all_cols, self._full, self._no_passive)
+        return TaskRows(J1, v1), TaskRows(J2[:m2], v2[:m2])
 
     def step(self, q: np.ndarray, ref: WbcReference, hand_task: bool = True) -> WbcResult:
         """Solve one tick at the commanded configuration ``q`` and integrate it over ``dt``.
@@ -271,27 +273,18 @@ class WholeBodyController:
         Returns:
             The new commanded configuration, the velocity and the QP's report.
         """
-        if not hand_task:
-            ref = _without_hands(ref)
-        level1, level2 = self.levels(q, ref)
-        bounds = self.damper.discrete_bounds(np.asarray(q)[7:], self.options.dt)
-        self._lower[6:] = bounds.lower
-        self._upper[6:] = bounds.upper
-        a = self._active
-        res = self.qp.solve(
-            level1.J[:, a], level1.v, level2.J[:, a], level2.v, self._lower[a], self._upper[a]
+        hands = hand_task and ref.left_hand is not None and ref.right_hand is not None
+        # Active columns only: the passive joints' velocities come out of the same kernel.
+        J1, v1, J2, v2, lower, upper = self._act
+        m2 = self._rows(q, ref, hands, self._active, self._act, self._passive)
+        res = self.qp.solve(J1, v1, J2[:m2], v2[:m2], lower, upper)
+        model = self.kin.model
+        qdot, step = _k.assemble_velocity(
+            res.qdot, self._active, self._passive, self._passive_qdot, model.nv, self.options.dt
         )
-        qdot = np.zeros(self.kin.model.nv)
-        qdot[a] = res.qdot
-        p = self._passive
-        o = self.options
-        wanted = o.posture_gain * (np.asarray(ref.posture)[p - 6] - np.asarray(q)[p + 1])
-        qdot[p] = np.clip(wanted, self._lower[p], self._upper[p])
-        q_next = pin.integrate(self.kin.model, np.asarray(q, dtype=float), qdot * o.dt)
-        return WbcResult(q_next, qdot, res)
+        return WbcResult(pin.integrate(model, self.kin.q, step), qdot, res)
 
 
-def _without_hands(ref: WbcReference) -> WbcReference:
-    from dataclasses import replace
-
-    return replace(ref, left_hand=None, right_hand=None)
+def _f64(x) -> np.ndarray:
+    """``x`` as a float64 array (no copy when it already is one)."""
+    return x if type(x) is np.ndarray and x.dtype == np.float64 else np.asarray(x, dtype=np.float64)
