@@ -132,11 +132,11 @@ def test_closed_form_equals_proxsuite_on_the_nao(model):
     q = pin.neutral(model)
     q[7:] = nominal_posture()
     q[2] = 0.31
-    plain = WholeBodyController(model, joint_velocity_limits())
-    ref = _reference(plain.kin, q)
-    fast = WholeBodyController(
-        model, joint_velocity_limits(), replace(WbcOptions(), cascade=CascadeOptions(closed_form=True))
+    plain = WholeBodyController(
+        model, joint_velocity_limits(), replace(WbcOptions(), cascade=CascadeOptions(closed_form=False))
     )
+    ref = _reference(plain.kin, q)
+    fast = WholeBodyController(model, joint_velocity_limits())  # the default: closed form
     a, b = plain.step(q, ref), fast.step(q, ref)
     assert b.qp.iterations[0] == 0  # level 1 in closed form; level 2 needs proxsuite (a bound binds)
     assert np.allclose(a.qdot, b.qdot, atol=1e-5)
@@ -229,3 +229,81 @@ def test_numba_log3_matches_pinocchio(angle):
     axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
     R = pin.exp3(axis * angle)
     assert np.allclose(log3(R), pin.log3(R), atol=1e-6)
+
+
+@pytest.mark.parametrize("seed", [0, 5])
+def test_kernel_frame_jacobians_equal_pinocchio(model, seed):
+    from baseline.control._kernels import frame_jacobian
+
+    kin = Kinematics(model)
+    names = ("l_sole", "r_sole", "l_grasp", "r_grasp", "torso_site")
+    views = {n: kin.frame_views(n) for n in names}
+    for k in range(2):  # the views follow every update
+        q = _config(model, seed + k)
+        kin.update(q)
+        assert np.allclose(kin.com_view, pin.centerOfMass(model, model.createData(), q), atol=1e-12)
+        assert np.allclose(kin.com_jacobian_view, pin.jacobianCenterOfMass(model, model.createData(), q))
+        for n in names:
+            p, R = views[n]
+            assert np.array_equal(p, kin.pose(n).translation) and np.array_equal(R, kin.pose(n).rotation)
+            J = frame_jacobian(kin.joint_jacobians, p, kin.frame_support(n))
+            assert np.allclose(J, kin.frame_jacobian(n), atol=1e-12)
+
+
+def _reference_step(model, wbc, q, ref, hand_task=True):
+    """The tick written with the task classes' rows, NumPy and proxsuite on both levels."""
+    from dataclasses import replace
+
+    from baseline.control.cascade import TwoLevelQP
+
+    if not hand_task:
+        ref = replace(ref, left_hand=None, right_hand=None)
+    level1, level2 = wbc.levels(q, ref)
+    o = wbc.options
+    bounds = wbc.damper.discrete_bounds(q[7:], o.dt)
+    lower = np.r_[np.full(6, -np.inf), bounds.lower]
+    upper = np.r_[np.full(6, np.inf), bounds.upper]
+    a, p = wbc._active, wbc._passive
+    res = TwoLevelQP(a.size, replace(o.cascade, closed_form=False)).solve(
+        level1.J[:, a], level1.v.copy(), level2.J[:, a], level2.v.copy(), lower[a], upper[a]
+    )
+    qdot = np.zeros(model.nv)
+    qdot[a] = res.qdot
+    qdot[p] = np.clip(o.posture_gain * (ref.posture[p - 6] - q[p + 1]), lower[p], upper[p])
+    return pin.integrate(model, q, qdot * o.dt), qdot, res, lower[a], upper[a]
+
+
+@pytest.mark.parametrize("hand_task", [True, False])
+def test_step_equals_the_numpy_proxsuite_reference(model, hand_task):
+    wbc = WholeBodyController(model, joint_velocity_limits())
+    q = pin.neutral(model)
+    q[7:] = nominal_posture()
+    q[2] = 0.31
+    ref = _reference(wbc.kin, q)
+    # Reachable targets: no bound binds, the default solves both levels in closed form.
+    lh = wbc.kin.pose("l_grasp").copy()
+    lh.translation = lh.translation + np.array([0.0, 0.0, 0.01])
+    from dataclasses import replace
+
+    ref = replace(
+        ref,
+        com=wbc.kin.com + np.array([0.002, -0.001, 0.0]),
+        left_hand=lh,
+        torso_rotation=pin.rpy.rpyToMatrix(0.0, 0.02, 0.0),
+        chest_velocity=np.array([0.02, -0.01, 0.03]),
+    )
+    for _ in range(5):
+        res = wbc.step(q, ref, hand_task=hand_task)
+        q_ref, qdot_ref, qp_ref, lower, upper = _reference_step(model, wbc, q, ref, hand_task)
+        assert res.qp.status is qp_ref.status is CascadeStatus.SOLVED
+        assert res.qp.iterations == (0, 0)
+        assert np.allclose(res.qdot, qdot_ref, atol=1e-5)
+        assert np.allclose(res.q, q_ref, atol=1e-7)
+        a, p = wbc._active, wbc._passive
+        # The kernel's Eq. 17 bounds are limits.discrete_bounds; the passive joints follow the posture.
+        assert np.array_equal(wbc._act[4], lower) and np.array_equal(wbc._act[5], upper)
+        assert np.array_equal(res.qdot[p], qdot_ref[p])
+        J1 = wbc.levels(q, ref if hand_task else replace(ref, left_hand=None, right_hand=None))[0].J[:, a]
+        assert res.qp.level1_error < 1e-8
+        assert np.max(np.abs(J1 @ res.qdot[a] - J1 @ qp_ref.qdot)) < 1e-7
+        q = res.q

@@ -29,6 +29,8 @@ from baseline.errors import OptionsError, QPError
 
 _BIG = 1e10  # proxsuite wants finite box bounds: unbounded coordinates (the floating base) get this.
 _OK = (proxsuite.proxqp.PROXQP_SOLVED,)
+_COLD = proxsuite.proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+_WARM = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 
 
 class CascadeStatus(enum.Enum):
@@ -128,15 +130,10 @@ class TwoLevelQP:
 
     def _solve(self, qp, fresh: bool, H, g, A, b, lb, ub, warm: bool) -> bool:
         if fresh:
-            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+            _set_guess(qp, _COLD)
             qp.init(H, g, A, b, None, None, None, lb, ub)
         else:
-            guess = (
-                proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-                if warm
-                else proxsuite.proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
-            )
-            qp.settings.initial_guess = guess
+            _set_guess(qp, _WARM if warm else _COLD)
             qp.update(H, g, A, b, None, None, None, lb, ub, update_preconditioner=not warm)
         qp.solve()
         x = qp.results.x
@@ -272,3 +269,10 @@ class TwoLevelQP:
 def _f64(x) -> np.ndarray:
     """``x`` as a float64 array (no copy when it already is one)."""
     return x if type(x) is np.ndarray and x.dtype == np.float64 else np.asarray(x, dtype=np.float64)
+
+
+def _set_guess(qp: proxsuite.proxqp.dense.QP, guess) -> None:
+    """Set the initial guess of ``qp``'s next solve (a settings write costs microseconds: only on change)."""
+    settings = qp.settings
+    if settings.initial_guess != guess:
+        settings.initial_guess = guess

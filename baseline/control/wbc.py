@@ -223,7 +223,7 @@ class WholeBodyController:
             np.zeros(na),
             np.zeros(na),
         )
-        self._dummy_p, self._dummy_R = np.zeros(3), np.eye(3)
+        self._dummy_p, self._dummy_R = np.zeros(3), np.asfortranarray(np.eye(3))  # layouts of pin.SE3
 
     def _rows(
         self, q: np.ndarray, ref: WbcReference, hands: bool, cols: np.ndarray, out: tuple, passive
