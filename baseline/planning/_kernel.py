@@ -160,13 +160,21 @@ def heuristic_value(hv, k, goal_k, n_head, c_add, c_max):
 
 
 @njit(cache=True)
-def state_heuristic(cell, k, c, goal_k, n_head, c_add, c_max, hgrid, hgrid2, hgridc, o2_off, oc_off):
+def state_heuristic(
+    cell, k, c, goal_k, n_head, c_add, c_max, hgrid, hgrid2, hgridc, o2_off, oc_off, h3, h3_stride
+):
     """Heuristic of the state (robot 1's cell, heading ``k``, combo ``c``) [s]; ``inf`` if hopeless.
 
-    The largest of robot 1's grid term with the heading term, robot 2's grid term and the table
-    centre's grid term, each read at that part's (rounded) cell.
+    The largest of the (x, y, heading) term ``h3[cell * h3_stride + k]`` (``h3_stride = 0`` with a
+    zero ``h3`` turns it off), robot 1's grid term with the heading term, robot 2's grid term and
+    the table centre's grid term, each read at that part's (rounded) cell.
     """
-    h = heuristic_value(hgrid[cell], k, goal_k, n_head, c_add, c_max)
+    h = h3[cell * h3_stride + k]
+    if h == np.inf:
+        return h
+    h1 = heuristic_value(hgrid[cell], k, goal_k, n_head, c_add, c_max)
+    if h1 > h:
+        h = h1
     h2 = hgrid2[cell + o2_off[c]]
     if h2 > h:
         h = h2
@@ -190,6 +198,8 @@ def improve_path(
     hgridc,
     o2_off,
     oc_off,
+    h3,
+    h3_stride,
     c_add,
     c_max,
     n_head,
@@ -290,7 +300,7 @@ def improve_path(
                     continue
                 ncell = cell + p_di[p] + p_dj[p] * width
                 hs = state_heuristic(ncell, p_nk[p], p_nk[p] * n_comb + p_nab[p], goal_k, n_head,
-                                     c_add, c_max, hgrid, hgrid2, hgridc, o2_off, oc_off)
+                                     c_add, c_max, hgrid, hgrid2, hgridc, o2_off, oc_off, h3, h3_stride)
                 if hs == np.inf:
                     sc_id[idx] = -1
                     continue

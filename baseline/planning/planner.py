@@ -36,6 +36,7 @@ from baseline.planning.errors import (
     StartInCollision,
 )
 from baseline.planning.footprint import FootprintOptions, config_from_pair_pose, system_poses
+from baseline.planning.heading_heuristic import build_relaxation, footprint_bounds, relaxed_dijkstra
 from baseline.planning.heuristic import OCTILE_OVER_EUCLID, grid_dijkstra
 from baseline.planning.lattice import LatticeOptions, PrimitiveTable, build_primitive_table
 from baseline.planning.replanning import ReplanResult, first_collision
@@ -54,7 +55,7 @@ class PlanStatus(str, Enum):
 
     FOUND: a path was found (``epsilon`` tells how close to optimal it is proven to be).
     NO_PATH: the reachable lattice holds no goal state.
-    TIMEOUT: the time limit passed before a first solution.
+    TIMEOUT: the time limit (or the expansion budget) ran out before a first solution.
     """
 
     FOUND = "found"
@@ -80,6 +81,12 @@ class PlannerOptions:
             within ``pelvis_clearance - margin`` of it [m] (see ``heuristic``).
         part_heuristics: also bound the cost-to-go by robot 2's and the table centre's own
             weighted grid distances to their goal positions (tighter; three grids per goal).
+        heading_heuristic: also bound it by the (x, y, heading) relaxation of the lattice
+            (:mod:`baseline.planning.heading_heuristic`: whole-footprint cell costs, per-direction
+            difficulty factors, turning costs); much tighter, one Dijkstra per goal.
+        max_expansions: budget of expansions of a plan, all iterations together (None: no
+            budget). With ``time_limit = math.inf`` a plan is then deterministic: it stops after
+            the same expansions, with the same path and bound, whatever the machine's speed.
     """
 
     lattice: LatticeOptions = field(default_factory=LatticeOptions)
@@ -92,6 +99,8 @@ class PlannerOptions:
     expansions_per_check: int = 2000
     heuristic_clearance_margin: float = 0.06
     part_heuristics: bool = True
+    heading_heuristic: bool = True
+    max_expansions: int | None = None
 
     def __post_init__(self) -> None:
         if not self.initial_epsilon >= 1.0:
@@ -104,6 +113,8 @@ class PlannerOptions:
             raise InvalidOptions("goal_tolerance and heuristic_clearance_margin must be >= 0")
         if self.expansions_per_check < 1:
             raise InvalidOptions("expansions_per_check must be >= 1")
+        if self.max_expansions is not None and self.max_expansions < 1:
+            raise InvalidOptions(f"max_expansions must be >= 1 or None, got {self.max_expansions}")
 
 
 @dataclass(frozen=True)
@@ -268,6 +279,8 @@ class _Heuristic:
     grid2: np.ndarray
     gridc: np.ndarray
     goal_mask: np.ndarray
+    h3: np.ndarray
+    h3_stride: int
 
 
 class LatticePlanner:
@@ -287,6 +300,7 @@ class LatticePlanner:
         self._pad = self.table.max_reach + 2
         self._c_add, self._c_max = _heading_costs(self.table)
         self._o2, self._oc, self._s2, self._sc = _part_offsets(self.table)
+        self._relax = build_relaxation(self.table) if self.options.heading_heuristic else None
         self.set_costmap(costmap)
 
     # ----------------------------------------------------------------------------------- map
@@ -323,7 +337,8 @@ class LatticePlanner:
         self._weights_c = _max_within(
             cost, fopts.table_width / 2 + fopts.padding - margin, costmap.resolution
         )
-        self._heuristics: dict[tuple[int, int], _Heuristic] = {}
+        self._heuristics: dict[DiscreteState, _Heuristic] = {}
+        self._fbound: np.ndarray | None = None  # footprint bounds of the heading heuristic (lazy)
 
     def _cell(self, col: int, row: int) -> int:
         return (row + self._pad) * self._width + col + self._pad
@@ -401,7 +416,8 @@ class LatticePlanner:
 
     # --------------------------------------------------------------------------- heuristic
     def _heuristic(self, goal: DiscreteState) -> tuple[_Heuristic, float, bool]:
-        key = (goal.col, goal.row)
+        # Robot 2's and the table's grids and the heading term depend on the goal's angles too.
+        key = DiscreteState(*goal)
         if key in self._heuristics:
             return self._heuristics[key], 0.0, True
         t0 = time.perf_counter()
@@ -422,7 +438,30 @@ class LatticePlanner:
             gridc = self._grid(self._weights_c, sources + self._oc_off[gc]) * self._sc
         else:
             grid2 = gridc = np.zeros_like(grid)
-        heur = _Heuristic(grid=grid, grid2=grid2, gridc=gridc, goal_mask=mask.ravel())
+        nh = lat.num_headings
+        if self._relax is not None:
+            if self._fbound is None:
+                self._fbound = footprint_bounds(
+                    self._relax, self._cost.reshape(self._height, self._width), self._inside
+                )
+            rel = self._relax
+            h3 = relaxed_dijkstra(
+                self._fbound,
+                nh,
+                sources * nh + goal.heading,
+                self._width,
+                rel.move_k,
+                np.ascontiguousarray(rel.move_d[:, 0]),
+                np.ascontiguousarray(rel.move_d[:, 1]),
+                rel.move_cost,
+                rel.move_ptr,
+            )
+            h3_stride = nh
+        else:
+            h3, h3_stride = np.zeros(nh), 0
+        heur = _Heuristic(
+            grid=grid, grid2=grid2, gridc=gridc, goal_mask=mask.ravel(), h3=h3, h3_stride=h3_stride
+        )
         if len(self._heuristics) >= 4:
             self._heuristics.pop(next(iter(self._heuristics)))
         self._heuristics[key] = heur
@@ -439,7 +478,8 @@ class LatticePlanner:
         c = self.table.combo(s.heading, lat.joint_combo(s.rel_ob, s.rel_r2))
         return float(kern.state_heuristic(
             self._cell(s.col, s.row), s.heading, c, goal.heading, lat.num_headings, self._c_add,
-            self._c_max, heur.grid, heur.grid2, heur.gridc, self._o2_off, self._oc_off))
+            self._c_max, heur.grid, heur.grid2, heur.gridc, self._o2_off, self._oc_off, heur.h3,
+            heur.h3_stride))
 
     # -------------------------------------------------------------------------------- plan
     def plan(self, start: PoseLike | DiscreteState, goal: PoseLike | DiscreteState) -> PlanResult:
@@ -531,6 +571,8 @@ class LatticePlanner:
                     heur.gridc,
                     self._o2_off,
                     self._oc_off,
+                    heur.h3,
+                    heur.h3_stride,
                     self._c_add,
                     self._c_max,
                     lat.num_headings,
