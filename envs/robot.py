@@ -19,6 +19,7 @@ import functools
 import json
 import math
 import os
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -105,6 +106,8 @@ class NaoModelOptions:
         arm_damping: viscous damping of the arm, head and hand joints [N m s/rad].
         foot_friction: sliding friction coefficient of the feet [-].
         marking_strips: add the black tape strips that give the visual tracker texture.
+        printed_details: add dark and light patches (visual only) like the real Nao's printed
+            shell details on the torso, head, arms and camera, for more tracker features.
     """
 
     leg_kp: float = 120.0
@@ -119,6 +122,7 @@ class NaoModelOptions:
     arm_damping: float = 0.1
     foot_friction: float = 1.0
     marking_strips: bool = True
+    printed_details: bool = True
 
     def __post_init__(self) -> None:
         for name in (
@@ -261,18 +265,145 @@ def _link_geoms(link: str) -> list[tuple[str, str]]:
 
 
 # Black strips (visual only) on the front of the torso, the head and the thighs: six per robot, as
-# the paper's tape, so that corner features exist on the robot the other one tracks.
+# the paper's tape, so that corner features exist on the robot the other one tracks. Like real tape
+# they are not quite square to the body: a slanted edge keeps its sub-pixel position in the aliased
+# rendering (its pixel steps move), an edge along the pixel rows or columns jumps a whole pixel.
 _STRIPS: dict[str, list[str]] = {
     "torso": [
-        'type="box" size="0.002 0.05 0.006" pos="0.038 0 0.08"',
-        'type="box" size="0.002 0.006 0.045" pos="0.038 0.025 0.02"',
-        'type="box" size="0.002 0.05 0.006" pos="0.038 0 -0.03"',
+        'type="box" size="0.002 0.05 0.006" pos="0.038 0 0.08" euler="0.12 0 0"',
+        'type="box" size="0.002 0.006 0.045" pos="0.038 0.025 0.02" euler="-0.15 0 0"',
+        'type="box" size="0.002 0.05 0.006" pos="0.038 0 -0.03" euler="-0.1 0 0"',
         'type="box" size="0.002 0.006 0.03" pos="0.038 -0.03 0.03" euler="0.6 0 0"',
     ],
-    "Head": ['type="box" size="0.006 0.04 0.005" pos="0.058 0 0.06"'],
-    "LThigh": ['type="box" size="0.004 0.02 0.005" pos="0.03 0 -0.05"'],
-    "RThigh": ['type="box" size="0.004 0.02 0.005" pos="0.03 0 -0.05"'],
+    "Head": ['type="box" size="0.006 0.04 0.005" pos="0.058 0 0.06" euler="0.12 0 0"'],
+    "LThigh": ['type="box" size="0.004 0.02 0.005" pos="0.03 0 -0.05" euler="0.15 0 0"'],
+    "RThigh": ['type="box" size="0.004 0.02 0.005" pos="0.03 0 -0.05" euler="-0.15 0 0"'],
 }
+
+
+# Printed details (visual only): the real Nao's shell carries logos, joint covers, eye and ear rings
+# and seams; here they are dark and light patches, scattered without overlap (seeded, so the model is
+# deterministic) over the faces the other robot's camera sees, so that the visual feedback finds
+# GFTT corners on more of the robot than the six strips. Each patch is a thin box tangent to its
+# surface, in the ``nao_strip`` class (no contact, no mass; the links' inertials are explicit).
+_DETAIL_SEED = 2016
+_DETAIL_COLOURS = ("0.02 0.02 0.02 1", "0.02 0.02 0.02 1", "0.3 0.32 0.36 1")
+
+
+def _parse_strip(attrs: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """(size, pos, euler x angle) of a strip's attribute string."""
+    fields = dict(re.findall(r'(\w+)="([^"]*)"', attrs))
+    size = np.array(fields["size"].split(), dtype=float)
+    pos = np.array(fields["pos"].split(), dtype=float)
+    angle = float(fields.get("euler", "0 0 0").split()[0])
+    return size, pos, angle
+
+
+def _rects_overlap(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+    """Whether two oriented rectangles ``(cu, cv, hu, hv, angle)`` overlap (separating axes)."""
+    axes = []
+    corners = []
+    for cu, cv, hu, hv, ang in (a, b):
+        e1 = np.array([math.cos(ang), math.sin(ang)])
+        e2 = np.array([-e1[1], e1[0]])
+        axes += [e1, e2]
+        c = np.array([cu, cv])
+        corners.append([c + su * hu * e1 + sv * hv * e2 for su in (-1, 1) for sv in (-1, 1)])
+    for axis in axes:
+        pa = [float(p @ axis) for p in corners[0]]
+        pb = [float(p @ axis) for p in corners[1]]
+        if max(pa) < min(pb) or max(pb) < min(pa):
+            return False
+    return True
+
+
+def _scatter_patches(
+    rng: np.random.Generator,
+    u_range: tuple[float, float],
+    v_range: tuple[float, float],
+    keep_out: list[tuple[float, ...]],
+    half_range: tuple[float, float],
+    gap: float,
+    tries: int = 4000,
+) -> list[tuple[float, ...]]:
+    """Rectangles ``(cu, cv, hu, hv, angle)`` scattered in a face chart without overlap.
+
+    Each is ``gap`` [m] from the others and from ``keep_out`` and turned by a random angle: a
+    slanted edge keeps its sub-pixel position in an aliased rendering (its steps move), an edge
+    along the pixel grid does not.
+    """
+    placed: list[tuple[float, ...]] = []
+    for _ in range(tries):
+        hu, hv = rng.uniform(*half_range, size=2)
+        angle = rng.uniform(0.15, 0.5 * math.pi - 0.15)
+        reach = math.hypot(hu, hv)
+        cu = rng.uniform(u_range[0] + reach, u_range[1] - reach)
+        cv = rng.uniform(v_range[0] + reach, v_range[1] - reach)
+        grown = (cu, cv, hu + gap, hv + gap, angle)
+        if any(_rects_overlap(grown, r) for r in keep_out + placed):
+            continue
+        placed.append((cu, cv, hu, hv, angle))
+    return placed
+
+
+def _tangent_box(centre: np.ndarray, x: np.ndarray, y: np.ndarray, half: tuple[float, float, float]) -> str:
+    """Attributes of a thin box centred at ``centre`` with its faces along ``x`` and ``y``."""
+    axes = np.round(np.concatenate([x, y]), 6)
+    return (
+        f'type="box" size="{half[0]:.5f} {half[1]:.5f} {half[2]:.5f}" '
+        f'pos="{_fmt(np.round(centre, 6))}" xyaxes="{_fmt(axes)}"'
+    )
+
+
+@functools.lru_cache(maxsize=1)
+def _printed_details() -> dict[str, tuple[str, ...]]:
+    """Visual-only patch geoms (attributes and rgba) per link, generated once."""
+    rng = np.random.default_rng(_DETAIL_SEED)
+    out: dict[str, list[str]] = {}
+
+    def add(
+        link: str, centre: np.ndarray, e_u: np.ndarray, e_v: np.ndarray, patch: tuple, depth: float
+    ) -> None:
+        _, _, hu, hv, angle = patch
+        x = math.cos(angle) * e_u + math.sin(angle) * e_v
+        y = -math.sin(angle) * e_u + math.cos(angle) * e_v
+        rgba = _DETAIL_COLOURS[int(rng.integers(len(_DETAIL_COLOURS)))]
+        out.setdefault(link, []).append(f'{_tangent_box(centre, x, y, (hu, hv, depth))} rgba="{rgba}"')
+
+    ey, ez = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    # torso front (x = 0.037; chart u = y, v = z), around the four torso strips
+    keep = []
+    for attrs in _STRIPS["torso"]:
+        size, pos, angle = _parse_strip(attrs)
+        keep.append((pos[1], pos[2], size[1], size[2], angle))
+    for patch in _scatter_patches(rng, (-0.05, 0.05), (-0.06, 0.11), keep, (0.007, 0.011), 0.009):
+        add("torso", np.array([0.0385, patch[0], patch[1]]), ey, ez, patch, 0.0015)
+    # head sphere (centre z = 0.055, r = 0.062; chart u = r az, v = r el), around its strip
+    r, hc = 0.062, np.array([0.0, 0.0, 0.055])
+    keep = [(0.0, 0.005, 0.043, 0.006, 0.12)]
+    for patch in _scatter_patches(rng, (-0.055, 0.055), (-0.045, 0.05), keep, (0.007, 0.01), 0.012):
+        az, el = patch[0] / r, patch[1] / r
+        n = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+        e_u = np.array([-math.sin(az), math.cos(az), 0.0])
+        sag = max(patch[2], patch[3]) ** 2 / (2 * r)
+        add("Head", hc + (r + 0.0005) * n, e_u, np.cross(n, e_u), patch, 0.001 + sag)
+    # upper and lower arms (capsules along the link x axis; chart u = x, v = r phi)
+    offsets = {j["name"]: np.array(j["xyz"]) for j in load_description()["joints"]}
+    limbs = (
+        ("Bicep", 0.024, 0.012, offsets["LElbowYaw"][0] - 0.002),
+        ("ForeArm", 0.022, 0.0, offsets["LWristYaw"][0]),
+    )
+    ex = np.array([1.0, 0.0, 0.0])
+    for side in "LR":
+        for name, radius, x0, x1 in limbs:
+            span = (-math.pi * radius, math.pi * radius)
+            for patch in _scatter_patches(rng, (x0, x1), span, [], (0.007, 0.01), 0.012):
+                phi = patch[1] / radius
+                n = np.array([0.0, math.cos(phi), math.sin(phi)])
+                sag = max(patch[2], patch[3]) ** 2 / (2 * radius)
+                centre = ex * patch[0] + (radius + 0.0005) * n
+                add(f"{side}{name}", centre, ex, np.cross(n, ex), patch, 0.001 + sag)
+    return {k: tuple(v) for k, v in out.items()}
 
 
 def _camera_xyaxes() -> str:
@@ -355,6 +486,9 @@ def robot_body_xml(
         if opts.marking_strips:
             for k, attrs in enumerate(_STRIPS.get(link, [])):
                 out.append(f'<geom name="{prefix}{link}_strip{k}" class="nao_strip" {attrs}/>')
+        if opts.printed_details:
+            for k, attrs in enumerate(_printed_details().get(link, ())):
+                out.append(f'<geom name="{prefix}{link}_detail{k}" class="nao_strip" {attrs}/>')
         if link == "Head":
             out.append(
                 f'<geom name="{prefix}xtion" class="nao_strip" type="box" size="0.018 0.09 0.015" '

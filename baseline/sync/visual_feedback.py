@@ -80,6 +80,16 @@ class VisualFeedbackOptions:
             which cannot recover from a shift larger than the Lucas-Kanade pyramid's reach).
         predict_motion: start Lucas-Kanade from the last detection plus the last frame-to-frame
             motion of the same point (constant velocity) instead of the last detection alone.
+        warp_reference: track from the reference image warped by the homography that takes the
+            reference features to the last valid estimate's prediction of them, instead of from
+            the reference image itself (the paper), so that the Lucas-Kanade windows compare
+            patches at nearly the same scale and perspective; lost and reset frames use the
+            reference image itself.
+        lk_levels_warped: pyramid levels when tracking from the warped reference (its features
+            start within a pixel or two of their match, and the coarse levels' windows reach far
+            into the background around thin parts of the robot); None: ``lk_levels``.
+        warp_passes: tracking passes per frame with ``warp_reference``; each pass after the first
+            warps the reference by the pass before's estimate (1: only the last frame's).
         gain: proportional gain from the pose error to the relative chest velocity [1/s].
         max_linear_speed: saturation of each half velocity [m/s].
         max_angular_speed: saturation of each half yaw rate [rad/s].
@@ -104,6 +114,9 @@ class VisualFeedbackOptions:
     reset_to_prediction: bool = True
     reacquire_margin_px: int = 60
     predict_motion: bool = True
+    warp_reference: bool = True
+    lk_levels_warped: int | None = 1
+    warp_passes: int = 1
     gain: float = 1.0
     max_linear_speed: float = 0.05
     max_angular_speed: float = 0.2
@@ -134,6 +147,10 @@ class VisualFeedbackOptions:
             raise PerceptionConfigError(
                 f"fb_max_px and lk_max_error must be > 0, got {self.fb_max_px}, {self.lk_max_error}"
             )
+        if self.lk_levels_warped is not None and self.lk_levels_warped < 0:
+            raise PerceptionConfigError(f"lk_levels_warped must be >= 0, got {self.lk_levels_warped}")
+        if self.warp_passes < 1:
+            raise PerceptionConfigError(f"warp_passes must be >= 1, got {self.warp_passes}")
         if self.reacquire_margin_px < 0:
             raise PerceptionConfigError(f"reacquire_margin_px must be >= 0, got {self.reacquire_margin_px}")
         if self.min_inliers < 4:
@@ -415,6 +432,7 @@ class VisualFeedback:
         self._velocity = np.zeros_like(self._last)
         self._tracked = np.zeros(len(self._last), dtype=bool)
         self._lost = False
+        self._warp: np.ndarray | None = None
 
     def _reacquire(self, grey: np.ndarray, anchors: np.ndarray) -> None:
         """Shift the features by where the cut-out matches best near its expected place."""
@@ -468,45 +486,18 @@ class VisualFeedback:
             if opts.reacquire_margin_px > 0:
                 self._reacquire(grey, anchors)
         n = self.n_features
-        win = (opts.lk_window_px, opts.lk_window_px)
-        tracked, status, err = cv2.calcOpticalFlowPyrLK(
-            self._ref_image,
-            grey,
-            self.reference_points.reshape(-1, 1, 2),
-            self._initial_guess().reshape(-1, 1, 2),
-            winSize=win,
-            maxLevel=opts.lk_levels,
-            criteria=self._lk_criteria,
-            flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
-        )
-        ok_fb = np.ones(n, dtype=bool)
-        if opts.fb_max_px is not None:
-            back, status_b, _ = cv2.calcOpticalFlowPyrLK(
-                grey,
-                self._ref_image,
-                tracked,
-                None,
-                winSize=win,
-                maxLevel=opts.lk_levels,
-                criteria=self._lk_criteria,
-            )
-            fb = np.linalg.norm(back.reshape(-1, 2) - self.reference_points, axis=1)
-            ok_fb = (status_b.reshape(-1) == 1) & (fb <= opts.fb_max_px)
-        tracked = tracked.reshape(-1, 2)
-        h, w = self._shape
-        ok = (
-            (status.reshape(-1) == 1)
-            & ok_fb
-            & (err.reshape(-1) <= opts.lk_max_error)
-            & (tracked[:, 0] >= 0)
-            & (tracked[:, 0] <= w - 1)
-            & (tracked[:, 1] >= 0)
-            & (tracked[:, 1] <= h - 1)
-        )
-        ok &= self._textured(grey, tracked, ok)
+        guess = self._initial_guess()
+        warp = self._warp if opts.warp_reference and not self._lost else None
+        for _ in range(opts.warp_passes if opts.warp_reference else 1):
+            tracked, ok = self._track(grey, warp, guess)
+            est = self._estimate(tracked, ok)
+            if not (opts.warp_reference and est.valid):
+                break
+            warp = self._prediction_warp(est.predicted)
+            guess = est.predicted
+        self._warp = self._prediction_warp(est.predicted) if est.valid else None
         n_matched = int(ok.sum())
         n_unmatched = n - n_matched
-        est = self._estimate(tracked, ok)
         n_rejected = n_matched - int(est.inliers.sum()) if est.attempted else 0
         self._update_last(tracked, est, anchors)
         self._lost = not est.valid
@@ -525,6 +516,66 @@ class VisualFeedback:
             reason=est.reason,
             time_s=time.perf_counter() - t0,
         )
+
+    def _prediction_warp(self, predicted: np.ndarray | None) -> np.ndarray | None:
+        """Homography (least squares) from the reference features to their predicted pixels."""
+        if predicted is None:
+            return None
+        H, _ = cv2.findHomography(self.reference_points, predicted, 0)
+        return H
+
+    def _track(
+        self, grey: np.ndarray, warp: np.ndarray | None, guess: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Lucas-Kanade from the (warped) reference into ``grey``: positions and which matched."""
+        opts = self.options
+        h, w = self._shape
+        levels = opts.lk_levels
+        if warp is None:
+            prev_img, prev_pts = self._ref_image, self.reference_points
+        else:
+            if opts.lk_levels_warped is not None:
+                levels = opts.lk_levels_warped
+            prev_img = cv2.warpPerspective(
+                self._ref_image, warp, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+            )
+            prev_pts = _apply_homography(warp, self.reference_points)
+        win = (opts.lk_window_px, opts.lk_window_px)
+        tracked, status, err = cv2.calcOpticalFlowPyrLK(
+            prev_img,
+            grey,
+            prev_pts.reshape(-1, 1, 2),
+            guess.reshape(-1, 1, 2).astype(np.float32),
+            winSize=win,
+            maxLevel=levels,
+            criteria=self._lk_criteria,
+            flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+        )
+        ok_fb = np.ones(len(prev_pts), dtype=bool)
+        if opts.fb_max_px is not None:
+            back, status_b, _ = cv2.calcOpticalFlowPyrLK(
+                grey,
+                prev_img,
+                tracked,
+                None,
+                winSize=win,
+                maxLevel=levels,
+                criteria=self._lk_criteria,
+            )
+            fb = np.linalg.norm(back.reshape(-1, 2) - prev_pts, axis=1)
+            ok_fb = (status_b.reshape(-1) == 1) & (fb <= opts.fb_max_px)
+        tracked = tracked.reshape(-1, 2)
+        ok = (
+            (status.reshape(-1) == 1)
+            & ok_fb
+            & (err.reshape(-1) <= opts.lk_max_error)
+            & (tracked[:, 0] >= 0)
+            & (tracked[:, 0] <= w - 1)
+            & (tracked[:, 1] >= 0)
+            & (tracked[:, 1] <= h - 1)
+        )
+        ok &= self._textured(grey, tracked, ok)
+        return tracked, ok
 
     def _estimate(self, tracked: np.ndarray, ok: np.ndarray) -> _Estimate:
         """Robust pose of the observed robot from the tracked features."""
