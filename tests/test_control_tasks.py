@@ -307,3 +307,18 @@ def test_step_equals_the_numpy_proxsuite_reference(model, hand_task):
         assert res.qp.level1_error < 1e-8
         assert np.max(np.abs(J1 @ res.qdot[a] - J1 @ qp_ref.qdot)) < 1e-7
         q = res.q
+
+
+def test_a_copied_controller_reads_its_own_kinematics(model):
+    import copy
+
+    wbc = WholeBodyController(model, joint_velocity_limits())
+    twin = copy.deepcopy(wbc)  # at the neutral configuration: stale views would stay there
+    q = pin.neutral(model)
+    q[7:] = nominal_posture()
+    q[2] = 0.31
+    ref = _reference(Kinematics(model), q)
+    a, b = wbc.step(q, ref), twin.step(q, ref)
+    assert np.allclose(a.qdot, b.qdot, atol=1e-5) and np.allclose(a.q, b.q, atol=1e-7)
+    assert np.allclose(twin.kin.com_view, wbc.kin.com_view)
+    assert not np.shares_memory(twin.kin.joint_jacobians, wbc.kin.joint_jacobians)

@@ -63,6 +63,13 @@ class Kinematics:
         # Uses the joint Jacobians above and also updates data.com[0].
         pin.jacobianCenterOfMass(self.model, self.data, False)
 
+    def __deepcopy__(self, memo: dict) -> Kinematics:
+        # The views above point into this object's Pinocchio data: a copy needs its own.
+        new = Kinematics(self.model.copy())
+        new.update(self.q.copy())
+        memo[id(self)] = new
+        return new
+
     def frame_views(self, frame: str) -> tuple[np.ndarray, np.ndarray]:
         """Views of a frame's world position (3,) and rotation (3, 3), refreshed by :meth:`update`."""
         M = self.data.oMf[self.frame_id(frame)]

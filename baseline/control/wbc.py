@@ -225,6 +225,15 @@ class WholeBodyController:
         )
         self._dummy_p, self._dummy_R = np.zeros(3), np.asfortranarray(np.eye(3))  # layouts of pin.SE3
 
+    def __deepcopy__(self, memo: dict) -> WholeBodyController:
+        # The kernel reads Pinocchio's buffers through views: a copy is built anew on its own data
+        # (its proxsuite QPs start cold), then put at the same configuration.
+        limits = self.damper.qdot_max / self.options.velocity_scale
+        new = WholeBodyController(self.kin.model.copy(), limits, self.options)
+        new.kin.update(self.kin.q.copy())
+        memo[id(self)] = new
+        return new
+
     def _rows(
         self, q: np.ndarray, ref: WbcReference, hands: bool, cols: np.ndarray, out: tuple, passive
     ) -> int:
