@@ -181,7 +181,7 @@ def build_relaxation(table: PrimitiveTable) -> Relaxation:
 
 
 @njit(cache=True)
-def _row_sparse_table(cost, levels):
+def row_sparse_table(cost, levels):
     """``out[m, p]``: the largest of ``cost[p : p + 2**m]`` along the flat array."""
     n = cost.size
     out = np.empty((levels, n))
@@ -276,7 +276,7 @@ def footprint_bounds(relax: Relaxation, cost: np.ndarray, inside: np.ndarray) ->
     flat = np.ascontiguousarray(cost).ravel()
     longest = int(relax.run_len.max(initial=1))
     levels = max(1, int(math.floor(math.log2(longest))) + 1)
-    table = _row_sparse_table(flat, levels)
+    table = row_sparse_table(flat, levels)
     maps = _shape_maps(flat, width, relax.shape_ptr, relax.run_dj, relax.run_i0, relax.run_len, table)
     flat_off = relax.combo_off[:, :, 1] * width + relax.combo_off[:, :, 0]
     return _combine(maps, inside, relax.n_head, relax.n_comb, relax.combo_shape, flat_off)

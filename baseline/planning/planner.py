@@ -18,6 +18,7 @@ touching a lethal cell, or leaving the map, does not exist.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -36,7 +37,12 @@ from baseline.planning.errors import (
     StartInCollision,
 )
 from baseline.planning.footprint import FootprintOptions, config_from_pair_pose, system_poses
-from baseline.planning.heading_heuristic import build_relaxation, footprint_bounds, relaxed_dijkstra
+from baseline.planning.heading_heuristic import (
+    build_relaxation,
+    footprint_bounds,
+    relaxed_dijkstra,
+    row_sparse_table,
+)
 from baseline.planning.heuristic import OCTILE_OVER_EUCLID, grid_dijkstra
 from baseline.planning.lattice import LatticeOptions, PrimitiveTable, build_primitive_table
 from baseline.planning.replanning import ReplanResult, first_collision
@@ -329,6 +335,13 @@ class LatticePlanner:
         w = self._width
         self._sw_off = self.table.swept[:, 1] * w + self.table.swept[:, 0]
         self._fp_off = self.table.fp[:, 1] * w + self.table.fp[:, 0]
+        # The kernel reads maxima of horizontal runs of cells in a row-wise sparse table of window
+        # maxima (two reads a run) instead of every cell: same values, a third of the reads.
+        runs = _run_tables(self.table)
+        self._runs_cost = row_sparse_table(self._cost, runs.levels).ravel()
+        n = self._cost.size
+        self._fp_run_ptr, self._fp_run_off = runs.fp_ptr, runs.flat_offsets(runs.fp, w, n)
+        self._sw_run_ptr, self._sw_run_off = runs.sw_ptr, runs.flat_offsets(runs.sw, w, n)
         self._o2_off = self._o2[:, 1] * w + self._o2[:, 0]
         self._oc_off = self._oc[:, 1] * w + self._oc[:, 0]
         margin = self.options.heuristic_clearance_margin
@@ -558,10 +571,16 @@ class LatticePlanner:
                 kern.reopen(eps, arr.sg, arr.sh, arr.sflag, arr.hf, arr.hh, arr.hid, arr.counters)
             exp0 = int(arr.counters[kern.EXPANSIONS])
             while True:
+                chunk = opts.expansions_per_check
+                if opts.max_expansions is not None:
+                    left = opts.max_expansions - int(arr.counters[kern.EXPANSIONS])
+                    if left <= 0:
+                        return finish(PlanStatus.FOUND if iterations else PlanStatus.TIMEOUT)
+                    chunk = min(chunk, left)
                 code = kern.improve_path(
                     eps,
-                    opts.expansions_per_check,
-                    self._cost,
+                    chunk,
+                    self._runs_cost,
                     self._width,
                     heur.goal_mask,
                     goal.heading,
@@ -583,10 +602,10 @@ class LatticePlanner:
                     tab.nk,
                     tab.nab,
                     tab.cost,
-                    tab.swept_ptr,
-                    self._sw_off,
-                    tab.fp_ptr,
-                    self._fp_off,
+                    self._sw_run_ptr,
+                    self._sw_run_off,
+                    self._fp_run_ptr,
+                    self._fp_run_off,
                     arr.n_slots,
                     arr.skey,
                     arr.sg,
@@ -792,6 +811,61 @@ class LatticePlanner:
             and state.rel_ob == goal.rel_ob
             and state.rel_r2 == goal.rel_r2
         )
+
+
+@dataclass(frozen=True, eq=False)
+class _Runs:
+    """Cell sets as horizontal runs ``(dj, i0, length)``.
+
+    One set per combo (its footprint) and one per primitive (its start footprint plus sweep).
+    """
+
+    levels: int
+    fp_ptr: np.ndarray
+    fp: np.ndarray
+    sw_ptr: np.ndarray
+    sw: np.ndarray
+
+    @staticmethod
+    def flat_offsets(runs: np.ndarray, width: int, n: int) -> np.ndarray:
+        """Two reads per run into the flat sparse table (level ``m`` starts at ``m * n``)."""
+        lev = np.floor(np.log2(runs[:, 2])).astype(np.int64)
+        first = lev * n + runs[:, 0] * width + runs[:, 1]
+        second = first + runs[:, 2] - (1 << lev)
+        return np.stack([first, second], axis=-1).ravel()
+
+
+def _cell_runs(cells: np.ndarray) -> np.ndarray:
+    cells = np.unique(cells, axis=0)
+    order = np.lexsort((cells[:, 0], cells[:, 1]))
+    cells = cells[order]
+    brk = np.ones(len(cells), dtype=bool)
+    brk[1:] = (cells[1:, 1] != cells[:-1, 1]) | (cells[1:, 0] != cells[:-1, 0] + 1)
+    starts = np.flatnonzero(brk)
+    lengths = np.diff(np.append(starts, len(cells)))
+    return np.stack([cells[starts, 1], cells[starts, 0], lengths], axis=-1)
+
+
+@functools.lru_cache(maxsize=8)
+def _run_tables(table: PrimitiveTable) -> _Runs:
+    fp_runs, sw_runs = [], []
+    ncomb = table.fp_ptr.size - 1
+    for c in range(ncomb):
+        fp = table.fp[table.fp_ptr[c] : table.fp_ptr[c + 1]]
+        fp_runs.append(_cell_runs(fp))
+        for p in range(int(table.comb_ptr[c]), int(table.comb_ptr[c + 1])):
+            sw = table.swept[table.swept_ptr[p] : table.swept_ptr[p + 1]]
+            sw_runs.append(_cell_runs(np.concatenate([fp, sw])))
+
+    def pack(parts: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        ptr = np.zeros(len(parts) + 1, dtype=np.int64)
+        ptr[1:] = 2 * np.cumsum([len(x) for x in parts])
+        return ptr, np.concatenate(parts).astype(np.int64).reshape(-1, 3)
+
+    fp_ptr, fp = pack(fp_runs)
+    sw_ptr, sw = pack(sw_runs)
+    longest = int(max(fp[:, 2].max(), sw[:, 2].max()))
+    return _Runs(int(np.floor(np.log2(longest))) + 1, fp_ptr, fp, sw_ptr, sw)
 
 
 def _heading_costs(table: PrimitiveTable) -> tuple[float, float]:
