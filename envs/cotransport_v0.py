@@ -85,8 +85,16 @@ from envs import geometry as geo
 from envs.config import RENDER_MODES, CotransportOptions
 from envs.errors import ActionError, ConfigError
 from envs.robot import ACTUATED_JOINT_NAMES, CAMERA_WIDTH, joint_limits
-from envs.scene import Scene, SceneOptions, build_scene, robot_start_poses, weld_residuals
-from envs.sensors import CameraRig, LegOdometry, joints_to_full, planar_from_matrix, relative, wrap_angle
+from envs.scene import Scene, SceneOptions, build_scene, robot_start_poses, weld_gap_sensors, weld_gaps
+from envs.sensors import (
+    CameraRig,
+    LegOdometry,
+    compose_floats,
+    inverse_floats,
+    planar_from_matrix,
+    relative,
+    wrap_float,
+)
 
 AGENTS = ("r1", "r2")
 """Agent names: the paper's robot 1 (walks forward at the start) and robot 2."""
@@ -275,6 +283,67 @@ class CotransportEnv(ParallelEnv):
         self._camera_period = 1.0 / opts.camera_rate_hz
         self._goal_odom = [relative(self._start_poses[i], self._goal_world) for i in range(n)]
         self._all_actuators = np.concatenate(self.scene.actuators)
+        self._precompute_indices()
+
+    def _precompute_indices(self) -> None:
+        """Index arrays and constants of the per-tick path (both robots at once, no name lookups)."""
+        opts = self.options
+        n = opts.robots
+        self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
+        self._qpos_idx = np.concatenate(self.scene.actuated_qpos)
+        # One gather per tick from concatenate((qpos, qvel, sensordata)): per robot the 72 slots of
+        # PROPRIO_SLICES (encoders, gyro, accelerometer, FSRs; roll/pitch, odometry and goal are
+        # computed, their slots read a placeholder), and the torso quaternion.
+        nq, nv = self.model.nq, self.model.nv
+        rows = []
+        for i in range(n):
+            sd = nq + nv
+            g, a, f = sd + self._gyro[i], sd + self._accel[i], sd + self._fsr[i]
+            rows.append(
+                np.r_[
+                    self.scene.actuated_qpos[i],
+                    nq + self.scene.actuated_dof[i],
+                    g : g + 3,
+                    a : a + 3,
+                    0, 0,
+                    f : f + 8,
+                    np.zeros(6, dtype=int),
+                ]
+            )  # fmt: skip
+        self._gather = np.array(rows)
+        self._quat_gather = np.array([nq + nv + self._quat[i] + np.arange(4) for i in range(n)])
+        self._joint_low = np.tile(self._act_low.astype(np.float64), (n, 1))
+        self._joint_high = np.tile(self._act_high.astype(np.float64), (n, 1))
+        # joints_to_full as a column index: RHipYawPitch (index 8) reads LHipYawPitch (index 2).
+        self._full_cols = np.r_[0:8, 2, 8:N_ACTIONS]
+        self._goal_block = np.array([np.asarray(gp, dtype=np.float64) for gp in self._goal_odom])
+        ramp = np.arange(1, opts.substeps + 1) / opts.substeps
+        self._ramp = ramp[:, None] if opts.interpolate_targets else np.ones((1, 1))
+        # Noise of one robot's proprioception, in the order it is drawn: encoder angles, encoder
+        # rates, gyro, accelerometer, roll/pitch (a stream independent of the tick's layout).
+        faults = opts.faults
+        parts = [
+            (slice(0, 25), faults.encoder_noise_std, 25),
+            (slice(25, 50), faults.encoder_noise_std / opts.control_dt, 25),
+            (slice(50, 53), opts.gyro_noise_std, 3),
+            (slice(53, 56), opts.accel_noise_std, 3),
+            (slice(56, 58), opts.angle_noise_std, 2),
+        ]
+        active = [(sl, std, k) for sl, std, k in parts if std > 0]
+        self._noise_std = np.tile(np.concatenate([np.full(k, std) for _, std, k in active] or [[]]), n)
+        self._noise_parts = []
+        offset = 0
+        for sl, _, k in active:
+            self._noise_parts.append((sl, offset, offset + k))
+            offset += k
+        self._noise_size = offset
+        self._encoder_noise = faults.encoder_noise_std > 0
+        # Ground truth: torsos (then the table) in one gather; the hand welds' anchors.
+        self._truth_bodies = np.array(self._torso + ([self._table] if self._table >= 0 else []))
+        self._weld_sensors = weld_gap_sensors(self.scene) if self._table >= 0 else None
+        self._goal_xy_yaw = tuple(float(v) for v in self._goal_world)
+        self._nq_zeros = np.zeros(self.model.nq)
+        self._act_zeros = np.zeros(N_ACTIONS)
 
     def _collect_moves(self) -> list[tuple[float, int, float, float, float]]:
         moves = [(m.time_s, m.index, m.pose.x, m.pose.y, m.pose.theta) for m in self.map.moving]
@@ -342,19 +411,25 @@ class CotransportEnv(ParallelEnv):
         if self._table >= 0:
             self.data.eq_active[list(self.scene.weld_ids)] = 1
         self.model.geom_friction[self._foot_geoms, 0] = self._foot_friction
+        self._slip_friction: float | None = None
         for i, ob in enumerate(self.map.obstacles):
             self._place_obstacle(i, ob.x, ob.y, getattr(ob, "yaw", 0.0))
         mujoco.mj_forward(self.model, self.data)
         self.agents = list(self.possible_agents)
         self.num_cycles = 0
         self._next_move = 0
-        self._targets = [self.data.ctrl[a].copy() for a in self.scene.actuators]
+        self._targets = self.data.ctrl[self._all_actuators].reshape(len(self.possible_agents), N_ACTIONS)
         self._next_frame_time = 0.0
         self._frames: list[Any] = [None] * len(self.possible_agents)
-        self._last_qpos = [self.data.qpos[q].copy() for q in self.scene.actuated_qpos]
-        self._last_joints = [None] * len(self.possible_agents)
-        for i in range(len(self.possible_agents)):
-            self._odometry[i].reset(self._measured_joints(i, first=True))
+        # The odometry frame starts at the measured posture (the encoders' noise drawn per robot).
+        joints = self.data.qpos[self._qpos_idx].reshape(-1, N_ACTIONS)
+        if self._encoder_noise:
+            std = self.options.faults.encoder_noise_std
+            joints = joints + self._rng.normal(0.0, std, size=joints.shape)
+        np.minimum(np.maximum(joints, self._joint_low, out=joints), self._joint_high, out=joints)
+        full = joints[:, self._full_cols]
+        for i, odometry in enumerate(self._odometry):
+            odometry.reset_tuple(odometry.kinematics.torso_in_soles_tuple(full[i]))
         observations = self._observe()
         truth = self._ground_truth()
         self._prev_distance = truth.distance_to_goal
@@ -378,19 +453,20 @@ class CotransportEnv(ParallelEnv):
             raise ActionError("the episode is over: call reset() before step()")
         targets = self._validate(actions)
         opts = self.options
-        self._apply_faults()
-        previous = self._targets
+        if self._moves or opts.faults.foot_slip:
+            self._apply_faults()
         model, data = self.model, self.data
-        start = np.concatenate(previous)
-        delta = np.concatenate(targets) - start
-        actuators = self._all_actuators
+        start = self._targets.reshape(-1)
+        # The tick's servo targets, ramped linearly across the substeps (one row per substep).
+        ramp = start + self._ramp * (targets.reshape(-1) - start)
+        ctrl, actuators, step = data.ctrl, self._all_actuators, mujoco.mj_step
         if opts.interpolate_targets:
-            for k in range(opts.substeps):
-                data.ctrl[actuators] = start + ((k + 1) / opts.substeps) * delta
-                mujoco.mj_step(model, data)
+            for row in ramp:
+                ctrl[actuators] = row
+                step(model, data)
         else:
-            data.ctrl[actuators] = start + delta
-            mujoco.mj_step(model, data, nstep=opts.substeps)
+            ctrl[actuators] = ramp[0]
+            step(model, data, nstep=opts.substeps)
         self._targets = targets
         self.num_cycles += 1
         observations = self._observe()
@@ -410,14 +486,16 @@ class CotransportEnv(ParallelEnv):
             self.render()
         return observations, rewards, terminations, truncations, infos
 
-    def _validate(self, actions: dict[str, Any]) -> list[np.ndarray]:
+    def _validate(self, actions: dict[str, Any]) -> np.ndarray:
         if not isinstance(actions, dict):
             raise ActionError(
                 f"actions must be a dict keyed by agent {self.agents}, got {type(actions).__name__}"
             )
-        targets = [t.copy() for t in self._targets]
+        targets = self._targets.copy()
+        index = self._agent_index
         for agent, value in actions.items():
-            if agent not in self.possible_agents:
+            i = index.get(agent) if isinstance(agent, str) else None
+            if i is None:
                 raise ActionError(f"unknown agent {agent!r}; agents: {self.possible_agents}")
             if agent not in self.agents:
                 raise ActionError(f"agent {agent!r} is done; live agents: {self.agents}")
@@ -430,11 +508,12 @@ class CotransportEnv(ParallelEnv):
                     f"action of {agent!r} must have shape ({N_ACTIONS},) (joint targets in "
                     f"ACTUATED_JOINT_NAMES order), got shape {arr.shape}"
                 )
-            bad = ~np.isfinite(arr)
-            if bad.any():
-                names = [ACTUATED_JOINT_NAMES[j] for j in np.flatnonzero(bad)]
+            if not math.isfinite(arr @ self._act_zeros):  # NaN iff an entry is NaN or infinite
+                names = [ACTUATED_JOINT_NAMES[j] for j in np.flatnonzero(~np.isfinite(arr))]
                 raise ActionError(f"action of {agent!r} has NaN or infinite targets for {names}")
-            targets[self.possible_agents.index(agent)] = np.clip(arr, self._act_low, self._act_high)
+            targets[i] = arr
+        # Out-of-range targets are clipped to the joint limits (targets held from before already are).
+        np.minimum(np.maximum(targets, self._joint_low, out=targets), self._joint_high, out=targets)
         return targets
 
     # ------------------------------------------------------------------ faults
@@ -444,11 +523,14 @@ class CotransportEnv(ParallelEnv):
             _, index, x, y, yaw = self._moves[self._next_move]
             self._place_obstacle(index, x, y, yaw)
             self._next_move += 1
-        friction = self._foot_friction
+        slip = None
         for t0, t1, mu in self.options.faults.foot_slip:
             if t0 <= t < t1:
-                friction = np.full_like(self._foot_friction, mu)
-        self.model.geom_friction[self._foot_geoms, 0] = friction
+                slip = mu
+        if slip != self._slip_friction:  # the feet's friction changes only at a window's edge
+            friction = self._foot_friction if slip is None else np.full_like(self._foot_friction, slip)
+            self.model.geom_friction[self._foot_geoms, 0] = friction
+            self._slip_friction = slip
 
     def _place_obstacle(self, index: int, x: float, y: float, yaw: float) -> None:
         mocap = self._obstacle_mocap[index]
@@ -456,91 +538,94 @@ class CotransportEnv(ParallelEnv):
         self.data.mocap_quat[mocap] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
 
     # ------------------------------------------------------------------ observations
-    def _measured_joints(self, i: int, first: bool = False) -> np.ndarray:
-        q = self.data.qpos[self.scene.actuated_qpos[i]]
-        std = self.options.faults.encoder_noise_std
-        if std > 0:
-            q = q + self._rng.normal(0.0, std, size=q.shape)
-        q = np.minimum(np.maximum(q, self._act_low), self._act_high)
-        self._last_joints[i] = q
-        return joints_to_full(q)
-
     def _observe(self) -> dict[str, dict[str, Any]]:
+        """Both robots' observations in one gather from ``qpos``, ``qvel`` and ``sensordata``.
+
+        Every tick builds one fresh (robots, 72) array: the observations returned never alias a
+        buffer that a later step writes (a held camera frame is the same, unchanged array).
+        """
         opts = self.options
         data = self.data
-        sd = data.sensordata
+        n = len(self.possible_agents)
+        source = np.concatenate((data.qpos, data.qvel, data.sensordata))
+        buf = source[self._gather]  # encoders, gyro, accelerometer, FSRs (rest overwritten below)
+        quats = source[self._quat_gather].tolist()
+        buf[:, 56:58] = [
+            (
+                math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
+                math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))),
+            )
+            for w, x, y, z in quats
+        ]
+        if self._noise_size:
+            noise = self._rng.normal(0.0, self._noise_std).reshape(n, self._noise_size)
+            for sl, a, b in self._noise_parts:
+                buf[:, sl] += noise[:, a:b]
+        # The encoders read within the joint limits; the odometry integrates what they read.
+        joints = buf[:, 0:25]
+        np.minimum(np.maximum(joints, self._joint_low, out=joints), self._joint_high, out=joints)
+        full = joints[:, self._full_cols]
+        fsr = buf[:, 58:66].tolist()
+        buf[:, 66:69] = [
+            odometry.update_tuple(
+                odometry.kinematics.torso_in_soles_tuple(full[i]),
+                f[0] + (f[1] + f[2] + f[3]),  # numpy's order of a 4-sum: the same bits as .sum()
+                f[4] + (f[5] + f[6] + f[7]),
+            )
+            for i, (odometry, f) in enumerate(zip(self._odometry, fsr, strict=True))
+        ]
+        buf[:, 69:72] = self._goal_block
+        np.minimum(np.maximum(buf, self._proprio_low, out=buf), self._proprio_high, out=buf)
+        values = buf.astype(np.float32)
         fresh = False
         if opts.cameras and data.time + 1e-9 >= self._next_frame_time:
             fresh = True
             self._next_frame_time += self._camera_period
             if self._next_frame_time <= data.time:
                 self._next_frame_time = data.time + self._camera_period
+            self._frames = self._capture_all()
+        live = self.agents
         out = {}
         for i, agent in enumerate(self.possible_agents):
-            if agent not in self.agents:
+            if agent not in live:
                 continue
-            full = self._measured_joints(i)
-            buf = np.empty(PROPRIO_SIZE)
-            buf[0:25] = self._last_joints[i]
-            buf[25:50] = data.qvel[self.scene.actuated_dof[i]]
-            g, a = self._gyro[i], self._accel[i]
-            buf[50:53] = sd[g : g + 3]
-            buf[53:56] = sd[a : a + 3]
-            w, x, y, z = sd[self._quat[i] : self._quat[i] + 4]
-            buf[56] = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-            buf[57] = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-            f = self._fsr[i]
-            buf[58:66] = sd[f : f + 8]
-            if self._noisy:
-                self._add_noise(buf)
-            buf[66:69] = self._odometry[i].update(full, buf[58:62].sum(), buf[62:66].sum())
-            buf[69:72] = self._goal_odom[i]
-            np.minimum(np.maximum(buf, self._proprio_low, out=buf), self._proprio_high, out=buf)
-            v = buf.astype(np.float32)
-            obs = {key: v[sl] for key, sl in PROPRIO_SLICES}
+            row = values[i]
+            obs = {key: row[sl] for key, sl in PROPRIO_SLICES}
             if opts.cameras:
-                if fresh:
-                    self._frames[i] = self._capture(i)
                 obs["rgb"], obs["depth"] = self._frames[i]
                 obs["frame_fresh"] = int(fresh)
             out[agent] = obs
         return out
 
-    def _add_noise(self, buf: np.ndarray) -> None:
-        opts = self.options
-        rng = self._rng
-        std = opts.faults.encoder_noise_std
-        if std > 0:
-            buf[25:50] += rng.normal(0.0, std / opts.control_dt, 25)
-        if opts.gyro_noise_std > 0:
-            buf[50:53] += rng.normal(0.0, opts.gyro_noise_std, 3)
-        if opts.accel_noise_std > 0:
-            buf[53:56] += rng.normal(0.0, opts.accel_noise_std, 3)
-        if opts.angle_noise_std > 0:
-            buf[56:58] += rng.normal(0.0, opts.angle_noise_std, 2)
-
-    def _capture(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+    def _capture_all(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """A frame of every head camera at this instant (one scene update, one read-back)."""
         opts = self.options
         faults = opts.faults
         h, w = opts.camera_height, opts.camera_width
         t = self.data.time
         if any(t0 <= t < t1 for t0, t1 in faults.camera_blackouts):
-            return np.zeros((h, w, 3), np.uint8), np.zeros((h, w), np.float32)
-        frame = self._camera_rig().render(self.data, self._cameras[i], w, h, depth=True)
-        rgb, depth = frame.rgb, frame.depth
+            return [
+                (np.zeros((h, w, 3), np.uint8), np.zeros((h, w), np.float32)) for _ in self.possible_agents
+            ]
+        frames = self._camera_rig().render_rgbd(self.data, self._cameras, w, h)
         lo, hi = opts.depth_range
-        if faults.depth_noise_std > 0:
-            depth = (
-                depth
-                + self._rng.normal(0.0, faults.depth_noise_std, depth.shape).astype(np.float32) * depth**2
-            )
-        depth = np.where((depth >= lo) & (depth <= hi), depth, 0.0).astype(np.float32)
-        if faults.motion_blur:
-            rgb = self._blur(i, rgb)
-        if faults.image_noise_std > 0:
-            noisy = rgb.astype(np.float32) + self._rng.normal(0.0, faults.image_noise_std, rgb.shape)
-            rgb = np.clip(noisy, 0, 255).astype(np.uint8)
-        return rgb, depth
+        out = []
+        for i, (rgb, depth) in enumerate(frames):
+            if faults.depth_noise_std > 0:
+                noise = self._rng.normal(0.0, faults.depth_noise_std, depth.shape).astype(np.float32)
+                depth = depth + noise * depth**2
+            depth[~((depth >= lo) & (depth <= hi))] = 0.0  # no return (NaN included)
+            if faults.motion_blur:
+                rgb = self._blur(i, rgb)
+            if faults.image_noise_std > 0:
+                noisy = rgb.astype(np.float32) + self._rng.normal(0.0, faults.image_noise_std, rgb.shape)
+                rgb = np.clip(noisy, 0, 255).astype(np.uint8)
+            out.append((rgb, depth))
+        return out
+
+    def _capture(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """One head camera's frame now (``_capture_all`` renders both at once)."""
+        return self._capture_all()[i]
 
     def _blur(self, i: int, rgb: np.ndarray) -> np.ndarray:
         import cv2
@@ -577,25 +662,30 @@ class CotransportEnv(ParallelEnv):
 
     def _ground_truth(self) -> GroundTruth:
         data = self.data
-        torsos = [self._torso_planar(i) for i in range(len(self.possible_agents))]
-        table = self._table_planar() if self._table >= 0 else torsos[0]
-        goal = self._goal_world
-        distance = math.hypot(table[0] - goal[0], table[1] - goal[1])
-        yaw_error = abs(float(wrap_angle(table[2] - goal[2])))
-        if len(torsos) == 2:
-            rel = relative(torsos[0], torsos[1])
-            sync = np.array(
-                [rel[0] - 2 * geo.PELVIS_TO_TABLE_CENTRE, rel[1], float(wrap_angle(rel[2] - math.pi))]
-            )
+        opts = self.options
+        n = len(self.possible_agents)
+        # Torsos, then the table: one gather of positions and orientations.
+        pos = data.xpos[self._truth_bodies].tolist()
+        rot = data.xmat[self._truth_bodies].tolist()
+        planar = [(p[0], p[1], math.atan2(r[3], r[0])) for p, r in zip(pos, rot, strict=True)]
+        torsos = [np.array(planar[i]) for i in range(n)]
+        table_t = planar[n] if self._table >= 0 else planar[0]
+        table = np.array(table_t) if self._table >= 0 else torsos[0]
+        gx, gy, gyaw = self._goal_xy_yaw
+        distance = math.hypot(table_t[0] - gx, table_t[1] - gy)
+        yaw_error = abs(wrap_float(table_t[2] - gyaw))
+        if n == 2:
+            rel = compose_floats(inverse_floats(*planar[0]), planar[1])
+            sync = np.array([rel[0] - 2 * geo.PELVIS_TO_TABLE_CENTRE, rel[1], wrap_float(rel[2] - math.pi)])
         else:
             sync = np.zeros(3)
         robot_hit, table_hit = self._collisions()
         fallen = []
-        for b in self._torso:
-            tilt = math.acos(max(-1.0, min(1.0, data.xmat[b][8])))
-            fallen.append(bool(data.xpos[b][2] < self.options.fall_height or tilt > self.options.fall_tilt))
-        table_tilt = math.acos(max(-1.0, min(1.0, data.xmat[self._table][8]))) if self._table >= 0 else 0.0
-        gaps = weld_residuals(self.scene, self.data)
+        for i in range(n):
+            tilt = math.acos(max(-1.0, min(1.0, rot[i][8])))
+            fallen.append(pos[i][2] < opts.fall_height or tilt > opts.fall_tilt)
+        table_tilt = math.acos(max(-1.0, min(1.0, rot[n][8]))) if self._table >= 0 else 0.0
+        hand_drift = float(weld_gaps(data, self._weld_sensors).max()) if self._table >= 0 else 0.0
         return GroundTruth(
             torso_poses=torsos,
             table_pose=table,
@@ -606,7 +696,7 @@ class CotransportEnv(ParallelEnv):
             table_collision=table_hit,
             fallen=fallen,
             table_tilt=table_tilt,
-            hand_drift=float(gaps.max()) if gaps.size else 0.0,
+            hand_drift=hand_drift,
         )
 
     def sync_error(self) -> np.ndarray:
@@ -636,17 +726,19 @@ class CotransportEnv(ParallelEnv):
         scales = self.options.reward
         force = self.data.actuator_force
         collided = any(truth.robot_collision) or truth.table_collision
+        fell = any(truth.fallen)
+        sync = truth.sync_error
         terms = {
             "progress": scales.progress * (self._prev_distance - truth.distance_to_goal),
-            "sync": -scales.sync * math.hypot(truth.sync_error[0], truth.sync_error[1]),
+            "sync": -scales.sync * math.hypot(sync[0], sync[1]),
             "tilt": -scales.tilt * truth.table_tilt,
             "collision": -scales.collision * float(collided),
-            "fall": -scales.fall * float(any(truth.fallen)),
+            "fall": -scales.fall * float(fell),
             "effort": -scales.effort * float(force @ force),
         }
         self._prev_distance = truth.distance_to_goal
         cause = ""
-        if any(truth.fallen):
+        if fell:
             cause = "fall"
         elif self._table >= 0 and truth.hand_drift > self.options.grasp_break_distance:
             cause = "grasp_broken"
@@ -658,7 +750,7 @@ class CotransportEnv(ParallelEnv):
             and truth.yaw_to_goal < self.options.goal_yaw_tolerance
         ):
             cause = "goal_reached"
-        if not np.isfinite(self.data.qpos).all():
+        if math.isnan(self.data.qpos @ self._nq_zeros):  # NaN iff a coordinate is NaN or infinite
             cause = "simulation_diverged"
         return terms, cause
 
@@ -676,8 +768,9 @@ class CotransportEnv(ParallelEnv):
             "reward_terms": terms,
         }
         out = {}
+        live = self.agents
         for i, agent in enumerate(self.possible_agents):
-            if agent in self.agents:
+            if agent in live:
                 out[agent] = {
                     **common,
                     "robot_collision": truth.robot_collision[i],

@@ -46,6 +46,8 @@ WALL_HEIGHT = 0.5
 """Height of the room's walls [m]."""
 WALL_THICKNESS = 0.05
 """Thickness of the room's walls [m]."""
+WELD_GAP_SENSOR = "_weld_gap"
+"""Name suffix of the framepos sensors of the grippers in the table frame (``r1/l_weld_gap``...)."""
 
 
 @dataclass(frozen=True)
@@ -390,6 +392,16 @@ def build_scene(options: SceneOptions | None = None) -> Scene:
             for p in prefixes
             for side in ("l", "r")
         )
+    weld_sensors = ""
+    if opts.table:
+        # Each gripper's origin in the table's frame, computed by MuJoCo with the other sensors:
+        # the weld gap is its distance to the weld's anchor (``weld_gaps``), no kinematics in Python.
+        weld_sensors = "\n".join(
+            f'    <framepos name="{p}{side}{WELD_GAP_SENSOR}" objtype="xbody" objname="{p}{side}_gripper" '
+            f'reftype="xbody" refname="{TABLE_BODY}"/>'
+            for p in prefixes
+            for side in ("l", "r")
+        )
     w, h = opts.offscreen_size
     xml = f"""<mujoco model="cotransport">
   <compiler angle="radian" inertiafromgeom="auto" autolimits="true"/>
@@ -429,6 +441,7 @@ def build_scene(options: SceneOptions | None = None) -> Scene:
   </actuator>
   <sensor>
 {chr(10).join(robot_sensors_xml(p) for p in prefixes)}
+{weld_sensors}
   </sensor>
 </mujoco>"""
     try:
@@ -553,21 +566,73 @@ def _set_weld_relposes(model: Any, qpos: np.ndarray, weld_ids: list[int]) -> Non
         model.eq_data[eq, 10] = 1.0
 
 
-def weld_residuals(scene: Scene, data: Any) -> np.ndarray:
+def weld_anchors(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The hand welds' bodies and anchors, for ``weld_residuals`` called every tick.
+
+    Args:
+        scene: the scene.
+
+    Returns:
+        ``(body1 ids, body2 ids, body2's origin in body1's frame (k, 3))``, ``scene.weld_ids`` order.
+    """
+    model = scene.model
+    welds = list(scene.weld_ids)
+    return model.eq_obj1id[welds].copy(), model.eq_obj2id[welds].copy(), model.eq_data[welds, 3:6].copy()
+
+
+def weld_residuals(
+    scene: Scene, data: Any, anchors: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+) -> np.ndarray:
     """Position error of each hand weld: gripper origin against its place on the handle [m].
 
     Args:
         scene: the scene.
         data: its ``MjData`` after kinematics.
+        anchors: ``weld_anchors(scene)``, computed once (read from the model when omitted).
 
     Returns:
         One distance per weld (``scene.weld_ids`` order).
     """
-    model = scene.model
-    welds = list(scene.weld_ids)
-    if not welds:
+    if not scene.weld_ids:
         return np.zeros(0)
-    b1, b2 = model.eq_obj1id[welds], model.eq_obj2id[welds]
+    b1, b2, anchor = weld_anchors(scene) if anchors is None else anchors
     rot = data.xmat[b1].reshape(-1, 3, 3)
-    want = data.xpos[b1] + np.einsum("kij,kj->ki", rot, model.eq_data[welds, 3:6])
+    want = data.xpos[b1] + np.einsum("kij,kj->ki", rot, anchor)
     return np.sqrt(((data.xpos[b2] - want) ** 2).sum(axis=1))
+
+
+def weld_gap_sensors(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """Where the hand welds' gaps are read in ``sensordata`` (for ``weld_gaps``, every tick).
+
+    Args:
+        scene: the scene (with the table).
+
+    Returns:
+        ``(sensordata indices (k, 3), the welds' anchors in the table frame (k, 3))``, in
+        ``scene.weld_ids`` order.
+    """
+    model = scene.model
+    adr = [
+        int(model.sensor_adr[model.sensor(f"{p}{side}{WELD_GAP_SENSOR}").id])
+        for p in scene.prefixes
+        for side in ("l", "r")
+    ]
+    return np.array(adr)[:, None] + np.arange(3), weld_anchors(scene)[2]
+
+
+def weld_gaps(data: Any, sensors: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """The hand welds' gaps from the sensors of the last ``mj_forward``/``mj_step`` [m].
+
+    The same distances as ``weld_residuals`` (measured in the table's frame instead of the
+    world's), without kinematics in Python.
+
+    Args:
+        data: the simulation state (its ``sensordata`` current).
+        sensors: ``weld_gap_sensors(scene)``.
+
+    Returns:
+        One distance per weld (``scene.weld_ids`` order).
+    """
+    index, anchor = sensors
+    gap = data.sensordata[index] - anchor
+    return np.sqrt((gap * gap).sum(axis=1))

@@ -6,6 +6,7 @@ Planar poses are ``(x, y, yaw)`` arrays [m, m, rad].
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,6 +24,7 @@ def wrap_angle(a: float | np.ndarray) -> Any:
 
 
 _TWO_PI = 2.0 * math.pi
+_CAT_ALL = mujoco.mjtCatBit.mjCAT_ALL
 
 
 def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -58,6 +60,13 @@ class LegKinematics:
         self._data = mujoco.MjData(self._model)
         self._data.qpos[3] = 1.0
         self._soles = (self._model.site("l_sole").id, self._model.site("r_sole").id)
+        left, right = self._soles
+        step = right - left
+        self._pick: Any = slice(left, right + 1, step) if step > 0 else np.array(self._soles)
+        # Views into the private MjData (they stay valid: its arrays never move).
+        self._qpos = self._data.qpos[7:]
+        self._site_xpos = self._data.site_xpos
+        self._site_xmat = self._data.site_xmat
 
     def torso_in_soles(self, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Planar pose of the torso in each sole's frame.
@@ -68,14 +77,38 @@ class LegKinematics:
         Returns:
             ``(torso in left sole, torso in right sole)`` planar poses.
         """
-        self._data.qpos[7:] = joints
+        left, right = self.torso_in_soles_tuple(joints)
+        return np.array(left), np.array(right)
+
+    def torso_in_soles_tuple(self, joints: np.ndarray) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """``torso_in_soles`` as plain float tuples (the env's per-tick path: no small arrays)."""
+        self._qpos[:] = joints
         mujoco.mj_kinematics(self._model, self._data)
-        out = []
-        for site in self._soles:
-            pos = self._data.site_xpos[site]
-            rot = self._data.site_xmat[site].reshape(3, 3)
-            out.append(inverse(planar_from_matrix(pos, rot)))
-        return out[0], out[1]
+        (lx, ly, _), (rx, ry, _) = self._site_xpos[self._pick].tolist()
+        lrot, rrot = self._site_xmat[self._pick].tolist()
+        return (
+            inverse_floats(lx, ly, math.atan2(lrot[3], lrot[0])),
+            inverse_floats(rx, ry, math.atan2(rrot[3], rrot[0])),
+        )
+
+
+def wrap_float(a: float) -> float:
+    """``wrap_angle`` of a float (the same operations, so the same bits)."""
+    return (a + math.pi) % _TWO_PI - math.pi
+
+
+def inverse_floats(a0: float, a1: float, a2: float) -> tuple[float, float, float]:
+    """``inverse`` of the planar pose ``(a0, a1, a2)`` on floats (the same operations, so the same bits)."""
+    c, s = math.cos(a2), math.sin(a2)
+    return (-c * a0 - s * a1, s * a0 - c * a1, wrap_float(-a2))
+
+
+def compose_floats(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, float, float]:
+    """``compose`` on float triples (the same operations, so the same bits)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    c, s = math.cos(a2), math.sin(a2)
+    return (a0 + c * b0 - s * b1, a1 + s * b0 + c * b1, wrap_float(a2 + b2))
 
 
 _KIN_MODEL: list[Any] = []
@@ -102,9 +135,16 @@ class LegOdometry:
     def __init__(self, switch_ratio: float = 1.5) -> None:
         self.switch_ratio = switch_ratio
         self._kin = LegKinematics()
+        self.kinematics = self._kin
+        """The encoder kinematics this odometry integrates."""
         self.support = 0
-        self._foot = np.zeros(3)
-        self.pose = np.zeros(3)
+        self._foot: tuple[float, ...] = (0.0, 0.0, 0.0)
+        self._pose: tuple[float, ...] = (0.0, 0.0, 0.0)
+
+    @property
+    def pose(self) -> np.ndarray:
+        """The torso pose in the odometry frame (a copy)."""
+        return np.array(self._pose)
 
     def reset(self, joints: np.ndarray) -> np.ndarray:
         """Starts the odometry frame at the current torso pose.
@@ -115,11 +155,7 @@ class LegOdometry:
         Returns:
             The torso pose in the odometry frame (zero).
         """
-        self.support = 0
-        self.pose = np.zeros(3)
-        in_soles = self._kin.torso_in_soles(joints)
-        self._foot = compose(self.pose, inverse(in_soles[self.support]))
-        return self.pose.copy()
+        return np.array(self.reset_tuple(self._kin.torso_in_soles_tuple(joints)))
 
     def update(self, joints: np.ndarray, left_force: float, right_force: float) -> np.ndarray:
         """Advances the odometry by one tick.
@@ -132,15 +168,29 @@ class LegOdometry:
         Returns:
             The torso pose in the odometry frame.
         """
-        in_soles = self._kin.torso_in_soles(joints)
+        in_soles = self._kin.torso_in_soles_tuple(joints)
+        return np.array(self.update_tuple(in_soles, left_force, right_force))
+
+    def reset_tuple(self, in_soles: tuple[tuple[float, ...], tuple[float, ...]]) -> tuple[float, ...]:
+        """``reset`` from ``LegKinematics.torso_in_soles_tuple`` output (the env's fast path)."""
+        self.support = 0
+        self._pose = (0.0, 0.0, 0.0)
+        self._foot = compose_floats(self._pose, inverse_floats(*in_soles[self.support]))
+        return self._pose
+
+    def update_tuple(
+        self, in_soles: tuple[tuple[float, ...], tuple[float, ...]], left_force: float, right_force: float
+    ) -> tuple[float, ...]:
+        """``update`` from ``LegKinematics.torso_in_soles_tuple`` output (the env's fast path)."""
         forces = (left_force, right_force)
-        other = 1 - self.support
-        if forces[other] > self.switch_ratio * forces[self.support] + 1e-6:
+        support = self.support
+        other = 1 - support
+        if forces[other] > self.switch_ratio * forces[support] + 1e-6:
             # Hand the odometry over to the new support foot at the current torso pose.
-            self._foot = compose(self.pose, inverse(in_soles[other]))
-            self.support = other
-        self.pose = compose(self._foot, in_soles[self.support])
-        return self.pose.copy()
+            self._foot = compose_floats(self._pose, inverse_floats(*in_soles[other]))
+            self.support = support = other
+        self._pose = compose_floats(self._foot, in_soles[support])
+        return self._pose
 
 
 @dataclass(frozen=True)
@@ -179,6 +229,9 @@ class CameraRig:
         extent = model.stat.extent
         self._near = model.vis.map.znear * extent
         self._far = model.vis.map.zfar * extent
+        self._rgbd_shape: tuple[int, int] = (0, 0)
+        self._rgb_buf = np.empty((0, 0, 3), dtype=np.uint8)
+        self._z_buf = np.empty((0, 0), dtype=np.float32)
 
     def render(
         self, data: Any, camera: int | Any, width: int, height: int, depth: bool = True
@@ -215,6 +268,60 @@ class CameraRig:
             return CameraFrame(rgb=rgb[::-1].copy(), depth=metric.astype(np.float32))
         mujoco.mjr_readPixels(rgb, None, viewport, self._context)
         return CameraFrame(rgb=rgb[::-1].copy(), depth=np.zeros((0, 0), np.float32))
+
+    def render_rgbd(
+        self, data: Any, cameras: Sequence[int], width: int, height: int
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Renders several fixed cameras at the same instant: RGB and metric depth of each.
+
+        The scene is updated once (only the camera changes between the views), the views are
+        drawn side by side into the offscreen buffer and read back with one ``mjr_readPixels``;
+        the depth conversion runs in place in a buffer kept between calls. Each returned image is
+        a fresh array (nothing returned is written again by a later call).
+
+        Args:
+            data: the simulation state.
+            cameras: fixed camera ids.
+            width: image width of every view [px].
+            height: image height of every view [px].
+
+        Returns:
+            Per camera ``(rgb (H, W, 3) uint8, depth (H, W) float32 [m])``, top row first.
+        """
+        self._gl.make_current()
+        k = len(cameras)
+        ctx = self._context
+        per_row = max(1, min(k, ctx.offWidth // width)) if height <= ctx.offHeight else 1
+        cam = self._camera
+        out: list[tuple[np.ndarray, np.ndarray]] = []
+        for first in range(0, k, per_row):
+            batch = cameras[first : first + per_row]
+            shape = (height, width * len(batch))
+            if self._rgbd_shape != shape:
+                self._rgb_buf = np.empty((*shape, 3), dtype=np.uint8)
+                self._z_buf = np.empty(shape, dtype=np.float32)
+                self._rgbd_shape = shape
+            for j, camera in enumerate(batch):
+                cam.fixedcamid = int(camera)
+                if first == 0 and j == 0:
+                    mujoco.mjv_updateScene(
+                        self._model, data, self._option, self._perturb, cam, _CAT_ALL, self._scene
+                    )
+                else:  # same instant: the geoms stay; the viewpoint and the headlight move
+                    mujoco.mjv_updateCamera(self._model, data, cam, self._scene)
+                    mujoco.mjv_makeLights(self._model, data, self._scene)
+                mujoco.mjr_render(mujoco.MjrRect(j * width, 0, width, height), self._scene, ctx)
+            rgb, z = self._rgb_buf, self._z_buf
+            mujoco.mjr_readPixels(rgb, z, mujoco.MjrRect(0, 0, shape[1], height), ctx)
+            # OpenGL depth in [0, 1] to distance along the optical axis [m], in place (float32).
+            near, far = self._near, self._far
+            np.multiply(z, 1.0 - near / far, out=z)
+            np.subtract(1.0, z, out=z)
+            np.divide(near, z, out=z)
+            for j in range(len(batch)):
+                cols = slice(j * width, (j + 1) * width)
+                out.append((rgb[::-1, cols].copy(), z[::-1, cols].copy()))
+        return out
 
     def segmentation(self, data: Any, camera: int, width: int, height: int) -> np.ndarray:
         """Renders the geom id seen at each pixel (-1 for none).
