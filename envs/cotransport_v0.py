@@ -78,6 +78,7 @@ from typing import Any, NamedTuple
 import mujoco
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import conversions
 
@@ -85,15 +86,15 @@ from envs import geometry as geo
 from envs.config import RENDER_MODES, CotransportOptions
 from envs.errors import ActionError, ConfigError
 from envs.robot import ACTUATED_JOINT_NAMES, CAMERA_WIDTH, joint_limits
-from envs.scene import Scene, SceneOptions, build_scene, robot_start_poses, weld_gap_sensors, weld_gaps
+from envs.scene import Scene, SceneOptions, build_scene, robot_start_poses, weld_gap_sensors
 from envs.sensors import (
+    ODOMETRY_STATE,
+    SWITCH_RATIO,
     CameraRig,
-    LegOdometry,
-    compose_floats,
-    inverse_floats,
+    leg_chains,
     planar_from_matrix,
+    proprio_kernel,
     relative,
-    wrap_float,
 )
 
 AGENTS = ("r1", "r2")
@@ -112,6 +113,119 @@ PROPRIO_SLICES = (
 PROPRIO_SIZE = 72
 REWARD_TERMS = ("progress", "sync", "tilt", "collision", "fall", "effort")
 """Names of the reward terms, in ``infos[agent]["reward_terms"]``."""
+
+
+# Layout of ``_truth_kernel``'s output after the poses (robots * 3 torso, then 3 table numbers).
+T_DISTANCE, T_YAW, T_SYNC, T_TILT, T_DRIFT, T_TABLE_HIT, T_EFFORT, T_DIVERGED, T_ROBOTS = (
+    0, 1, 2, 5, 6, 7, 8, 9, 10
+)  # fmt: skip
+
+
+@njit(cache=True)
+def _truth_kernel(
+    xpos: np.ndarray,
+    xmat: np.ndarray,
+    sensordata: np.ndarray,
+    qpos: np.ndarray,
+    force: np.ndarray,
+    contacts: np.ndarray,
+    ncon: int,
+    solid: np.ndarray,
+    owner: np.ndarray,
+    bodies: np.ndarray,
+    table: bool,
+    weld_index: np.ndarray,
+    weld_anchor: np.ndarray,
+    params: np.ndarray,
+) -> np.ndarray:
+    """The ground truth of one instant in one compiled call (``GroundTruth``'s numbers).
+
+    Args:
+        xpos: ``data.xpos``.
+        xmat: ``data.xmat``.
+        sensordata: ``data.sensordata`` (the weld-gap sensors).
+        qpos: ``data.qpos`` (checked for NaN and infinities).
+        force: ``data.actuator_force`` (the effort).
+        contacts: ``data.contact.geom``; the first ``ncon`` rows are the contacts.
+        ncon: number of contacts.
+        solid: per geom, 1 for an obstacle or a wall.
+        owner: per geom, 0 none, 1 robot 1, 2 robot 2, 3 the table.
+        bodies: the torsos, then the table when ``table``.
+        table: the pair carries the table.
+        weld_index: (k, 3) sensordata indices of the grippers in the table frame.
+        weld_anchor: (k, 3) the welds' anchors in the table frame.
+        params: goal x, y, yaw; fall height; fall tilt; nominal torso distance.
+
+    Returns:
+        Poses (robots torsos, then the table or torso 1) (x, y, yaw), then the ``T_*`` entries,
+        robot collisions and falls per robot (0/1).
+    """
+    n = bodies.shape[0] - (1 if table else 0)
+    base = 3 * n + 3
+    out = np.zeros(base + T_ROBOTS + 2 * n)
+    for k in range(bodies.shape[0]):
+        b = bodies[k]
+        out[3 * k] = xpos[b, 0]
+        out[3 * k + 1] = xpos[b, 1]
+        out[3 * k + 2] = math.atan2(xmat[b, 3], xmat[b, 0])
+    if not table:
+        out[3 * n : 3 * n + 3] = out[0:3]
+    tx, ty, tyaw = out[3 * n], out[3 * n + 1], out[3 * n + 2]
+    out[base + T_DISTANCE] = math.hypot(tx - params[0], ty - params[1])
+    out[base + T_YAW] = abs((tyaw - params[2] + math.pi) % (2 * math.pi) - math.pi)
+    if n == 2:  # robot 2 in robot 1's frame minus the nominal
+        c, s = math.cos(out[2]), math.sin(out[2])
+        ix = -c * out[0] - s * out[1]
+        iy = s * out[0] - c * out[1]
+        iyaw = (-out[2] + math.pi) % (2 * math.pi) - math.pi
+        c, s = math.cos(iyaw), math.sin(iyaw)
+        rx = ix + c * out[3] - s * out[4]
+        ry = iy + s * out[3] + c * out[4]
+        ryaw = (iyaw + out[5] + math.pi) % (2 * math.pi) - math.pi
+        out[base + T_SYNC] = rx - params[5]
+        out[base + T_SYNC + 1] = ry
+        out[base + T_SYNC + 2] = (ryaw - math.pi + math.pi) % (2 * math.pi) - math.pi
+    for i in range(n):
+        b = bodies[i]
+        tilt = math.acos(max(-1.0, min(1.0, xmat[b, 8])))
+        if xpos[b, 2] < params[3] or tilt > params[4]:
+            out[base + T_ROBOTS + n + i] = 1.0
+    if table:
+        b = bodies[n]
+        out[base + T_TILT] = math.acos(max(-1.0, min(1.0, xmat[b, 8])))
+        drift = 0.0
+        for k in range(weld_index.shape[0]):
+            gap = 0.0
+            for j in range(3):
+                d = sensordata[weld_index[k, j]] - weld_anchor[k, j]
+                gap += d * d
+            drift = max(drift, gap)
+        out[base + T_DRIFT] = math.sqrt(drift)
+    for c in range(ncon):
+        g1, g2 = contacts[c, 0], contacts[c, 1]
+        if solid[g1] or solid[g2]:
+            other = owner[g2] if solid[g1] else owner[g1]
+            if other == 3:
+                out[base + T_TABLE_HIT] = 1.0
+            elif 1 <= other <= n:
+                out[base + T_ROBOTS + other - 1] = 1.0
+    effort = 0.0
+    for j in range(force.shape[0]):
+        effort += force[j] * force[j]
+    out[base + T_EFFORT] = effort
+    for j in range(qpos.shape[0]):
+        if not math.isfinite(qpos[j]):
+            out[base + T_DIVERGED] = 1.0
+            break
+    return out
+
+
+@njit(cache=True)
+def _all_finite(values: np.ndarray) -> bool:
+    for v in values:
+        if not math.isfinite(v):
+            return False
+    return True
 
 
 class GroundTruth(NamedTuple):
@@ -277,7 +391,6 @@ class CotransportEnv(ParallelEnv):
             int(model.body_mocapid[model.body(f"obstacle{i}").id]) for i in range(len(self.map.obstacles))
         ]
         self._start_poses = [np.array(s) for s in robot_start_poses(self.scene.options)]
-        self._odometry = [LegOdometry() for _ in p]
         g = self.map.goal
         self._goal_world = np.array([g.x, g.y, g.theta])
         self._camera_period = 1.0 / opts.camera_rate_hz
@@ -290,32 +403,16 @@ class CotransportEnv(ParallelEnv):
         opts = self.options
         n = opts.robots
         self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
-        self._qpos_idx = np.concatenate(self.scene.actuated_qpos)
-        # One gather per tick from concatenate((qpos, qvel, sensordata)): per robot the 72 slots of
-        # PROPRIO_SLICES (encoders, gyro, accelerometer, FSRs; roll/pitch, odometry and goal are
-        # computed, their slots read a placeholder), and the torso quaternion.
-        nq, nv = self.model.nq, self.model.nv
-        rows = []
-        for i in range(n):
-            sd = nq + nv
-            g, a, f = sd + self._gyro[i], sd + self._accel[i], sd + self._fsr[i]
-            rows.append(
-                np.r_[
-                    self.scene.actuated_qpos[i],
-                    nq + self.scene.actuated_dof[i],
-                    g : g + 3,
-                    a : a + 3,
-                    0, 0,
-                    f : f + 8,
-                    np.zeros(6, dtype=int),
-                ]
-            )  # fmt: skip
-        self._gather = np.array(rows)
-        self._quat_gather = np.array([nq + nv + self._quat[i] + np.arange(4) for i in range(n)])
+        # The per-tick kernels' index arrays and constants (sensors.proprio_kernel, _truth_kernel).
+        self._qpos_idx = np.array(self.scene.actuated_qpos, dtype=np.int64)
+        self._qvel_idx = np.array(self.scene.actuated_dof, dtype=np.int64)
+        self._sensor_adr = np.array([self._gyro, self._accel, self._quat, self._fsr], dtype=np.int64).T.copy()
+        self._legs = leg_chains()
+        self._odometry_state = np.zeros((n, ODOMETRY_STATE))
         self._joint_low = np.tile(self._act_low.astype(np.float64), (n, 1))
         self._joint_high = np.tile(self._act_high.astype(np.float64), (n, 1))
         # joints_to_full as a column index: RHipYawPitch (index 8) reads LHipYawPitch (index 2).
-        self._full_cols = np.r_[0:8, 2, 8:N_ACTIONS]
+        self._full_cols = np.r_[0:8, 2, 8:N_ACTIONS].astype(np.int64)
         self._goal_block = np.array([np.asarray(gp, dtype=np.float64) for gp in self._goal_odom])
         ramp = np.arange(1, opts.substeps + 1) / opts.substeps
         self._ramp = ramp[:, None] if opts.interpolate_targets else np.ones((1, 1))
@@ -331,19 +428,23 @@ class CotransportEnv(ParallelEnv):
         ]
         active = [(sl, std, k) for sl, std, k in parts if std > 0]
         self._noise_std = np.tile(np.concatenate([np.full(k, std) for _, std, k in active] or [[]]), n)
-        self._noise_parts = []
-        offset = 0
-        for sl, _, k in active:
-            self._noise_parts.append((sl, offset, offset + k))
-            offset += k
-        self._noise_size = offset
+        self._noise_cols = np.concatenate(
+            [np.arange(sl.start, sl.stop) for sl, _, _ in active] or [np.zeros(0)]
+        ).astype(np.int64)
+        self._noise_size = len(self._noise_cols)
+        self._no_noise = np.zeros((n, 0))
         self._encoder_noise = faults.encoder_noise_std > 0
-        # Ground truth: torsos (then the table) in one gather; the hand welds' anchors.
-        self._truth_bodies = np.array(self._torso + ([self._table] if self._table >= 0 else []))
-        self._weld_sensors = weld_gap_sensors(self.scene) if self._table >= 0 else None
-        self._goal_xy_yaw = tuple(float(v) for v in self._goal_world)
-        self._nq_zeros = np.zeros(self.model.nq)
-        self._act_zeros = np.zeros(N_ACTIONS)
+        # Ground truth: the torsos (then the table), the hand welds' gap sensors, the goal.
+        self._truth_bodies = np.array(self._torso + ([self._table] if self._table >= 0 else []), np.int64)
+        if self._table >= 0:
+            self._weld_index, self._weld_anchor = weld_gap_sensors(self.scene)
+        else:
+            self._weld_index, self._weld_anchor = np.zeros((0, 3), np.int64), np.zeros((0, 3))
+        g = self._goal_world
+        self._truth_params = np.array(
+            [g[0], g[1], g[2], opts.fall_height, opts.fall_tilt, 2 * geo.PELVIS_TO_TABLE_CENTRE]
+        )
+        self._geom_solid_u8 = self._geom_solid.astype(np.uint8)
 
     def _collect_moves(self) -> list[tuple[float, int, float, float, float]]:
         moves = [(m.time_s, m.index, m.pose.x, m.pose.y, m.pose.theta) for m in self.map.moving]
@@ -422,14 +523,12 @@ class CotransportEnv(ParallelEnv):
         self._next_frame_time = 0.0
         self._frames: list[Any] = [None] * len(self.possible_agents)
         # The odometry frame starts at the measured posture (the encoders' noise drawn per robot).
-        joints = self.data.qpos[self._qpos_idx].reshape(-1, N_ACTIONS)
         if self._encoder_noise:
             std = self.options.faults.encoder_noise_std
-            joints = joints + self._rng.normal(0.0, std, size=joints.shape)
-        np.minimum(np.maximum(joints, self._joint_low, out=joints), self._joint_high, out=joints)
-        full = joints[:, self._full_cols]
-        for i, odometry in enumerate(self._odometry):
-            odometry.reset_tuple(odometry.kinematics.torso_in_soles_tuple(full[i]))
+            noise = self._rng.normal(0.0, std, size=(len(self.possible_agents), N_ACTIONS))
+        else:
+            noise = self._no_noise
+        self._proprio(noise, np.arange(noise.shape[1]), reset=True)
         observations = self._observe()
         truth = self._ground_truth()
         self._prev_distance = truth.distance_to_goal
@@ -508,7 +607,7 @@ class CotransportEnv(ParallelEnv):
                     f"action of {agent!r} must have shape ({N_ACTIONS},) (joint targets in "
                     f"ACTUATED_JOINT_NAMES order), got shape {arr.shape}"
                 )
-            if not math.isfinite(arr @ self._act_zeros):  # NaN iff an entry is NaN or infinite
+            if not _all_finite(arr):
                 names = [ACTUATED_JOINT_NAMES[j] for j in np.flatnonzero(~np.isfinite(arr))]
                 raise ActionError(f"action of {agent!r} has NaN or infinite targets for {names}")
             targets[i] = arr
@@ -538,45 +637,31 @@ class CotransportEnv(ParallelEnv):
         self.data.mocap_quat[mocap] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
 
     # ------------------------------------------------------------------ observations
+    def _proprio(self, noise: np.ndarray, noise_cols: np.ndarray, reset: bool = False) -> np.ndarray:
+        """Both robots' proprioception (``PROPRIO_SLICES``), float32 (``sensors.proprio_kernel``)."""
+        data = self.data
+        links, link_joints, link_lengths, soles = self._legs
+        return proprio_kernel(
+            data.qpos, data.qvel, data.sensordata, self._qpos_idx, self._qvel_idx, self._sensor_adr,
+            noise, noise_cols, self._proprio_low, self._proprio_high, self._goal_block,
+            self._full_cols, links, link_joints, link_lengths, soles, self._odometry_state,
+            SWITCH_RATIO, reset,
+        )  # fmt: skip
+
     def _observe(self) -> dict[str, dict[str, Any]]:
-        """Both robots' observations in one gather from ``qpos``, ``qvel`` and ``sensordata``.
+        """Both robots' observations: one compiled pass over ``qpos``, ``qvel`` and ``sensordata``.
 
         Every tick builds one fresh (robots, 72) array: the observations returned never alias a
         buffer that a later step writes (a held camera frame is the same, unchanged array).
         """
         opts = self.options
         data = self.data
-        n = len(self.possible_agents)
-        source = np.concatenate((data.qpos, data.qvel, data.sensordata))
-        buf = source[self._gather]  # encoders, gyro, accelerometer, FSRs (rest overwritten below)
-        quats = source[self._quat_gather].tolist()
-        buf[:, 56:58] = [
-            (
-                math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
-                math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))),
-            )
-            for w, x, y, z in quats
-        ]
         if self._noise_size:
+            n = len(self.possible_agents)
             noise = self._rng.normal(0.0, self._noise_std).reshape(n, self._noise_size)
-            for sl, a, b in self._noise_parts:
-                buf[:, sl] += noise[:, a:b]
-        # The encoders read within the joint limits; the odometry integrates what they read.
-        joints = buf[:, 0:25]
-        np.minimum(np.maximum(joints, self._joint_low, out=joints), self._joint_high, out=joints)
-        full = joints[:, self._full_cols]
-        fsr = buf[:, 58:66].tolist()
-        buf[:, 66:69] = [
-            odometry.update_tuple(
-                odometry.kinematics.torso_in_soles_tuple(full[i]),
-                f[0] + (f[1] + f[2] + f[3]),  # numpy's order of a 4-sum: the same bits as .sum()
-                f[4] + (f[5] + f[6] + f[7]),
-            )
-            for i, (odometry, f) in enumerate(zip(self._odometry, fsr, strict=True))
-        ]
-        buf[:, 69:72] = self._goal_block
-        np.minimum(np.maximum(buf, self._proprio_low, out=buf), self._proprio_high, out=buf)
-        values = buf.astype(np.float32)
+        else:
+            noise = self._no_noise
+        values = self._proprio(noise, self._noise_cols)
         fresh = False
         if opts.cameras and data.time + 1e-9 >= self._next_frame_time:
             fresh = True
@@ -662,41 +747,27 @@ class CotransportEnv(ParallelEnv):
 
     def _ground_truth(self) -> GroundTruth:
         data = self.data
-        opts = self.options
         n = len(self.possible_agents)
-        # Torsos, then the table: one gather of positions and orientations.
-        pos = data.xpos[self._truth_bodies].tolist()
-        rot = data.xmat[self._truth_bodies].tolist()
-        planar = [(p[0], p[1], math.atan2(r[3], r[0])) for p, r in zip(pos, rot, strict=True)]
-        torsos = [np.array(planar[i]) for i in range(n)]
-        table_t = planar[n] if self._table >= 0 else planar[0]
-        table = np.array(table_t) if self._table >= 0 else torsos[0]
-        gx, gy, gyaw = self._goal_xy_yaw
-        distance = math.hypot(table_t[0] - gx, table_t[1] - gy)
-        yaw_error = abs(wrap_float(table_t[2] - gyaw))
-        if n == 2:
-            rel = compose_floats(inverse_floats(*planar[0]), planar[1])
-            sync = np.array([rel[0] - 2 * geo.PELVIS_TO_TABLE_CENTRE, rel[1], wrap_float(rel[2] - math.pi)])
-        else:
-            sync = np.zeros(3)
-        robot_hit, table_hit = self._collisions()
-        fallen = []
-        for i in range(n):
-            tilt = math.acos(max(-1.0, min(1.0, rot[i][8])))
-            fallen.append(pos[i][2] < opts.fall_height or tilt > opts.fall_tilt)
-        table_tilt = math.acos(max(-1.0, min(1.0, rot[n][8]))) if self._table >= 0 else 0.0
-        hand_drift = float(weld_gaps(data, self._weld_sensors).max()) if self._table >= 0 else 0.0
+        v = _truth_kernel(
+            data.xpos, data.xmat, data.sensordata, data.qpos, data.actuator_force, data.contact.geom,
+            data.ncon, self._geom_solid_u8, self._geom_owner, self._truth_bodies, self._table >= 0,
+            self._weld_index, self._weld_anchor, self._truth_params,
+        )  # fmt: skip
+        base = 3 * n + 3
+        x = v[base:].tolist()
+        self._effort = x[T_EFFORT]
+        self._diverged = x[T_DIVERGED] > 0
         return GroundTruth(
-            torso_poses=torsos,
-            table_pose=table,
-            distance_to_goal=distance,
-            yaw_to_goal=yaw_error,
-            sync_error=sync,
-            robot_collision=robot_hit,
-            table_collision=table_hit,
-            fallen=fallen,
-            table_tilt=table_tilt,
-            hand_drift=hand_drift,
+            torso_poses=[v[3 * i : 3 * i + 3] for i in range(n)],
+            table_pose=v[3 * n : base],
+            distance_to_goal=x[T_DISTANCE],
+            yaw_to_goal=x[T_YAW],
+            sync_error=v[base + T_SYNC : base + T_SYNC + 3],
+            robot_collision=[h > 0 for h in x[T_ROBOTS : T_ROBOTS + n]],
+            table_collision=x[T_TABLE_HIT] > 0,
+            fallen=[f > 0 for f in x[T_ROBOTS + n : T_ROBOTS + 2 * n]],
+            table_tilt=x[T_TILT],
+            hand_drift=x[T_DRIFT],
         )
 
     def sync_error(self) -> np.ndarray:
@@ -724,7 +795,6 @@ class CotransportEnv(ParallelEnv):
 
     def _reward_terms_and_end(self, truth: GroundTruth) -> tuple[dict[str, float], str]:
         scales = self.options.reward
-        force = self.data.actuator_force
         collided = any(truth.robot_collision) or truth.table_collision
         fell = any(truth.fallen)
         sync = truth.sync_error
@@ -734,7 +804,7 @@ class CotransportEnv(ParallelEnv):
             "tilt": -scales.tilt * truth.table_tilt,
             "collision": -scales.collision * float(collided),
             "fall": -scales.fall * float(fell),
-            "effort": -scales.effort * float(force @ force),
+            "effort": -scales.effort * self._effort,
         }
         self._prev_distance = truth.distance_to_goal
         cause = ""
@@ -750,7 +820,7 @@ class CotransportEnv(ParallelEnv):
             and truth.yaw_to_goal < self.options.goal_yaw_tolerance
         ):
             cause = "goal_reached"
-        if math.isnan(self.data.qpos @ self._nq_zeros):  # NaN iff a coordinate is NaN or infinite
+        if self._diverged:
             cause = "simulation_diverged"
         return terms, cause
 
