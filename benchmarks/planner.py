@@ -45,7 +45,8 @@ LABELS = {
     "length_m": "Trajectory length (table centre) [m]",
     "duration_s": "Total execution time [s]",
     "velocity_mps": "Average velocity [m/s]",
-    "heuristic_ms": "Dijkstra grid (once per map/goal) [ms]",
+    "heuristic_ms": "Heuristic grids (per map/goal, not in the times above) [ms]",
+    "first_total_ms": "Initial solution incl. heuristic grids [ms]",
 }
 
 
@@ -101,6 +102,7 @@ def run_query(planner: LatticePlanner, start: Any, goal: Any) -> dict[str, Any]:
         "total_expansions": res.expansions,
         "reached_eps1": bool(res.optimal),
         "heuristic_ms": res.heuristic_time * 1e3,
+        "first_total_ms": (res.first_solution_time + res.heuristic_time) * 1e3,
         "search_ms": res.search_time * 1e3,
         "cost_s": res.cost,
         "states": res.states_created,
@@ -135,11 +137,15 @@ def variants(time_limit: float) -> dict[str, PlannerOptions]:
     return {"2.5 cm": fine, "5 cm": coarse}
 
 
-def paper_maps(opts: dict[str, PlannerOptions], pairs: int, plot: Path | None) -> dict[str, Any]:
+def paper_maps(
+    opts: dict[str, PlannerOptions], pairs: int, plot: Path | None, only: list[str] | None = None
+) -> dict[str, Any]:
     from envs.maps import load_map, named_maps
 
     out: dict[str, Any] = {v: {"maps": {}, "rows": []} for v in opts}
     for m, name in enumerate(named_maps()):
+        if only and name not in only:
+            continue
         spec = load_map(name)
         planners = {}
         for v, o in opts.items():
@@ -147,21 +153,28 @@ def paper_maps(opts: dict[str, PlannerOptions], pairs: int, plot: Path | None) -
             planners[v] = LatticePlanner(Costmap.from_occupancy_grid(grid), o)
         first = next(iter(planners.values()))
         queries = [
-            q for q in sample_pairs(spec, first, pairs + 10, seed=1000 + m)
+            q
+            for q in sample_pairs(spec, first, pairs + 10, seed=1000 + m)
             if all(_valid(pl, q) for pl in planners.values())
         ][:pairs]
         for v, planner in planners.items():
             rows = []
             for k, (start, goal) in enumerate(queries):
                 row = run_query(planner, start, goal)
-                row.update(map=name, pair=k, start=[start.x, start.y, start.theta],
-                           goal=[goal.x, goal.y, goal.theta])
+                row.update(
+                    map=name, pair=k, start=[start.x, start.y, start.theta], goal=[goal.x, goal.y, goal.theta]
+                )
                 rows.append(row)
                 if plot is not None and m == 0 and k == 0 and v == "2.5 cm" and row["status"] == "found":
                     res = planner.plan(start, goal)
-                    plot_plan(planner.costmap, res.trajectory, plot, planner.options.footprint,
-                              title=f"{name}: eps = {res.epsilon:.2g}, cost {res.cost:.0f} s, "
-                              f"table path {res.trajectory.table_path_length:.2f} m")
+                    plot_plan(
+                        planner.costmap,
+                        res.trajectory,
+                        plot,
+                        planner.options.footprint,
+                        title=f"{name}: eps = {res.epsilon:.2g}, cost {res.cost:.0f} s, "
+                        f"table path {res.trajectory.table_path_length:.2f} m",
+                    )
             out[v]["maps"][name] = {
                 "queries": len(rows),
                 **{k: stats(rows, k) for k in ("first_ms", "optimal_ms")},
@@ -169,8 +182,11 @@ def paper_maps(opts: dict[str, PlannerOptions], pairs: int, plot: Path | None) -
             }
             out[v]["rows"] += rows
             d = out[v]["maps"][name]
-            print(f"  {name} [{v}]: {len(rows)} queries, median first {d['first_ms']['median']:.1f} ms, "
-                  f"eps=1 reached {d['reached_eps1']:.0%}", flush=True)
+            print(
+                f"  {name} [{v}]: {len(rows)} queries, median first {d['first_ms']['median']:.1f} ms, "
+                f"eps=1 reached {d['reached_eps1']:.0%}",
+                flush=True,
+            )
     return out
 
 
@@ -251,18 +267,23 @@ def main() -> None:
     p.add_argument(
         "--scaling-time-limit", type=float, default=20.0, help="ARA* time limit on the generated maps [s]"
     )
+    p.add_argument("--maps", default="", help="comma-separated subset of the paper maps (default: all)")
+    p.add_argument("--lattices", default="", help="comma-separated subset of the lattices: 2.5cm,5cm")
     p.add_argument(
         "--plot", type=Path, default=Path("docs/planner_paper_1.png"), help="PNG of the first paper-map plan"
     )
     args = p.parse_args()
     opts = variants(args.time_limit)
+    if args.lattices:
+        keep = {x.replace(" ", "") for x in args.lattices.split(",")}
+        opts = {v: o for v, o in opts.items() if v.replace(" ", "") in keep}
     t0 = time.perf_counter()
     warm_up()
     for o in opts.values():  # compile / load every kernel specialisation before timing
         LatticePlanner(Costmap(np.zeros((60, 60), bool), o.lattice.resolution), o)
     print(f"numba warm-up (excluded from every figure): {time.perf_counter() - t0:.2f} s")
     t0 = time.perf_counter()
-    paper = paper_maps(opts, args.pairs, args.plot)
+    paper = paper_maps(opts, args.pairs, args.plot, [m for m in args.maps.split(",") if m])
     summary: dict[str, Any] = {}
     for v, d in paper.items():
         rows = d["rows"]
@@ -277,47 +298,94 @@ def main() -> None:
         for v in opts:
             row += [fmt(summary[v][k]), f"{summary[v][k]['median']:.4g}"]
         table.append(row)
-    table.append(["Share reaching eps = 1 within the limit", "100 %"]
-                 + sum(([f"{100 * summary[v]['share_reaching_eps1']:.0f} %", "-"] for v in opts), []))
-    lat = opts["2.5 cm"].lattice
+    table.append(
+        ["Share reaching eps = 1 within the limit", "100 %"]
+        + sum(([f"{100 * summary[v]['share_reaching_eps1']:.0f} %", "-"] for v in opts), [])
+    )
+    first_v = next(iter(opts))
+    lat = opts[first_v].lattice
     header = ["metric", "paper mean +- std"]
     for v in opts:
         header += [f"{v} mean +- std", f"{v} median"]
     print_table(
-        f"Table 3, paper maps ({summary['2.5 cm']['queries']} queries; {lat.num_headings} headings, "
+        f"Table 3, paper maps ({summary[first_v]['queries']} queries; {lat.num_headings} headings, "
         f"relative angles +-{lat.joint_limit_steps} step of {math.degrees(lat.heading_step):.1f} deg; "
-        f"eps {opts['2.5 cm'].initial_epsilon:g} step {opts['2.5 cm'].epsilon_step:g}; "
+        f"eps {opts[first_v].initial_epsilon:g} step {opts[first_v].epsilon_step:g}; "
         f"limit {args.time_limit:g} s; search times, numba warm)",
-        header, table)
+        header,
+        table,
+    )
     per_map = []
     for v, d in paper.items():
-        per_map += [[name, v, m["queries"], f"{m['first_ms']['median']:.4g}",
-                     f"{m['optimal_ms']['median']:.4g}", f"{100 * m['reached_eps1']:.0f} %"]
-                    for name, m in d["maps"].items()]
-    print_table("Per paper map (medians)",
-                ["map", "lattice", "queries", "first [ms]", "eps=1 [ms]", "eps=1 reached"], per_map)
+        per_map += [
+            [
+                name,
+                v,
+                m["queries"],
+                f"{m['first_ms']['median']:.4g}",
+                f"{m['optimal_ms']['median']:.4g}",
+                f"{100 * m['reached_eps1']:.0f} %",
+            ]
+            for name, m in d["maps"].items()
+        ]
+    print_table(
+        "Per paper map (medians)",
+        ["map", "lattice", "queries", "first [ms]", "eps=1 [ms]", "eps=1 reached"],
+        per_map,
+    )
     paper_s = time.perf_counter() - t0
     scale_opts = {v: dataclasses.replace(o, time_limit=args.scaling_time_limit) for v, o in opts.items()}
     scale = scaling(scale_opts, args.scaling_seeds) if args.scaling_seeds > 0 else []
-    print_table(
-        f"Scaling on generated maps (one query per map, limit {args.scaling_time_limit:g} s)",
-        ["size [m]", "lattice", "seed", "cells", "obstacles", "straight [m]", "status",
-         "heuristic [ms]", "first [ms]", "eps=1 [ms]", "final eps", "expansions", "length [m]"],
-        [[r["size_m"], r["lattice"], r["seed"], r["cells"], r["obstacles"], f"{r['straight_m']:.2f}",
-          r["status"], f"{r['heuristic_ms']:.0f}", f"{r['first_ms']:.0f}", f"{r['optimal_ms']:.0f}",
-          f"{r['epsilon']:.2f}", r["total_expansions"], f"{r.get('length_m', math.nan):.2f}"]
-         for r in scale],
+    if scale:
+        print_table(
+            f"Scaling on generated maps (one query per map, limit {args.scaling_time_limit:g} s)",
+            [
+                "size [m]",
+                "lattice",
+                "seed",
+                "cells",
+                "obstacles",
+                "straight [m]",
+                "status",
+                "heuristic [ms]",
+                "first [ms]",
+                "eps=1 [ms]",
+                "final eps",
+                "expansions",
+                "length [m]",
+            ],
+            [
+                [
+                    r["size_m"],
+                    r["lattice"],
+                    r["seed"],
+                    r["cells"],
+                    r["obstacles"],
+                    f"{r['straight_m']:.2f}",
+                    r["status"],
+                    f"{r['heuristic_ms']:.0f}",
+                    f"{r['first_ms']:.0f}",
+                    f"{r['optimal_ms']:.0f}",
+                    f"{r['epsilon']:.2f}",
+                    r["total_expansions"],
+                    f"{r.get('length_m', math.nan):.2f}",
+                ]
+                for r in scale
+            ],
+        )
+    write_json(
+        args.json,
+        {
+            "options": {v: dataclasses.asdict(o) for v, o in opts.items()},
+            "paper_reference": PAPER,
+            "summary": summary,
+            "per_map": {v: d["maps"] for v, d in paper.items()},
+            "queries": {v: d["rows"] for v, d in paper.items()},
+            "scaling": scale,
+            "paper_maps_wall_s": paper_s,
+            "notes": "search times exclude numba compilation and the heuristic grids (reported apart)",
+        },
     )
-    write_json(args.json, {
-        "options": {v: dataclasses.asdict(o) for v, o in opts.items()},
-        "paper_reference": PAPER,
-        "summary": summary,
-        "per_map": {v: d["maps"] for v, d in paper.items()},
-        "queries": {v: d["rows"] for v, d in paper.items()},
-        "scaling": scale,
-        "paper_maps_wall_s": paper_s,
-        "notes": "search times exclude numba compilation (warm-up) and the Dijkstra grids, reported apart",
-    })
 
 
 if __name__ == "__main__":

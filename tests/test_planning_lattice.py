@@ -101,8 +101,9 @@ def test_first_solution_within_eps_of_optimum(planners):
     start, goal = QUERIES["post"][0]
     opt = planner.plan(start, goal).cost
     for eps in (1.5, 3.0, 5.0):
-        res = LatticePlanner(planner.costmap, coarse_options(initial_epsilon=eps,
-                                                            epsilon_step=100.0)).plan(start, goal)
+        res = LatticePlanner(planner.costmap, coarse_options(initial_epsilon=eps, epsilon_step=100.0)).plan(
+            start, goal
+        )
         first = res.iterations[0]
         assert first.epsilon == eps
         assert first.cost <= eps * opt * (1 + 1e-9)
@@ -138,8 +139,9 @@ def test_precomputed_sweep_covers_dense_rasterisation():
         c = int(np.searchsorted(table.comb_ptr, p, side="right") - 1)
         k, ab = divmod(c, COARSE.num_joint_combos)
         a, b = COARSE.joint_pair(ab)
-        start = np.array([0.0, 0.0, k * COARSE.heading_step, a * COARSE.heading_step,
-                          b * COARSE.heading_step])
+        start = np.array(
+            [0.0, 0.0, k * COARSE.heading_step, a * COARSE.heading_step, b * COARSE.heading_step]
+        )
         stored = {tuple(x) for x in table.swept_cells(int(p))}
         for cfg in table.motion(int(p), start, np.linspace(0, 1, 97)):
             dense = {tuple(x) for x in footprint_cells(cfg, cm, FootprintOptions())}
@@ -149,30 +151,48 @@ def test_precomputed_sweep_covers_dense_rasterisation():
 def test_primitive_set_has_fig5_classes_and_table1_factors():
     table = build_primitive_table(LatticeOptions(), FootprintOptions())
     labels = set(table.labels)
-    for name in ("forward", "backward", "sideways_left", "sideways_right",
-                 "diagonal_forward_left", "diagonal_backward_right", "rotate_r1_ccw",
-                 "rotate_r2_cw", "rotate_object_ccw", "c_turn_ccw", "s_turn_cw"):
+    for name in (
+        "forward",
+        "backward",
+        "sideways_left",
+        "sideways_right",
+        "diagonal_forward_left",
+        "diagonal_backward_right",
+        "rotate_r1_ccw",
+        "rotate_r2_cw",
+        "rotate_object_ccw",
+        "c_turn_ccw",
+        "s_turn_cw",
+    ):
         assert name in labels
     opts = LatticeOptions()
     nominal = table.combo(0, opts.nominal_combo)
-    cost = {table.labels[table.label[p]]: table.cost[p]
-            for p in range(table.comb_ptr[nominal], table.comb_ptr[nominal + 1])}
+    cost = {
+        table.labels[table.label[p]]: table.cost[p]
+        for p in range(table.comb_ptr[nominal], table.comb_ptr[nominal + 1])
+    }
     step = opts.step_length / opts.v1_max
     assert cost["forward"] == pytest.approx(step * 1.0)
     assert cost["backward"] == pytest.approx(step * 3.0)
     assert cost["sideways_left"] == pytest.approx(step * 2.0)
     # A rotation about robot 1 is paid by robot 2's travel (Eq. 3, second case), DF 2.
-    p = next(p for p in range(table.comb_ptr[nominal], table.comb_ptr[nominal + 1])
-             if table.labels[table.label[p]] == "rotate_r1_ccw")
+    p = next(
+        p
+        for p in range(table.comb_ptr[nominal], table.comb_ptr[nominal + 1])
+        if table.labels[table.label[p]] == "rotate_r1_ccw"
+    )
     start = np.zeros(5)
     end = table.motion(p, start, np.array([1.0]))[0]
-    d2 = np.hypot(*(system_poses(end, table.footprint).robot2[:2]
-                    - system_poses(start, table.footprint).robot2[:2]))
+    d2 = np.hypot(
+        *(system_poses(end, table.footprint).robot2[:2] - system_poses(start, table.footprint).robot2[:2])
+    )
     assert table.cost[p] == pytest.approx(d2 / opts.v2_max * 2.0)
     # Headings 90 degrees apart share costs exactly (rotated copies).
     q = table.combo(opts.num_headings // 4, opts.nominal_combo)
-    np.testing.assert_allclose(table.cost[table.comb_ptr[nominal]:table.comb_ptr[nominal + 1]],
-                               table.cost[table.comb_ptr[q]:table.comb_ptr[q + 1]])
+    np.testing.assert_allclose(
+        table.cost[table.comb_ptr[nominal] : table.comb_ptr[nominal + 1]],
+        table.cost[table.comb_ptr[q] : table.comb_ptr[q + 1]],
+    )
 
 
 def test_costmap_eq5_values_and_adapter():
@@ -197,6 +217,7 @@ def test_costmap_eq5_values_and_adapter():
 
 def test_envs_maps_adapter():
     import envs.maps as maps
+
     spec = maps.load_map(maps.named_maps()[0])
     cm = Costmap.from_occupancy_grid(spec.occupancy_grid(0.025))
     planner = LatticePlanner(cm)
@@ -243,8 +264,10 @@ def test_timeout_is_a_typed_result(planners):
 
 
 def test_trajectory_respects_speed_limits(planners):
-    planner = LatticePlanner(planners["post"].costmap, coarse_options(
-        trajectory=TrajectoryOptions(v1_max=0.08, v2_max=0.06, omega_max=0.3, dt=0.2)))
+    planner = LatticePlanner(
+        planners["post"].costmap,
+        coarse_options(trajectory=TrajectoryOptions(v1_max=0.08, v2_max=0.06, omega_max=0.3, dt=0.2)),
+    )
     traj = planner.plan(*QUERIES["post"][1]).trajectory
     dt = np.diff(traj.times)
     assert (dt > 0).all()
@@ -270,7 +293,7 @@ def test_heuristic_reused_and_replan_splices(planners):
     k = traj.waypoint_indices[len(traj.waypoint_indices) // 2]
     x, y = traj.table[k, :2]
     col, row = cm.world_to_cell(x, y)
-    occ[row - 1:row + 2, col - 1:col + 2] = True
+    occ[row - 1 : row + 2, col - 1 : col + 2] = True
     moved = Costmap(occ, cm.resolution, cm.origin, cm.inflation)
     hit = first_collision(traj, moved, planner.options.footprint)
     assert hit is not None and hit.index > 0
@@ -326,3 +349,81 @@ def test_heuristic_is_consistent_on_explored_edges(planners):
                 seen.add(succ)
                 frontier.append(succ)
     assert checked >= 3000
+
+
+def test_heading_heuristic_bounds_are_below_every_edge_factor():
+    """The per-(cell, heading) bound never exceeds the Eq. 4 cell-cost factor of an edge out of any
+    state with that projection (the relaxation's admissibility), and is usually the footprint's."""
+    from baseline.planning.heading_heuristic import build_relaxation, footprint_bounds
+
+    occ = np.zeros((72, 88), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    occ[30:40, 40:46] = True
+    cm = Costmap(occ, 0.025, inflation=InflationOptions(radius=0.1))
+    planner = LatticePlanner(cm)
+    lat, table = planner.options.lattice, planner.table
+    relax = build_relaxation(table)
+    bound = footprint_bounds(relax, planner._cost.reshape(planner._height, planner._width), planner._inside)
+    rng = np.random.default_rng(3)
+    ny, nx = cm.shape
+    checked = tight = 0
+    for col, row in zip(rng.integers(0, nx, 30), rng.integers(0, ny, 30), strict=True):
+        cell = planner._cell(int(col), int(row))
+        for k in range(lat.num_headings):
+            b = bound[cell * lat.num_headings + k]
+            static = np.inf
+            for ab in range(lat.num_joint_combos):
+                state = DiscreteState(int(col), int(row), k, *lat.joint_pair(ab))
+                c = table.combo(k, ab)
+                fp = planner._cost[cell + planner._fp_off[table.fp_ptr[c] : table.fp_ptr[c + 1]]]
+                static = min(static, fp.max())
+                for _, cost, p in planner.successors(state):
+                    assert b <= cost / table.cost[p] + 1e-12
+                    checked += 1
+            tight += bool(b >= static)
+    assert checked > 1000 and tight > 0.8 * 30 * lat.num_headings
+
+
+def test_heading_heuristic_keeps_eps1_optimal_and_expands_less(planners):
+    planner = planners["post"]
+    start, goal = QUERIES["post"][1]
+    with_h3 = planner.plan(start, goal)
+    without = LatticePlanner(planner.costmap, coarse_options(heading_heuristic=False)).plan(start, goal)
+    assert with_h3.optimal and without.optimal
+    assert with_h3.cost == pytest.approx(without.cost, rel=1e-9)
+    assert with_h3.expansions < without.expansions
+    h3 = planner.heuristic_value(with_h3.start, with_h3.goal)
+    assert h3 > LatticePlanner(planner.costmap, coarse_options(heading_heuristic=False)).heuristic_value(
+        with_h3.start, with_h3.goal
+    )
+
+
+def test_truncated_heading_heuristic_is_recomputed_for_a_farther_start(planners):
+    cm = planners["post"].costmap
+    planner = LatticePlanner(cm, coarse_options(heading_heuristic_horizon=1.0))
+    goal = (2.25, 1.2, 0.0)
+    near = planner.plan((1.95, 0.5, 0.0), goal)
+    far = planner.plan((0.65, 1.2, 0.0), goal)
+    assert near.found and far.found and not far.heuristic_reused
+    exact = coarse_options(heading_heuristic_horizon=math.inf)
+    fresh = LatticePlanner(cm, exact).plan((0.65, 1.2, 0.0), goal)
+    assert far.cost == pytest.approx(fresh.cost, rel=1e-9) and far.optimal
+    again = planner.plan((0.65, 1.2, 0.0), goal)
+    assert again.heuristic_reused and again.path == far.path
+
+
+def test_expansion_budget_makes_plans_deterministic(planners):
+    cm = planners["post"].costmap
+    start, goal = QUERIES["post"][1]
+    full = LatticePlanner(cm, coarse_options()).plan(start, goal)
+    budget = max(full.first_solution_expansions + 1, full.expansions // 2)
+    opts = coarse_options(time_limit=math.inf, max_expansions=budget, expansions_per_check=7)
+    a = LatticePlanner(cm, opts).plan(start, goal)
+    b = LatticePlanner(cm, opts).plan(start, goal)
+    assert a.found and a.expansions <= budget
+    assert a.path == b.path and a.epsilon == b.epsilon and a.expansions == b.expansions
+    assert a.cost <= a.epsilon * full.cost * (1 + 1e-9)
+    tiny = LatticePlanner(cm, coarse_options(time_limit=math.inf, max_expansions=1)).plan(start, goal)
+    assert tiny.status is PlanStatus.TIMEOUT and tiny.expansions == 1
+    with pytest.raises(InvalidOptions, match="max_expansions"):
+        PlannerOptions(max_expansions=0)

@@ -299,8 +299,22 @@ def improve_path(
                     sc_id[idx] = -1
                     continue
                 ncell = cell + p_di[p] + p_dj[p] * width
-                hs = state_heuristic(ncell, p_nk[p], p_nk[p] * n_comb + p_nab[p], goal_k, n_head,
-                                     c_add, c_max, hgrid, hgrid2, hgridc, o2_off, oc_off, h3, h3_stride)
+                hs = state_heuristic(
+                    ncell,
+                    p_nk[p],
+                    p_nk[p] * n_comb + p_nab[p],
+                    goal_k,
+                    n_head,
+                    c_add,
+                    c_max,
+                    hgrid,
+                    hgrid2,
+                    hgridc,
+                    o2_off,
+                    oc_off,
+                    h3,
+                    h3_stride,
+                )
                 if hs == np.inf:
                     sc_id[idx] = -1
                     continue

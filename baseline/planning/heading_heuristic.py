@@ -283,8 +283,17 @@ def footprint_bounds(relax: Relaxation, cost: np.ndarray, inside: np.ndarray) ->
 
 
 @njit(cache=True)
-def relaxed_dijkstra(f_bound, n_head, seeds, width, move_k, move_di, move_dj, move_cost, move_ptr):
-    """Distances to the seeds over the relaxed (cell, heading) graph [s].
+def relaxed_dijkstra(
+    f_bound, n_head, seeds, width, move_k, move_di, move_dj, move_cost, move_ptr, stop_node, stop_factor
+):
+    """Distances to the seeds over the relaxed (cell, heading) graph [s], possibly truncated.
+
+    Without truncation (``stop_node < 0``) the distances are exact. Otherwise the search stops once
+    ``stop_node`` is settled at ``d`` and every node closer than ``D = stop_factor * d`` too; every
+    other unblocked node gets ``D``. That is still consistent: a node left at ``D`` has a
+    successor-side neighbour ``n'`` only if its tentative ``d(n') + c`` was queued, so
+    ``D <= c + d(n')``; and ``D <= c + D``. The 5-D search rarely needs values beyond a small
+    multiple of the start's, so the truncation saves most of the work on large maps.
 
     Args:
         f_bound: ``(N * K,)`` footprint bounds (index ``cell * K + k``; ``inf`` = blocked).
@@ -296,9 +305,12 @@ def relaxed_dijkstra(f_bound, n_head, seeds, width, move_k, move_di, move_dj, mo
         move_dj: robot 1's row offset of each move [cells].
         move_cost: cost factor of each move (times the larger footprint bound) [s].
         move_ptr: ``(K + 1,)`` start of the moves ending at each heading.
+        stop_node: node whose settling starts the truncation (< 0: none).
+        stop_factor: ``D / d(stop_node)`` (>= 1).
 
     Returns:
-        ``(N * K,)`` distances; ``inf`` where the goal cannot be reached.
+        ``(N * K,)`` distances (``inf`` where the goal cannot be reached) and ``D`` (``inf`` when
+        not truncated).
     """
     dist = np.full(f_bound.size, np.inf)
     hk = np.empty(1 << 16)
@@ -308,10 +320,15 @@ def relaxed_dijkstra(f_bound, n_head, seeds, width, move_k, move_di, move_dj, mo
         if f_bound[s] != np.inf and dist[s] > 0.0:
             dist[s] = 0.0
             hk, hv, size = _push(hk, hv, size, 0.0, s)
+    limit = np.inf
     while size > 0:
+        if hk[0] > limit:
+            break
         d, u, size = _pop(hk, hv, size)
         if d > dist[u]:
             continue
+        if u == stop_node:
+            limit = stop_factor * d + 1e-9
         k2 = u % n_head
         cell2 = u // n_head
         f2 = f_bound[u]
@@ -324,4 +341,9 @@ def relaxed_dijkstra(f_bound, n_head, seeds, width, move_k, move_di, move_dj, mo
             if nd < dist[v]:
                 dist[v] = nd
                 hk, hv, size = _push(hk, hv, size, nd, v)
-    return dist
+    if size > 0:  # truncated
+        for v in range(dist.size):
+            if dist[v] > limit and f_bound[v] != np.inf:
+                dist[v] = limit
+        return dist, limit
+    return dist, np.inf

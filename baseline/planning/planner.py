@@ -18,6 +18,7 @@ touching a lethal cell, or leaving the map, does not exist.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from collections.abc import Sequence
@@ -86,10 +87,14 @@ class PlannerOptions:
         heuristic_clearance_margin: the heuristic weighs a cell with the largest cell cost
             within ``pelvis_clearance - margin`` of it [m] (see ``heuristic``).
         part_heuristics: also bound the cost-to-go by robot 2's and the table centre's own
-            weighted grid distances to their goal positions (tighter; three grids per goal).
+            weighted grid distances to their goal positions (two more grids per goal; off by
+            default: the heading heuristic below nearly always dominates them).
         heading_heuristic: also bound it by the (x, y, heading) relaxation of the lattice
             (:mod:`baseline.planning.heading_heuristic`: whole-footprint cell costs, per-direction
             difficulty factors, turning costs); much tighter, one Dijkstra per goal.
+        heading_heuristic_horizon: that Dijkstra stops once every state within this many times
+            the start's value is settled (the rest get that bound: still consistent); it runs
+            again if a later plan to the same goal starts beyond it (``math.inf``: whole map).
         max_expansions: budget of expansions of a plan, all iterations together (None: no
             budget). With ``time_limit = math.inf`` a plan is then deterministic: it stops after
             the same expansions, with the same path and bound, whatever the machine's speed.
@@ -104,8 +109,9 @@ class PlannerOptions:
     goal_tolerance: float = 0.05
     expansions_per_check: int = 2000
     heuristic_clearance_margin: float = 0.06
-    part_heuristics: bool = True
+    part_heuristics: bool = False
     heading_heuristic: bool = True
+    heading_heuristic_horizon: float = 2.0
     max_expansions: int | None = None
 
     def __post_init__(self) -> None:
@@ -119,6 +125,8 @@ class PlannerOptions:
             raise InvalidOptions("goal_tolerance and heuristic_clearance_margin must be >= 0")
         if self.expansions_per_check < 1:
             raise InvalidOptions("expansions_per_check must be >= 1")
+        if not self.heading_heuristic_horizon >= 1.0:
+            raise InvalidOptions("heading_heuristic_horizon must be >= 1")
         if self.max_expansions is not None and self.max_expansions < 1:
             raise InvalidOptions(f"max_expansions must be >= 1 or None, got {self.max_expansions}")
 
@@ -285,8 +293,10 @@ class _Heuristic:
     grid2: np.ndarray
     gridc: np.ndarray
     goal_mask: np.ndarray
+    sources: np.ndarray
     h3: np.ndarray
     h3_stride: int
+    h3_limit: float
 
 
 class LatticePlanner:
@@ -428,12 +438,59 @@ class LatticePlanner:
             raise err(f"{what} {s}: the footprint touches an obstacle (lethal cell)")
 
     # --------------------------------------------------------------------------- heuristic
-    def _heuristic(self, goal: DiscreteState) -> tuple[_Heuristic, float, bool]:
+    def _heuristic(
+        self, goal: DiscreteState, start: DiscreteState | None = None
+    ) -> tuple[_Heuristic, float, bool]:
         # Robot 2's and the table's grids and the heading term depend on the goal's angles too.
         key = DiscreteState(*goal)
-        if key in self._heuristics:
-            return self._heuristics[key], 0.0, True
+        heur = self._heuristics.get(key)
+        if heur is not None and not self._h3_short(heur, start):
+            return heur, 0.0, True
         t0 = time.perf_counter()
+        if heur is None:
+            heur = self._grids(goal)
+        if self._relax is not None:
+            heur = dataclasses.replace(heur, **self._h3(heur, goal, start))
+        self._heuristics.pop(key, None)
+        if len(self._heuristics) >= 4:
+            self._heuristics.pop(next(iter(self._heuristics)))
+        self._heuristics[key] = heur
+        return heur, time.perf_counter() - t0, False
+
+    def _h3_short(self, heur: _Heuristic, start: DiscreteState | None) -> bool:
+        """Whether a truncated heading heuristic does not reach ``start`` (recompute it)."""
+        if start is None or not np.isfinite(heur.h3_limit):
+            return False
+        node = self._cell(start.col, start.row) * heur.h3_stride + start.heading
+        return bool(heur.h3[node] >= heur.h3_limit)
+
+    def _h3(self, heur: _Heuristic, goal: DiscreteState, start: DiscreteState | None) -> dict[str, Any]:
+        nh = self.options.lattice.num_headings
+        if self._fbound is None:
+            self._fbound = footprint_bounds(
+                self._relax, self._cost.reshape(self._height, self._width), self._inside
+            )
+        rel = self._relax
+        horizon = self.options.heading_heuristic_horizon
+        stop = -1
+        if start is not None and np.isfinite(horizon):
+            stop = self._cell(start.col, start.row) * nh + start.heading
+        h3, limit = relaxed_dijkstra(
+            self._fbound,
+            nh,
+            heur.sources * nh + goal.heading,
+            self._width,
+            rel.move_k,
+            np.ascontiguousarray(rel.move_d[:, 0]),
+            np.ascontiguousarray(rel.move_d[:, 1]),
+            rel.move_cost,
+            rel.move_ptr,
+            stop,
+            horizon if np.isfinite(horizon) else 1.0,
+        )
+        return {"h3": h3, "h3_stride": nh, "h3_limit": float(limit)}
+
+    def _grids(self, goal: DiscreteState) -> _Heuristic:
         tol = int(np.floor(self.options.goal_tolerance / self.costmap.resolution + 1e-9))
         pad = self._pad
         ny, nx = self.costmap.shape
@@ -451,34 +508,16 @@ class LatticePlanner:
             gridc = self._grid(self._weights_c, sources + self._oc_off[gc]) * self._sc
         else:
             grid2 = gridc = np.zeros_like(grid)
-        nh = lat.num_headings
-        if self._relax is not None:
-            if self._fbound is None:
-                self._fbound = footprint_bounds(
-                    self._relax, self._cost.reshape(self._height, self._width), self._inside
-                )
-            rel = self._relax
-            h3 = relaxed_dijkstra(
-                self._fbound,
-                nh,
-                sources * nh + goal.heading,
-                self._width,
-                rel.move_k,
-                np.ascontiguousarray(rel.move_d[:, 0]),
-                np.ascontiguousarray(rel.move_d[:, 1]),
-                rel.move_cost,
-                rel.move_ptr,
-            )
-            h3_stride = nh
-        else:
-            h3, h3_stride = np.zeros(nh), 0
-        heur = _Heuristic(
-            grid=grid, grid2=grid2, gridc=gridc, goal_mask=mask.ravel(), h3=h3, h3_stride=h3_stride
+        return _Heuristic(
+            grid=grid,
+            grid2=grid2,
+            gridc=gridc,
+            goal_mask=mask.ravel(),
+            sources=sources,
+            h3=np.zeros(lat.num_headings),
+            h3_stride=0,
+            h3_limit=np.inf,
         )
-        if len(self._heuristics) >= 4:
-            self._heuristics.pop(next(iter(self._heuristics)))
-        self._heuristics[key] = heur
-        return heur, time.perf_counter() - t0, False
 
     def _grid(self, weights: np.ndarray, sources: np.ndarray) -> np.ndarray:
         weights = weights.copy()
@@ -489,10 +528,24 @@ class LatticePlanner:
     def _state_h(self, heur: _Heuristic, s: DiscreteState, goal: DiscreteState) -> float:
         lat = self.options.lattice
         c = self.table.combo(s.heading, lat.joint_combo(s.rel_ob, s.rel_r2))
-        return float(kern.state_heuristic(
-            self._cell(s.col, s.row), s.heading, c, goal.heading, lat.num_headings, self._c_add,
-            self._c_max, heur.grid, heur.grid2, heur.gridc, self._o2_off, self._oc_off, heur.h3,
-            heur.h3_stride))
+        return float(
+            kern.state_heuristic(
+                self._cell(s.col, s.row),
+                s.heading,
+                c,
+                goal.heading,
+                lat.num_headings,
+                self._c_add,
+                self._c_max,
+                heur.grid,
+                heur.grid2,
+                heur.gridc,
+                self._o2_off,
+                self._oc_off,
+                heur.h3,
+                heur.h3_stride,
+            )
+        )
 
     # -------------------------------------------------------------------------------- plan
     def plan(self, start: PoseLike | DiscreteState, goal: PoseLike | DiscreteState) -> PlanResult:
@@ -515,7 +568,7 @@ class LatticePlanner:
         sg = self.lattice_state(goal)
         self._validate(s0, "start", StartInCollision)
         self._validate(sg, "goal", GoalInCollision)
-        heur, h_time, reused = self._heuristic(sg)
+        heur, h_time, reused = self._heuristic(sg, s0)
         return self._search(s0, sg, heur, h_time, reused)
 
     def _search(
@@ -769,7 +822,7 @@ class LatticePlanner:
         goal_state = self.lattice_state(goal)
         self._validate(goal_state, "goal", GoalInCollision)
         self._check_state(start, StartInCollision)
-        heur, h_time, reused = self._heuristic(goal_state)
+        heur, h_time, reused = self._heuristic(goal_state, start)
         if not np.isfinite(self.footprint_cost(start)):
             result = self._result(
                 PlanStatus.NO_PATH,
@@ -912,8 +965,9 @@ def _part_offsets(table: PrimitiveTable) -> tuple[np.ndarray, np.ndarray, float,
     ja, jb = np.divmod(ab, lat.num_joint_values)
     dth = lat.heading_step
     zero = np.zeros(combos.size)
-    cfg = np.stack([zero, zero, k * dth, (ja - lat.joint_limit_steps) * dth,
-                    (jb - lat.joint_limit_steps) * dth], axis=-1)
+    cfg = np.stack(
+        [zero, zero, k * dth, (ja - lat.joint_limit_steps) * dth, (jb - lat.joint_limit_steps) * dth], axis=-1
+    )
     poses = system_poses(cfg, table.footprint)
     o2 = np.round(poses.robot2[:, :2] / res).astype(np.int64)
     oc = np.round(poses.table[:, :2] / res).astype(np.int64)
