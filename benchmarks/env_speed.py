@@ -3,7 +3,9 @@
     python -m benchmarks.env_speed [--json PATH] [--steps 1000] [--map paper_1]
 
 Raw physics = ``mj_step`` x ``substeps`` on the same compiled model, in the same run, with the same
-servo targets (the standing pair). Overhead = env time per step / raw time per step - 1.
+servo targets (the standing pair). Overhead = env time per step / raw time per step - 1. The
+head-camera capture (both robots' RGB-D frames at one instant) is broken down into its parts:
+scene update, rasterisation (OpenGL, llvmpipe without a GPU), read-back, depth conversion.
 """
 
 from __future__ import annotations
@@ -46,6 +48,70 @@ def time_raw(env, steps: int) -> float:
     return (time.perf_counter() - start) / steps
 
 
+def time_capture(env, repeats: int = 30) -> dict[str, float]:
+    """Seconds per capture of every head camera, and of its parts (best of 3 x ``repeats``)."""
+    rig = env._camera_rig()
+    data, model = env.data, env.model
+    w, h = env.options.camera_width, env.options.camera_height
+    cams = env._cameras
+    k = len(cams)
+    scene, ctx, cam = rig._scene, rig._context, rig._camera
+    rgb = np.empty((h, k * w, 3), np.uint8)
+    z = np.empty((h, k * w), np.float32)
+    one = np.empty((1, 1, 3), np.uint8)
+    full = mujoco.MjrRect(0, 0, k * w, h)
+
+    def update():
+        cam.fixedcamid = int(cams[0])
+        mujoco.mjv_updateScene(
+            model, data, rig._sensor_option, rig._perturb, cam, mujoco.mjtCatBit.mjCAT_ALL, scene
+        )
+
+    def rasterise():  # drawing every view, finished (a 1-pixel read waits for the rasteriser)
+        for j, c in enumerate(cams):
+            cam.fixedcamid = int(c)
+            mujoco.mjv_updateCamera(model, data, cam, scene)
+            mujoco.mjv_makeLights(model, data, scene)
+            mujoco.mjr_render(mujoco.MjrRect(j * w, 0, w, h), scene, ctx)
+        mujoco.mjr_readPixels(one, None, mujoco.MjrRect(0, 0, 1, 1), ctx)
+
+    def read():
+        mujoco.mjr_readPixels(rgb, z, full, ctx)
+
+    def convert():
+        near, far = rig._near, rig._far
+        d = z.copy()
+        np.multiply(d, 1.0 - near / far, out=d)
+        np.subtract(1.0, d, out=d)
+        np.divide(near, d, out=d)
+        for j in range(k):
+            rgb[::-1, j * w : (j + 1) * w].copy(), d[::-1, j * w : (j + 1) * w].copy()
+
+    def capture():
+        env._capture_all()
+
+    def best(f):
+        f()
+        out = []
+        for _ in range(3):
+            start = time.perf_counter()
+            for _ in range(repeats):
+                f()
+            out.append((time.perf_counter() - start) / repeats)
+        return min(out)
+
+    update()
+    rasterise()
+    return {
+        "capture": best(capture),
+        "scene_update": best(update),
+        "rasterise": best(rasterise),
+        "read_back": best(read),
+        "depth_and_copies": best(convert),
+        "cameras": k,
+    }
+
+
 def main() -> None:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=1000)
@@ -78,6 +144,22 @@ def main() -> None:
         rows,
     )
     print(f"\ncameras on / cameras off: {on_s / off_s:.2f}x the time per step")
+    cap = time_capture(on)
+    per_step = on.options.camera_rate_hz * on.options.control_dt
+    print_table(
+        f"head-camera capture ({cap['cameras']} RGB-D frames of {on.options.camera_width} x "
+        f"{on.options.camera_height} at one instant, every {1 / per_step:.3g} steps)",
+        ["part", "ms per capture", "us per step (amortised)"],
+        [
+            [name.replace("_", " "), cap[name] * 1e3, cap[name] * per_step * 1e6]
+            for name in ("capture", "scene_update", "rasterise", "read_back", "depth_and_copies")
+        ],
+    )
+    budget = off_s / per_step
+    print(
+        f"\ngoal cameras on <= 2x off: a capture may cost {budget * 1e3:.2f} ms "
+        f"(= cameras-off step time x {1 / per_step:.3g} steps); it costs {cap['capture'] * 1e3:.2f} ms"
+    )
     write_json(
         args.json,
         {
@@ -90,6 +172,8 @@ def main() -> None:
             "cameras_on_over_off": on_s / off_s,
             "real_time_factor_cameras_off": dt / off_s,
             "real_time_factor_cameras_on": dt / on_s,
+            "capture_s": {k: v for k, v in cap.items() if k != "cameras"},
+            "capture_budget_s": budget,
         },
     )
 

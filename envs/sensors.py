@@ -26,6 +26,7 @@ def wrap_angle(a: float | np.ndarray) -> Any:
 
 _TWO_PI = 2.0 * math.pi
 _CAT_ALL = mujoco.mjtCatBit.mjCAT_ALL
+_RND = mujoco.mjtRndFlag
 
 
 def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -225,9 +226,21 @@ class CameraRig:
         self._gl = mujoco.GLContext(width, height)
         self._gl.make_current()
         self._scene = mujoco.MjvScene(model, maxgeom=2000)
+        for flag in (
+            _RND.mjRND_SHADOW,
+            _RND.mjRND_REFLECTION,
+            _RND.mjRND_SKYBOX,
+            _RND.mjRND_HAZE,
+            _RND.mjRND_FOG,
+        ):
+            self._scene.flags[int(flag)] = 0
         self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._option = mujoco.MjvOption()
+        # The head cameras see what a real camera sees: no sites (decor markers), and no effects
+        # the scene does not use (shadows, reflections, skybox, haze, fog) left on for llvmpipe.
+        self._sensor_option = mujoco.MjvOption()
+        self._sensor_option.sitegroup[:] = 0
         self._perturb = mujoco.MjvPerturb()
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
@@ -310,7 +323,7 @@ class CameraRig:
                 cam.fixedcamid = int(camera)
                 if first == 0 and j == 0:
                     mujoco.mjv_updateScene(
-                        self._model, data, self._option, self._perturb, cam, _CAT_ALL, self._scene
+                        self._model, data, self._sensor_option, self._perturb, cam, _CAT_ALL, self._scene
                     )
                 else:  # same instant: the geoms stay; the viewpoint and the headlight move
                     mujoco.mjv_updateCamera(self._model, data, cam, self._scene)
@@ -346,7 +359,7 @@ class CameraRig:
             self._gl.make_current()
             self._camera.fixedcamid = int(camera)
             mujoco.mjv_updateScene(
-                self._model, data, self._option, self._perturb, self._camera,
+                self._model, data, self._sensor_option, self._perturb, self._camera,
                 mujoco.mjtCatBit.mjCAT_ALL, self._scene,
             )  # fmt: skip
             viewport = mujoco.MjrRect(0, 0, width, height)

@@ -164,6 +164,90 @@ def test_odometry_follows_a_walked_shift_but_is_blind_to_slip():
     assert np.allclose(again, moved, atol=1e-12)
 
 
+def test_compiled_leg_kinematics_match_the_reference_model():
+    from envs.robot import joint_limits
+    from envs.sensors import LegKinematics, _torso_in_sole, leg_chains
+
+    links, joints, lengths, soles = leg_chains()
+    kin = LegKinematics()
+    lower, upper = joint_limits()
+    rng = np.random.default_rng(0)
+    out = np.empty(3)
+    for _ in range(50):
+        q = rng.uniform(lower, upper)
+        reference = kin.torso_in_soles(q)
+        for leg in range(2):
+            _torso_in_sole(q, links[leg], joints[leg], lengths[leg], soles[leg], out)
+            assert out[:2] == pytest.approx(reference[leg][:2], abs=1e-12)
+            assert math.remainder(out[2] - reference[leg][2], 2 * math.pi) == pytest.approx(0, abs=1e-12)
+
+
+def test_env_odometry_is_the_reference_leg_odometry_of_the_encoders():
+    """The env's compiled odometry integrates what ``LegOdometry`` integrates (noise-free encoders)."""
+    from envs.sensors import LegOdometry, joints_to_full
+
+    e = make()
+    obs, _ = e.reset(seed=0)
+    low, high = e._act_low.astype(float), e._act_high.astype(float)
+
+    def measured(i):
+        q = np.clip(e.data.qpos[e.scene.actuated_qpos[i]], low, high)
+        fsr = e.data.sensordata[e._fsr[i] : e._fsr[i] + 8]
+        return joints_to_full(q), fsr[:4].sum(), fsr[4:].sum()
+
+    reference = [LegOdometry(), LegOdometry()]
+    for i in range(2):
+        reference[i].reset(measured(i)[0])
+    rng = np.random.default_rng(3)
+    switched = set()
+    for t in range(150):
+        sway = 0.08 * math.sin(0.1 * t)  # shift the weight from foot to foot
+        actions = {a: NOMINAL + rng.normal(0, 0.01, 25) for a in e.agents}
+        for a in actions:
+            actions[a][[3, 7, 8, 12]] += (sway, -sway, sway, -sway)  # hip and ankle rolls
+        obs, *_ = e.step(actions)
+        for i, a in enumerate(e.agents):
+            pose = reference[i].update(*measured(i))
+            switched.add((i, reference[i].support))
+            assert obs[a]["odometry"] == pytest.approx(pose.astype(np.float32), abs=1e-6), (t, a)
+    assert len(switched) >= 3  # the support foot changed along the way
+
+
+def test_observations_returned_earlier_never_change():
+    e = make(cameras=True, faults={"encoder_noise_std": 0.001})
+    obs, infos = e.reset(seed=0)
+
+    def snapshot(obs, infos):
+        values = {a: {k: np.copy(v) for k, v in o.items()} for a, o in obs.items()}
+        return values, infos["r1"]["torso_pose"].copy()
+
+    kept, copies = [(obs, infos)], [snapshot(obs, infos)]
+    for _ in range(12):
+        obs, _, _, _, infos = e.step(hold(e, obs))
+        kept.append((obs, infos))
+        copies.append(snapshot(obs, infos))
+    for (o, i), (oc, pc) in zip(kept, copies, strict=True):
+        for a in o:
+            for k in o[a]:
+                assert np.array_equal(o[a][k], oc[a][k]), (a, k)
+        assert np.array_equal(i["r1"]["torso_pose"], pc)
+    e.close()
+
+
+def test_head_cameras_rendered_together_match_each_camera_alone():
+    e = make(cameras=True)
+    e.reset(seed=0)
+    rig = e._camera_rig()
+    together = rig.render_rgbd(e.data, e._cameras, 320, 240)
+    for i, camera in enumerate(e._cameras):
+        ((rgb, depth),) = rig.render_rgbd(e.data, [camera], 320, 240)
+        diff = np.abs(together[i][0].astype(int) - rgb)
+        assert diff.max() <= 1 and (diff > 0).mean() < 1e-3  # rasterisation at another x offset
+        assert np.abs(together[i][1] - depth).max() < 1e-3
+        assert together[i][0].flags.c_contiguous and together[i][1].flags.c_contiguous
+    e.close()
+
+
 @pytest.mark.parametrize("name", ["paper_1", "paper_2", "paper_3", "paper_4", "paper_5"])
 def test_named_maps_smoke(name):
     e = make(map=name)
