@@ -23,29 +23,29 @@ from envs import cotransport_v0  # noqa: E402
 from envs.robot import nominal_posture  # noqa: E402
 
 
-def time_env(env, steps: int) -> float:
-    """Seconds per env step, holding the nominal posture."""
+def time_env(env, steps: int) -> tuple[float, float]:
+    """Seconds per env step (wall clock, process CPU time), holding the nominal posture."""
     action = np.delete(nominal_posture(), 8)
     obs, _ = env.reset(seed=0)
     actions = {a: action for a in env.agents}
     for _ in range(20):  # warm-up (renderer creation)
         env.step(actions)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for _ in range(steps):
         env.step(actions)
-    return (time.perf_counter() - start) / steps
+    return (time.perf_counter() - start) / steps, (time.process_time() - cpu) / steps
 
 
-def time_raw(env, steps: int) -> float:
-    """Seconds per ``substeps`` raw ``mj_step`` calls on the env's own model."""
+def time_raw(env, steps: int) -> tuple[float, float]:
+    """Seconds per ``substeps`` raw ``mj_step`` calls on the env's own model (wall, CPU)."""
     model, data = env.model, mujoco.MjData(env.model)
     env.scene.reset(data)
     substeps = env.options.substeps
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for _ in range(steps):
         for _ in range(substeps):
             mujoco.mj_step(model, data)
-    return (time.perf_counter() - start) / steps
+    return (time.perf_counter() - start) / steps, (time.process_time() - cpu) / steps
 
 
 def time_capture(env, repeats: int = 30) -> dict[str, float]:
@@ -116,34 +116,52 @@ def main() -> None:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=1000)
     p.add_argument("--map", default="paper_1")
+    p.add_argument("--repeats", type=int, default=3, help="interleaved repeats; the best counts")
     args = p.parse_args()
     off = cotransport_v0.parallel_env(map=args.map, cameras=False, max_cycles=10**6)
     on = cotransport_v0.parallel_env(map=args.map, cameras=True, max_cycles=10**6)
     # Interleave the measurements so that machine noise hits all of them alike.
     raw, t_off, t_on = [], [], []
-    for _ in range(3):
+    for _ in range(args.repeats):
         raw.append(time_raw(off, args.steps))
         t_off.append(time_env(off, args.steps))
         t_on.append(time_env(on, args.steps))
-    raw_s, off_s, on_s = min(raw), min(t_off), min(t_on)
+    # Best of the repeats, wall clock and CPU time (the process's, llvmpipe's threads included):
+    # on a shared machine the CPU time is the steadier figure.
+    (raw_s, raw_c), (off_s, off_c), (on_s, on_c) = (
+        (min(w for w, _ in t), min(c for _, c in t)) for t in (raw, t_off, t_on)
+    )
     dt = off.options.control_dt
     rows = [
-        ["raw mj_step x substeps", 1 / raw_s, dt / raw_s, 0.0, raw_s * 1e6],
-        ["env, cameras off", 1 / off_s, dt / off_s, off_s / raw_s - 1, off_s * 1e6],
+        ["raw mj_step x substeps", 1 / raw_s, dt / raw_s, 0.0, raw_s * 1e6, raw_c * 1e6, 0.0],
+        [
+            "env, cameras off",
+            1 / off_s,
+            dt / off_s,
+            off_s / raw_s - 1,
+            off_s * 1e6,
+            off_c * 1e6,
+            off_c / raw_c - 1,
+        ],
         [
             f"env, cameras on ({on.options.camera_rate_hz:g} Hz)",
             1 / on_s,
             dt / on_s,
             on_s / raw_s - 1,
             on_s * 1e6,
+            on_c * 1e6,
+            on_c / raw_c - 1,
         ],
     ]
     print_table(
-        f"cotransport_v0 speed on {args.map} (best of 3 x {args.steps} steps, one core)",
-        ["case", "steps/s", "real-time factor", "overhead vs raw", "us/step"],
+        f"cotransport_v0 speed on {args.map} (best of {args.repeats} x {args.steps} steps, one core)",
+        ["case", "steps/s", "real-time factor", "overhead vs raw", "us/step", "CPU us/step", "CPU overhead"],
         rows,
     )
-    print(f"\ncameras on / cameras off: {on_s / off_s:.2f}x the time per step")
+    print(
+        f"\ncameras on / cameras off: {on_s / off_s:.2f}x the time per step "
+        f"({on_c / off_c:.2f}x the CPU time)"
+    )
     cap = time_capture(on)
     per_step = on.options.camera_rate_hz * on.options.control_dt
     print_table(
@@ -170,6 +188,11 @@ def main() -> None:
             "env_cameras_on_us_per_step": on_s * 1e6,
             "overhead_cameras_off": off_s / raw_s - 1,
             "cameras_on_over_off": on_s / off_s,
+            "raw_cpu_us_per_step": raw_c * 1e6,
+            "env_cameras_off_cpu_us_per_step": off_c * 1e6,
+            "env_cameras_on_cpu_us_per_step": on_c * 1e6,
+            "cpu_overhead_cameras_off": off_c / raw_c - 1,
+            "cpu_cameras_on_over_off": on_c / off_c,
             "real_time_factor_cameras_off": dt / off_s,
             "real_time_factor_cameras_on": dt / on_s,
             "capture_s": {k: v for k, v in cap.items() if k != "cameras"},

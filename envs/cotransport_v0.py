@@ -339,6 +339,9 @@ class CotransportEnv(ParallelEnv):
         model = self.scene.model
         self.model = model
         self.data = mujoco.MjData(model)
+        # Views of the arrays the per-tick kernels read (MjData's buffers never move).
+        d = self.data
+        self._views = (d.qpos, d.qvel, d.sensordata, d.xpos, d.xmat, d.actuator_force)
         n = opts.robots
         lower, upper = joint_limits()
         keep = [i for i in range(26) if i != 8]
@@ -639,10 +642,10 @@ class CotransportEnv(ParallelEnv):
     # ------------------------------------------------------------------ observations
     def _proprio(self, noise: np.ndarray, noise_cols: np.ndarray, reset: bool = False) -> np.ndarray:
         """Both robots' proprioception (``PROPRIO_SLICES``), float32 (``sensors.proprio_kernel``)."""
-        data = self.data
+        qpos, qvel, sensordata = self._views[:3]
         links, link_joints, link_lengths, soles = self._legs
         return proprio_kernel(
-            data.qpos, data.qvel, data.sensordata, self._qpos_idx, self._qvel_idx, self._sensor_adr,
+            qpos, qvel, sensordata, self._qpos_idx, self._qvel_idx, self._sensor_adr,
             noise, noise_cols, self._proprio_low, self._proprio_high, self._goal_block,
             self._full_cols, links, link_joints, link_lengths, soles, self._odometry_state,
             SWITCH_RATIO, reset,
@@ -748,8 +751,9 @@ class CotransportEnv(ParallelEnv):
     def _ground_truth(self) -> GroundTruth:
         data = self.data
         n = len(self.possible_agents)
+        qpos, _, sensordata, xpos, xmat, force = self._views
         v = _truth_kernel(
-            data.xpos, data.xmat, data.sensordata, data.qpos, data.actuator_force, data.contact.geom,
+            xpos, xmat, sensordata, qpos, force, data.contact.geom,
             data.ncon, self._geom_solid_u8, self._geom_owner, self._truth_bodies, self._table >= 0,
             self._weld_index, self._weld_anchor, self._truth_params,
         )  # fmt: skip
