@@ -287,6 +287,8 @@ _STRIPS: dict[str, list[str]] = {
 # GFTT corners on more of the robot than the six strips. Each patch is a thin box tangent to its
 # surface, in the ``nao_strip`` class (no contact, no mass; the links' inertials are explicit).
 _DETAIL_SEED = 2016
+TORSO_HALF = (0.005, 0.008)
+TORSO_GAP = 0.006
 _DETAIL_COLOURS = ("0.02 0.02 0.02 1", "0.02 0.02 0.02 1", "0.3 0.32 0.36 1")
 
 
@@ -358,7 +360,11 @@ def _tangent_box(centre: np.ndarray, x: np.ndarray, y: np.ndarray, half: tuple[f
 @functools.lru_cache(maxsize=1)
 def _printed_details() -> dict[str, tuple[str, ...]]:
     """Visual-only patch geoms (attributes and rgba) per link, generated once."""
-    rng = np.random.default_rng(_DETAIL_SEED)
+    rng = np.random.default_rng(_DETAIL_SEED)  # the colours
+
+    def face_rng(face: int) -> np.random.Generator:  # one stream per face: faces independent
+        return np.random.default_rng([_DETAIL_SEED, face])
+
     out: dict[str, list[str]] = {}
 
     def add(
@@ -376,12 +382,12 @@ def _printed_details() -> dict[str, tuple[str, ...]]:
     for attrs in _STRIPS["torso"]:
         size, pos, angle = _parse_strip(attrs)
         keep.append((pos[1], pos[2], size[1], size[2], angle))
-    for patch in _scatter_patches(rng, (-0.05, 0.05), (-0.06, 0.11), keep, (0.007, 0.011), 0.009):
+    for patch in _scatter_patches(face_rng(0), (-0.05, 0.05), (-0.06, 0.11), keep, TORSO_HALF, TORSO_GAP):
         add("torso", np.array([0.0385, patch[0], patch[1]]), ey, ez, patch, 0.0015)
     # head sphere (centre z = 0.055, r = 0.062; chart u = r az, v = r el), around its strip
     r, hc = 0.062, np.array([0.0, 0.0, 0.055])
     keep = [(0.0, 0.005, 0.043, 0.006, 0.12)]
-    for patch in _scatter_patches(rng, (-0.055, 0.055), (-0.045, 0.05), keep, (0.007, 0.01), 0.012):
+    for patch in _scatter_patches(face_rng(1), (-0.055, 0.055), (-0.045, 0.05), keep, (0.007, 0.01), 0.012):
         az, el = patch[0] / r, patch[1] / r
         n = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
         e_u = np.array([-math.sin(az), math.cos(az), 0.0])
@@ -394,10 +400,10 @@ def _printed_details() -> dict[str, tuple[str, ...]]:
         ("ForeArm", 0.022, 0.0, offsets["LWristYaw"][0]),
     )
     ex = np.array([1.0, 0.0, 0.0])
-    for side in "LR":
-        for name, radius, x0, x1 in limbs:
+    for i, side in enumerate("LR"):
+        for j, (name, radius, x0, x1) in enumerate(limbs):
             span = (-math.pi * radius, math.pi * radius)
-            for patch in _scatter_patches(rng, (x0, x1), span, [], (0.007, 0.01), 0.012):
+            for patch in _scatter_patches(face_rng(2 + 2 * i + j), (x0, x1), span, [], (0.007, 0.01), 0.012):
                 phi = patch[1] / radius
                 n = np.array([0.0, math.cos(phi), math.sin(phi)])
                 sag = max(patch[2], patch[3]) ** 2 / (2 * radius)

@@ -222,3 +222,32 @@ def test_pnp_with_the_reference_depth_recovers_the_motion(setup, R, t):
     np.testing.assert_allclose(res.camera_motion[:3, :3], R, atol=1e-2)
     with pytest.raises(PerceptionInputError, match="reference depth"):
         VisualFeedback(ref, K, ReferencePlane.fronto_parallel(D), np.eye(4), np.eye(4))
+
+
+@pytest.mark.parametrize("warp_model", ["depth", "homography"])
+def test_tracking_from_the_warped_reference_converges_on_a_turned_plane(setup, warp_model):
+    tex, T0, ref = setup
+    depth = np.full((H, W), D, np.float32)
+    opts = VisualFeedbackOptions(warp_model=warp_model)
+    vf = VisualFeedback(ref, K, ReferencePlane.fronto_parallel(D), np.eye(4), np.eye(4), opts, depth)
+    M = T0 @ make_transform(_rot_y(0.17), np.array([0.02, 0.0, 0.03])) @ invert(T0)
+    img, _ = _render(tex, M @ T0)
+    first = vf.update(img)  # from the reference itself, full pyramid
+    assert first.valid, first.reason
+    assert vf._warp is not None and (vf._warp.points_pose is not None) == (warp_model == "depth")
+    for _ in range(4):
+        res = vf.update(img)  # from the reference warped to the last estimate, one level
+    assert res.valid, res.reason
+    np.testing.assert_allclose(res.camera_motion[:3, 3], M[:3, 3], atol=1.5e-3)
+    np.testing.assert_allclose(res.camera_motion[:3, :3], M[:3, :3], atol=5e-3)
+    vf.update(np.full((H, W), 128, np.uint8))  # lost: the next frame starts from the reference
+    assert vf._warp is None
+
+
+def test_warp_options_are_checked():
+    with pytest.raises(PerceptionConfigError, match="warp_model"):
+        VisualFeedbackOptions(warp_model="mesh")
+    with pytest.raises(PerceptionConfigError, match="lk_levels_warped"):
+        VisualFeedbackOptions(lk_levels_warped=-1)
+    with pytest.raises(PerceptionConfigError, match="warp_passes"):
+        VisualFeedbackOptions(warp_passes=0)

@@ -88,6 +88,13 @@ class VisualFeedbackOptions:
         lk_levels_warped: pyramid levels when tracking from the warped reference (its features
             start within a pixel or two of their match, and the coarse levels' windows reach far
             into the background around thin parts of the robot); None: ``lk_levels``.
+        warp_model: how the reference is warped: ``"depth"`` (each pixel of the robot in the
+            reference image moved by the last estimated pose with its own reference depth, so
+            that parts at different depths, such as the head, arms and torso, each move by their
+            own parallax; needs the ``"pnp"`` estimator, the homography estimator falls back to
+            ``"homography"``) or ``"homography"`` (one least-squares homography for the whole
+            robot; a Lucas-Kanade window that straddles parts at different depths then averages
+            their motions, which biases the yaw towards zero).
         warp_passes: tracking passes per frame with ``warp_reference``; each pass after the first
             warps the reference by the pass before's estimate (1: only the last frame's).
         gain: proportional gain from the pose error to the relative chest velocity [1/s].
@@ -116,6 +123,7 @@ class VisualFeedbackOptions:
     predict_motion: bool = True
     warp_reference: bool = True
     lk_levels_warped: int | None = 1
+    warp_model: Literal["depth", "homography"] = "depth"
     warp_passes: int = 1
     gain: float = 1.0
     max_linear_speed: float = 0.05
@@ -149,6 +157,10 @@ class VisualFeedbackOptions:
             )
         if self.lk_levels_warped is not None and self.lk_levels_warped < 0:
             raise PerceptionConfigError(f"lk_levels_warped must be >= 0, got {self.lk_levels_warped}")
+        if self.warp_model not in ("depth", "homography"):
+            raise PerceptionConfigError(
+                f"warp_model must be 'depth' or 'homography', got {self.warp_model!r}"
+            )
         if self.warp_passes < 1:
             raise PerceptionConfigError(f"warp_passes must be >= 1, got {self.warp_passes}")
         if self.reacquire_margin_px < 0:
@@ -342,11 +354,23 @@ class VisualFeedback:
         self.plane_points = self._lift_to_plane(self.reference_points, plane)
         if opts.estimator == "pnp":
             self.points_3d = self._lift_with_depth(self.reference_points, reference_depth, reference.mask)
+            self._dense = self._dense_points(reference_depth, reference.mask)
             self._ref_pose = np.eye(4)
         else:
             self.points_3d = np.zeros((0, 3))
+            self._dense = None
             self._ref_pose = plane.plane_in_camera
         self._plane_ref_inv = invert(self._ref_pose)
+        outside = ~reference.mask
+        self._background = int(np.median(self._ref_image[outside])) if outside.any() else 128
+        if self._dense is not None:  # the reference grid around the robot, for the depth warp
+            r0, c0 = self._dense[0][:, 1].min(), self._dense[0][:, 0].min()
+            r1, c1 = self._dense[0][:, 1].max(), self._dense[0][:, 0].max()
+            pad = 8
+            ry0, rx0 = max(r0 - pad, 0), max(c0 - pad, 0)
+            ry1, rx1 = min(r1 + pad + 1, self._shape[0]), min(c1 + pad + 1, self._shape[1])
+            gu, gv = np.meshgrid(np.arange(rx0, rx1, dtype=np.float32), np.arange(ry0, ry1, dtype=np.float32))
+            self._field_grid = (int(rx0), int(ry0), np.dstack([gu, gv]))
         self.reset()
         rows, cols = np.nonzero(reference.mask)
         self._bbox = (int(rows.min()), int(rows.max()) + 1, int(cols.min()), int(cols.max()) + 1)
@@ -382,6 +406,16 @@ class VisualFeedback:
             raise PerceptionInputError("no valid reference depth at some feature")
         rays = (np.linalg.inv(self.K) @ np.column_stack([pixels, np.ones(len(pixels))]).T).T
         return (rays * d[:, None]).astype(np.float64)
+
+    def _dense_points(self, depth: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Pixels (N, 2) int and 3-D points (N, 3) [m] of the robot in the reference image."""
+        if self.options.warp_model != "depth":
+            return None
+        depth = np.asarray(depth, dtype=float)
+        good = mask & np.isfinite(depth) & (depth > 0)
+        v, u = np.nonzero(good)
+        rays = (np.linalg.inv(self.K) @ np.vstack([u, v, np.ones(len(u))])).T
+        return np.column_stack([u, v]), rays * depth[v, u][:, None]
 
     def _lift_to_plane(self, pixels: np.ndarray, plane: ReferencePlane) -> np.ndarray:
         """Plane coordinates (N, 2) [m] of the reference pixels' rays (Eq. 11)."""
@@ -432,7 +466,7 @@ class VisualFeedback:
         self._velocity = np.zeros_like(self._last)
         self._tracked = np.zeros(len(self._last), dtype=bool)
         self._lost = False
-        self._warp: np.ndarray | None = None
+        self._warp: _Warp | None = None
 
     def _reacquire(self, grey: np.ndarray, anchors: np.ndarray) -> None:
         """Shift the features by where the cut-out matches best near its expected place."""
@@ -493,9 +527,9 @@ class VisualFeedback:
             est = self._estimate(tracked, ok)
             if not (opts.warp_reference and est.valid):
                 break
-            warp = self._prediction_warp(est.predicted)
+            warp = self._prediction_warp(est)
             guess = est.predicted
-        self._warp = self._prediction_warp(est.predicted) if est.valid else None
+        self._warp = self._prediction_warp(est) if est.valid else None
         n_matched = int(ok.sum())
         n_unmatched = n - n_matched
         n_rejected = n_matched - int(est.inliers.sum()) if est.attempted else 0
@@ -517,15 +551,75 @@ class VisualFeedback:
             time_s=time.perf_counter() - t0,
         )
 
-    def _prediction_warp(self, predicted: np.ndarray | None) -> np.ndarray | None:
-        """Homography (least squares) from the reference features to their predicted pixels."""
-        if predicted is None:
+    def _prediction_warp(self, est: _Estimate) -> _Warp | None:
+        """How the reference moves to the estimate.
+
+        A homography (least squares, from the features to their predicted pixels) and, for the
+        depth warp, the pose of the reference camera's points in the current camera.
+        """
+        if est.predicted is None:
             return None
-        H, _ = cv2.findHomography(self.reference_points, predicted, 0)
-        return H
+        H, _ = cv2.findHomography(self.reference_points, est.predicted, 0)
+        if H is None:
+            return None
+        pose = est.points_pose if self._dense is not None else None
+        return _Warp(H, pose)
+
+    def _warped_reference(self, warp: _Warp, points: np.ndarray) -> np.ndarray:
+        """The reference image as the robot would look at the warp's estimate.
+
+        With the depth warp only the area Lucas-Kanade reads (around ``points``, the features in
+        the warped image) is computed; the rest is the reference's background grey.
+        """
+        h, w = self._shape
+        if warp.points_pose is None or self._dense is None:
+            return cv2.warpPerspective(
+                self._ref_image, warp.H, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+            )
+        levels = (
+            self.options.lk_levels if self.options.lk_levels_warped is None else self.options.lk_levels_warped
+        )
+        margin = (self.options.lk_window_px // 2 + 2) * 2**levels + 2
+        x0, y0 = np.maximum(np.floor(points.min(axis=0)).astype(int) - margin, 0)
+        x1, y1 = np.minimum(np.ceil(points.max(axis=0)).astype(int) + margin + 1, (w, h))
+        out = np.full((h, w), self._background, dtype=np.uint8)
+        if x1 <= x0 or y1 <= y0:
+            return out
+        # displacement field over the reference's robot area: each robot pixel's own (its 3-D
+        # point moved by the pose and projected), the homography's around it
+        rx0, ry0, rgrid = self._field_grid
+        field = cv2.perspectiveTransform(rgrid.reshape(1, -1, 2), warp.H).reshape(rgrid.shape) - rgrid
+        pix, pts = self._dense
+        T = warp.points_pose
+        q = (pts @ T[:3, :3].T + T[:3, 3]) @ self.K.T
+        field[pix[:, 1] - ry0, pix[:, 0] - rx0] = (q[:, :2] / q[:, 2:3] - pix).astype(np.float32)
+        # invert it on the area read: the reference pixel that lands on each pixel there, by a
+        # fixed point from the homography's inverse
+        gu, gv = np.meshgrid(np.arange(x0, x1, dtype=np.float32), np.arange(y0, y1, dtype=np.float32))
+        grid = np.dstack([gu, gv])
+        src = cv2.perspectiveTransform(grid.reshape(1, -1, 2), np.linalg.inv(warp.H)).reshape(grid.shape)
+        offset = np.array([rx0, ry0], dtype=np.float32)
+        for _ in range(2):
+            local = src - offset
+            moved = cv2.remap(
+                field, local[..., 0], local[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+            )
+            src = grid - moved
+        out[y0:y1, x0:x1] = cv2.remap(
+            self._ref_image, src[..., 0], src[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
+        return out
+
+    def _warped_points(self, warp: _Warp) -> np.ndarray:
+        """Where the reference features lie in the warped reference."""
+        if warp.points_pose is None or self._dense is None:
+            return _apply_homography(warp.H, self.reference_points)
+        T = warp.points_pose
+        q = (self.points_3d @ T[:3, :3].T + T[:3, 3]) @ self.K.T
+        return (q[:, :2] / q[:, 2:3]).astype(np.float32)
 
     def _track(
-        self, grey: np.ndarray, warp: np.ndarray | None, guess: np.ndarray
+        self, grey: np.ndarray, warp: _Warp | None, guess: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """Lucas-Kanade from the (warped) reference into ``grey``: positions and which matched."""
         opts = self.options
@@ -536,10 +630,8 @@ class VisualFeedback:
         else:
             if opts.lk_levels_warped is not None:
                 levels = opts.lk_levels_warped
-            prev_img = cv2.warpPerspective(
-                self._ref_image, warp, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
-            )
-            prev_pts = _apply_homography(warp, self.reference_points)
+            prev_pts = self._warped_points(warp)
+            prev_img = self._warped_reference(warp, prev_pts)
         win = (opts.lk_window_px, opts.lk_window_px)
         tracked, status, err = cv2.calcOpticalFlowPyrLK(
             prev_img,
@@ -603,6 +695,7 @@ class VisualFeedback:
             T_cp, singular, passes = self._decomposer.decompose(H)
             motion = T_cp @ self._plane_ref_inv
             predicted = _apply_homography(H, self.plane_points)
+            points_pose = None
             if not passes:
                 reason = f"singular values {np.round(singular, 3)} off 1 by more than 10 %"
                 return _Estimate(False, True, np.eye(4), inliers, singular, reason, None)
@@ -624,6 +717,7 @@ class VisualFeedback:
                 self.points_3d[inliers], tracked[inliers], self.K, None, rvec, tvec
             )
             T = make_transform(cv2.Rodrigues(rvec)[0], tvec.reshape(3))
+            points_pose = T
             motion = T @ self._plane_ref_inv
             proj, _ = cv2.projectPoints(self.points_3d, rvec, tvec, self.K, None)
             predicted = proj.reshape(-1, 2).astype(np.float32)
@@ -637,7 +731,7 @@ class VisualFeedback:
                 f"only {int(inliers.sum())} inliers",
                 None,
             )
-        return _Estimate(True, True, motion, inliers, singular, "", predicted)
+        return _Estimate(True, True, motion, inliers, singular, "", predicted, points_pose)
 
     def _update_last(self, tracked: np.ndarray, est: _Estimate, anchors: np.ndarray) -> None:
         """Keep inlier detections; reset lost ones (Sec. 4.3)."""
@@ -699,6 +793,12 @@ class _Estimate(NamedTuple):
     singular: np.ndarray
     reason: str
     predicted: np.ndarray | None
+    points_pose: np.ndarray | None = None
+
+
+class _Warp(NamedTuple):
+    H: np.ndarray
+    points_pose: np.ndarray | None
 
 
 def _apply_homography(H: np.ndarray, pts: np.ndarray) -> np.ndarray:
