@@ -43,6 +43,20 @@ class ScriptedPolicyOptions:
         map_size: side of the square occupancy grid, centred between start and goal [m].
         look_frames: camera frames mapped before the first plan.
         replan_period: interval between checks of the remaining trajectory against the map [s].
+        retrack: every ``replan_period`` with no collision ahead, hand the rest of the plan to the
+            controllers again from the current best poses: the fused odometry's corrections and the
+            visual feedback's measure of robot 2 then reach the footsteps (Sec. 5.2's deformation
+            with the next footprints kept), not only the chest tasks. Off by default: on the
+            straight 1 m carry (``configs/maps/straight.yaml``) the fused pose over-estimated the
+            distance walked by about 8 cm and, followed, left the table 13 cm short of the goal,
+            where the controllers' own estimates deliver it.
+        vf_window: robot 2's place comes from the mean of the valid visual-feedback displacements
+            of the last ``vf_window`` seconds (one frame's measure jitters by centimetres and
+            several hundredths of a radian while walking) [s].
+        stop_horizon: a failed replan stops the pair only when the foreseen collision on the
+            current path is at most this far ahead in plan time [s].
+        stopped_time_limit: ARA*'s budget for a fresh plan while the pair stands stopped (the
+            robots wait for it, as they wait for the paper's external computer) [s].
         self_margin: margin around the pair's footprint whose depth points are not mapped, and
             that is cleared from the planner's map: the pair stands there, so what the cameras see
             of the robots' own limbs is no obstacle [m].
@@ -66,6 +80,10 @@ class ScriptedPolicyOptions:
     map_size: float = 8.0
     look_frames: int = 3
     replan_period: float = 1.0
+    retrack: bool = False
+    vf_window: float = 1.0
+    stop_horizon: float = 4.0
+    stopped_time_limit: float = 5.0
     self_margin: float = 0.12
     encoder_odometry: str = "estimator"
     payload_mass: float = 0.4
@@ -86,6 +104,10 @@ class ScriptedPolicyOptions:
             )
         if not self.map_size > 0 or self.look_frames < 0 or not self.replan_period > 0:
             raise OptionsError("map_size and replan_period must be > 0 and look_frames >= 0")
+        if self.vf_window < 0:
+            raise OptionsError(f"vf_window must be >= 0, got {self.vf_window}")
+        if not self.stopped_time_limit > 0:
+            raise OptionsError(f"stopped_time_limit must be > 0, got {self.stopped_time_limit}")
 
 
 @dataclass
@@ -212,6 +234,7 @@ class ScriptedPolicy:
         self._fused = {a: self.start[a].copy() for a in AGENTS}
         self._visual: dict[str, Any] = {a: None for a in AGENTS}
         self._vf_result: Any = None
+        self._vf_recent: list[tuple[float, np.ndarray]] = []
         self._estimates = {a: None for a in AGENTS}
         self.status.fused_poses = dict(self._fused)
 
@@ -282,6 +305,10 @@ class ScriptedPolicy:
             # A new frame replaces the last measurement; an invalid frame drops it.
             self._vf_result = self.visual_feedback.update(observations["r1"]["rgb"], chest["r1"].camera)
             self.status.vf_valid = bool(self._vf_result.valid)
+            if self._vf_result.valid:
+                self._vf_recent.append((self.time, np.array(self._vf_result.displacement, dtype=float)))
+            horizon = self.time - self.options.vf_window
+            self._vf_recent = [(t, d) for t, d in self._vf_recent if t >= horizon]
         self.status.fused_poses = {a: p.copy() for a, p in self._fused.items()}
         if not images:
             return
@@ -308,13 +335,14 @@ class ScriptedPolicy:
         """Robot 1's fused pose and robot 2's best estimate in the map frame.
 
         Robot 2 walks backward, where its own odometry is weakest; while the visual feedback sees
-        it, robot 1's fused pose composed with the synchronised offset and the measured
-        displacement places it better than robot 2's own fusion.
+        it, robot 1's fused pose composed with the synchronised offset and the displacement
+        measured over the last ``vf_window`` seconds places it better than robot 2's own fusion.
         """
         r1 = self._fused["r1"]
         vf = self._vf_result
-        if vf is not None and vf.valid:
-            return r1, compose(compose(r1, self.start["r2"]), np.array(vf.displacement, dtype=float))
+        if vf is not None and vf.valid and self._vf_recent:
+            shift = np.mean([d for _, d in self._vf_recent], axis=0)
+            return r1, compose(compose(r1, self.start["r2"]), shift)
         return r1, self._fused["r2"]
 
     def _costmap(self) -> Any:
@@ -365,15 +393,26 @@ class ScriptedPolicy:
         self._last_check = self.time
         costmap = self._costmap()
         if phase == "stopped":  # standing still: resume as soon as a safe path exists again
-            self._plan_fresh(costmap)
+            self._plan_fresh(costmap, self.options.stopped_time_limit)
             return
         index = self._trajectory_index()
-        if first_collision(self.plan, costmap, self.planner_options.footprint, index) is None:
+        hit = first_collision(self.plan, costmap, self.planner_options.footprint, index)
+        if hit is None:
+            elapsed = self.time - self._plan_start
+            if self.options.retrack and 0.0 <= elapsed < float(self.plan.times[-1]):
+                self._follow(self.plan, elapsed)
             return
-        self._deform(costmap, index)
+        self._deform(costmap, index, hit.time)
 
-    def _plan_fresh(self, costmap: Any = None) -> None:
-        """Plans from the pair's current fused pose; stops (stands) when there is no path."""
+    def _plan_fresh(self, costmap: Any = None, time_limit: float | None = None) -> None:
+        """Plans from the pair's current fused pose; stops (stands) when there is no path.
+
+        Args:
+            costmap: the planner's costmap (built from the fused grid when None).
+            time_limit: ARA*'s budget for this plan [s] (the online budget when None).
+        """
+        from dataclasses import replace
+
         from baseline.planning import LatticePlanner, PlanningError
 
         table = compose(self._fused["r1"], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
@@ -382,6 +421,8 @@ class ScriptedPolicy:
             self.planner = LatticePlanner(costmap, self.planner_options)
         else:
             self.planner.set_costmap(costmap)
+        limit = self.planner_options.time_limit if time_limit is None else time_limit
+        self.planner.options = replace(self.planner_options, time_limit=limit)
         try:
             result = self.planner.plan(table, self.goal)
         except PlanningError as exc:
@@ -391,24 +432,43 @@ class ScriptedPolicy:
         if not result.found:
             self._stop(f"no path ({result.status.name})")
             return
-        self._follow(result.trajectory, 0.0)
+        self._follow(result.trajectory, 0.0, continuing=False)
         self.status.phase = "walking"
         self.status.reason = ""
 
-    def _deform(self, costmap: Any, index: int) -> None:
-        """Sec. 5.2: replan from a state ahead, keeping what is being executed; stop if it collides."""
+    def _deform(self, costmap: Any, index: int, collision_time: float) -> None:
+        """Sec. 5.2: replan from a state ahead, keeping what is being executed.
+
+        When the deformed path collides or no path is found, the pair stops if the foreseen
+        collision is within ``stop_horizon``; farther ahead, the current path is still free up to
+        there, so the pair walks on and tries again at the next check (the map grows meanwhile).
+
+        Args:
+            costmap: the updated costmap.
+            index: the trajectory sample due now.
+            collision_time: plan time of the foreseen collision on the current path [s].
+        """
         from baseline.planning import PlanningError
 
+        self.planner.options = self.planner_options  # the online budget
+        # The controllers keep executing the current path until a new one takes over: splice there.
+        delay, _ = self.walkers["r1"].handover()
+        now = float(self.plan.times[index])
+        ahead = int(np.searchsorted(self.plan.times, now + delay))
+        close = collision_time - now <= self.options.stop_horizon
         try:
-            replanned = self.planner.replan(self.plan, min(index + 1, len(self.plan) - 1), self.goal, costmap)
+            splice = min(max(ahead, index + 1), len(self.plan) - 1)
+            replanned = self.planner.replan(self.plan, splice, self.goal, costmap)
         except PlanningError as exc:
-            self._stop(f"replanning failed: {exc}")
+            if close:
+                self._stop(f"replanning failed: {exc}")
             return
         self._record(replanned.plan)
         if replanned.collision is not None or not replanned.plan.found:
-            self._stop("the deformed path collides: stopping (Sec. 5.2)")
+            if close:
+                self._stop("the deformed path collides: stopping (Sec. 5.2)")
             return
-        self._follow(replanned.trajectory, float(self.plan.times[index]))
+        self._follow(replanned.trajectory, now)
 
     def _record(self, result: Any) -> None:
         self.status.plans += 1
@@ -418,20 +478,27 @@ class ScriptedPolicy:
         elapsed = max(self.time - self._plan_start, 0.0)
         return int(np.clip(np.searchsorted(self.plan.times, elapsed), 0, len(self.plan) - 1))
 
-    def _follow(self, trajectory: Any, already: float) -> None:
+    def _follow(self, trajectory: Any, already: float, continuing: bool = True) -> None:
         """Hands each robot its pelvis trajectory, from now on, in its controller's frame.
 
         Map -> the controller's odometry (``E F^-1``: estimate and best pose agree now), then into
         the controller's commanded frame (``command_from_odometry``), so that the footsteps close
-        the loop on where the robot really is.
+        the loop on where the robot really is. The controllers take a trajectory over
+        ``handover()`` from now, executing the old one meanwhile when walking: the new one is
+        handed from the plan state due then, so that the plan's clock runs on without a jump back.
+
+        Args:
+            trajectory: the plan's timed trajectory (map frame).
+            already: the plan time that is due now [s].
+            continuing: the controllers are executing this trajectory's time line (a retrack, a
+                spliced replan); False for a fresh plan, which starts where the robots stand.
         """
         self.plan = trajectory
-        # The controllers start a handed trajectory after their start delay (splicing meanwhile).
-        w = self.walkers["r1"].options
-        delay = w.footsteps.initial_wait if getattr(w, "delay_start", False) else 0.0
-        self._plan_start = self.time - already + delay
+        delay, spliced = self.walkers["r1"].handover()
         times = trajectory.times
-        keep = times >= already
+        first = already + (delay if spliced and continuing else 0.0)
+        keep = times >= min(first, float(times[-1])) - 1e-9
+        self._plan_start = self.time + delay - float(times[keep][0])
         best = dict(zip(AGENTS, self._pair_poses(), strict=True))
         for a, poses in (("r1", trajectory.robot1), ("r2", trajectory.robot2)):
             walker, est = self.walkers[a], self._estimates[a]
@@ -445,11 +512,31 @@ class ScriptedPolicy:
             walker.set_trajectory(times[keep] - times[keep][0], local)
 
     def _stop(self, reason: str) -> None:
+        """Stand still.
+
+        Walking, at the plan's state due when the footprints being kept are stepped (the
+        controllers keep those, Sec. 5.2); otherwise where the robots are commanded now. Already
+        stopped, keep standing (a new hold would splice the kept footsteps again).
+        """
+        already = self.status.phase == "stopped"
+        walking = self.status.phase == "walking" and self.plan is not None
         self.status.phase = "stopped"
         self.status.reason = reason
+        if already:
+            return
+        holds = {a: self.walkers[a].commanded_torso() for a in AGENTS}
+        delay, spliced = self.walkers["r1"].handover()
+        if walking and spliced:
+            due = self.time - self._plan_start + delay
+            i = int(np.clip(np.searchsorted(self.plan.times, due), 0, len(self.plan) - 1))
+            best = dict(zip(AGENTS, self._pair_poses(), strict=True))
+            for a, poses in (("r1", self.plan.robot1), ("r2", self.plan.robot2)):
+                est = self._estimates[a]
+                if est is not None:
+                    to_odom = compose(est.torso_planar, inverse(best[a]))
+                    holds[a] = self.walkers[a].command_from_odometry(compose(to_odom, poses[i]), est)
         for a in AGENTS:
-            here = self.walkers[a].commanded_torso()
-            self.walkers[a].set_trajectory(np.array([0.0, 2.0]), np.stack([here, here]))
+            self.walkers[a].set_trajectory(np.array([0.0, 2.0]), np.stack([holds[a], holds[a]]))
 
     def _synchronise(self, chest: dict[str, Any]) -> dict[str, tuple]:
         from baseline.sync.reflection import HandPoses

@@ -471,6 +471,19 @@ class WalkingController:
         quat = pin.Quaternion(self.q_cmd[6], *self.q_cmd[3:6])
         return np.array([self.q_cmd[0], self.q_cmd[1], pin.rpy.matrixToRpy(quat.toRotationMatrix())[2]])
 
+    def handover(self) -> tuple[float, bool]:
+        """When a (moving) trajectory handed over now takes effect.
+
+        Returns:
+            ``(delay, spliced)``: its first sample is due ``delay`` from now [s]; ``spliced`` says
+            whether the trajectory being executed runs until then (otherwise the robot stands).
+        """
+        walking = self.time < self.plan.end_time
+        active = walking or (self._executed is not None and self.time < self._executed[0][-1])
+        if active:
+            return self._delay, self._executed is not None and self._delay > 0.0
+        return (self.options.footsteps.initial_wait if self.options.delay_start else 0.0), False
+
     def _current_feet(self) -> tuple[np.ndarray, np.ndarray]:
         g = self.timeline.state(self.time)
         return np.array([g.left[0], g.left[1], g.left[3]]), np.array([g.right[0], g.right[1], g.right[3]])

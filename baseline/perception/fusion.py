@@ -113,7 +113,10 @@ class OdometryFusion:
             self._correction = compose2d(self._initial, invert2d(enc))
         predicted = compose2d(self._correction, enc)  # Eq. 7, second case
         if not self.options.use_visual or visual is None or not visual.valid:
-            self._was_valid = False
+            # A tick without an image is no loss (the camera runs slower than the control loop):
+            # only an invalid frame is, and only then is the next valid frame a recovery.
+            if visual is not None or not self.options.use_visual:
+                self._was_valid = False
             return FusedPose(predicted, False, self._correction, False)
         T_vo = check_transform(visual.pose, "visual.pose")
         reanchored = False
