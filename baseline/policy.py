@@ -55,8 +55,9 @@ class ScriptedPolicyOptions:
             several hundredths of a radian while walking) [s].
         stop_horizon: a failed replan stops the pair only when the foreseen collision on the
             current path is at most this far ahead in plan time [s].
-        stopped_time_limit: ARA*'s budget for a fresh plan while the pair stands stopped (the
-            robots wait for it, as they wait for the paper's external computer) [s].
+        stopped_budget_scale: a fresh plan while the pair stands stopped gets this many times the
+            online budget (time limit and expansions): the robots wait for it, as they wait for
+            the paper's external computer.
         self_margin: margin around the pair's footprint whose depth points are not mapped, and
             that is cleared from the planner's map: the pair stands there, so what the cameras see
             of the robots' own limbs is no obstacle [m].
@@ -66,7 +67,8 @@ class ScriptedPolicyOptions:
             spin).
         payload_mass: mass of the carried table, known to the controllers (a quarter at each of
             the four hands) [kg].
-        planner: ARA* options (``baseline.planning.PlannerOptions``; default when None).
+        planner: ARA* options (``baseline.planning.PlannerOptions``; when None, no wall-clock
+            limit and 150 000 expansions per plan, for machine-independent episodes).
         walking: walking controller options (``WalkingOptions``; default when None).
         mapping: occupancy mapping options (``MappingOptions``; default when None; its
             resolution is set to the planner's).
@@ -83,7 +85,7 @@ class ScriptedPolicyOptions:
     retrack: bool = False
     vf_window: float = 1.0
     stop_horizon: float = 4.0
-    stopped_time_limit: float = 5.0
+    stopped_budget_scale: float = 5.0
     self_margin: float = 0.12
     encoder_odometry: str = "estimator"
     payload_mass: float = 0.4
@@ -106,8 +108,8 @@ class ScriptedPolicyOptions:
             raise OptionsError("map_size and replan_period must be > 0 and look_frames >= 0")
         if self.vf_window < 0:
             raise OptionsError(f"vf_window must be >= 0, got {self.vf_window}")
-        if not self.stopped_time_limit > 0:
-            raise OptionsError(f"stopped_time_limit must be > 0, got {self.stopped_time_limit}")
+        if not self.stopped_budget_scale >= 1:
+            raise OptionsError(f"stopped_budget_scale must be >= 1, got {self.stopped_budget_scale}")
 
 
 @dataclass
@@ -156,8 +158,11 @@ class ScriptedPolicy:
         self.options = options or ScriptedPolicyOptions()
         self.K = camera_intrinsics(*camera_size)
         self.control_dt = control_dt
-        # Online, the first solutions matter: ARA* gets 1 s per (re)plan, not the offline 5 s.
-        self.planner_options = self.options.planner or PlannerOptions(time_limit=1.0)
+        # Online, the first solutions matter: ARA* gets a budget of expansions per (re)plan (about
+        # 1-2 s here), not a wall-clock limit, so that an episode is the same on any machine.
+        self.planner_options = self.options.planner or PlannerOptions(
+            time_limit=math.inf, max_expansions=150_000
+        )
         self.kinematics = {a: RobotKinematics() for a in AGENTS}
         self.status = PolicyStatus()
 
@@ -393,7 +398,7 @@ class ScriptedPolicy:
         self._last_check = self.time
         costmap = self._costmap()
         if phase == "stopped":  # standing still: resume as soon as a safe path exists again
-            self._plan_fresh(costmap, self.options.stopped_time_limit)
+            self._plan_fresh(costmap, self.options.stopped_budget_scale)
             return
         index = self._trajectory_index()
         hit = first_collision(self.plan, costmap, self.planner_options.footprint, index)
@@ -404,12 +409,12 @@ class ScriptedPolicy:
             return
         self._deform(costmap, index, hit.time)
 
-    def _plan_fresh(self, costmap: Any = None, time_limit: float | None = None) -> None:
+    def _plan_fresh(self, costmap: Any = None, budget_scale: float = 1.0) -> None:
         """Plans from the pair's current fused pose; stops (stands) when there is no path.
 
         Args:
             costmap: the planner's costmap (built from the fused grid when None).
-            time_limit: ARA*'s budget for this plan [s] (the online budget when None).
+            budget_scale: factor on the online budget (time limit and expansions) for this plan.
         """
         from dataclasses import replace
 
@@ -421,8 +426,9 @@ class ScriptedPolicy:
             self.planner = LatticePlanner(costmap, self.planner_options)
         else:
             self.planner.set_costmap(costmap)
-        limit = self.planner_options.time_limit if time_limit is None else time_limit
-        self.planner.options = replace(self.planner_options, time_limit=limit)
+        o = self.planner_options
+        expansions = None if o.max_expansions is None else int(o.max_expansions * budget_scale)
+        self.planner.options = replace(o, time_limit=o.time_limit * budget_scale, max_expansions=expansions)
         try:
             result = self.planner.plan(table, self.goal)
         except PlanningError as exc:
