@@ -35,6 +35,9 @@ COARSE = LatticeOptions(resolution=0.05, num_headings=8, joint_limit_steps=1, st
 
 
 def coarse_options(**kw):
+    # No wall-clock limit: these tests are about optimality, and a clean clone compiles the numba
+    # kernels inside the first search (several seconds on a loaded 2-core machine).
+    kw.setdefault("time_limit", math.inf)
     return PlannerOptions(lattice=COARSE, **kw)
 
 
