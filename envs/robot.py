@@ -289,6 +289,8 @@ _STRIPS: dict[str, list[str]] = {
 _DETAIL_SEED = 2016
 TORSO_HALF = (0.005, 0.008)
 TORSO_GAP = 0.006
+HEAD_HALF = (0.007, 0.01)
+HEAD_GAP = 0.012
 _DETAIL_COLOURS = ("0.02 0.02 0.02 1", "0.02 0.02 0.02 1", "0.3 0.32 0.36 1")
 
 
@@ -359,22 +361,23 @@ def _tangent_box(centre: np.ndarray, x: np.ndarray, y: np.ndarray, half: tuple[f
 
 @functools.lru_cache(maxsize=1)
 def _printed_details() -> dict[str, tuple[str, ...]]:
-    """Visual-only patch geoms (attributes and rgba) per link, generated once."""
-    rng = np.random.default_rng(_DETAIL_SEED)  # the colours
+    """Visual-only patch geoms (attributes and rgba) per link, generated once.
 
-    def face_rng(face: int) -> np.random.Generator:  # one stream per face: faces independent
-        return np.random.default_rng([_DETAIL_SEED, face])
-
+    The torso front, the face and the forearms carry patches; the upper arms do not: they swing
+    with the shoulders as the arms follow the load and lie along the robot's outline, and their
+    patches made the visual feedback worse, in the static tests and during a walk alike.
+    """
     out: dict[str, list[str]] = {}
 
-    def add(
-        link: str, centre: np.ndarray, e_u: np.ndarray, e_v: np.ndarray, patch: tuple, depth: float
-    ) -> None:
-        _, _, hu, hv, angle = patch
-        x = math.cos(angle) * e_u + math.sin(angle) * e_v
-        y = -math.sin(angle) * e_u + math.cos(angle) * e_v
-        rgba = _DETAIL_COLOURS[int(rng.integers(len(_DETAIL_COLOURS)))]
-        out.setdefault(link, []).append(f'{_tangent_box(centre, x, y, (hu, hv, depth))} rgba="{rgba}"')
+    def face(link: str, k: int, u_range, v_range, keep, half, gap, place) -> None:
+        rng = np.random.default_rng([_DETAIL_SEED, k])  # one stream per face: faces independent
+        for patch in _scatter_patches(rng, u_range, v_range, keep, half, gap):
+            centre, e_u, e_v, depth = place(patch)
+            _, _, hu, hv, angle = patch
+            x = math.cos(angle) * e_u + math.sin(angle) * e_v
+            y = -math.sin(angle) * e_u + math.cos(angle) * e_v
+            rgba = _DETAIL_COLOURS[int(rng.integers(len(_DETAIL_COLOURS)))]
+            out.setdefault(link, []).append(f'{_tangent_box(centre, x, y, (hu, hv, depth))} rgba="{rgba}"')
 
     ey, ez = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
     # torso front (x = 0.037; chart u = y, v = z), around the four torso strips
@@ -382,33 +385,36 @@ def _printed_details() -> dict[str, tuple[str, ...]]:
     for attrs in _STRIPS["torso"]:
         size, pos, angle = _parse_strip(attrs)
         keep.append((pos[1], pos[2], size[1], size[2], angle))
-    for patch in _scatter_patches(face_rng(0), (-0.05, 0.05), (-0.06, 0.11), keep, TORSO_HALF, TORSO_GAP):
-        add("torso", np.array([0.0385, patch[0], patch[1]]), ey, ez, patch, 0.0015)
+    face(
+        "torso", 0, (-0.05, 0.05), (-0.06, 0.11), keep, TORSO_HALF, TORSO_GAP,
+        lambda p: (np.array([0.0385, p[0], p[1]]), ey, ez, 0.0015),
+    )  # fmt: skip
     # head sphere (centre z = 0.055, r = 0.062; chart u = r az, v = r el), around its strip
     r, hc = 0.062, np.array([0.0, 0.0, 0.055])
-    keep = [(0.0, 0.005, 0.043, 0.006, 0.12)]
-    for patch in _scatter_patches(face_rng(1), (-0.055, 0.055), (-0.045, 0.05), keep, (0.007, 0.01), 0.012):
-        az, el = patch[0] / r, patch[1] / r
+
+    def on_head(p: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        az, el = p[0] / r, p[1] / r
         n = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
         e_u = np.array([-math.sin(az), math.cos(az), 0.0])
-        sag = max(patch[2], patch[3]) ** 2 / (2 * r)
-        add("Head", hc + (r + 0.0005) * n, e_u, np.cross(n, e_u), patch, 0.001 + sag)
-    # upper and lower arms (capsules along the link x axis; chart u = x, v = r phi)
-    offsets = {j["name"]: np.array(j["xyz"]) for j in load_description()["joints"]}
-    limbs = (
-        ("Bicep", 0.024, 0.012, offsets["LElbowYaw"][0] - 0.002),
-        ("ForeArm", 0.022, 0.0, offsets["LWristYaw"][0]),
-    )
+        sag = max(p[2], p[3]) ** 2 / (2 * r)
+        return hc + (r + 0.0005) * n, e_u, np.cross(n, e_u), 0.001 + sag
+
+    keep = [(0.0, 0.005, 0.043, 0.006, 0.12)]
+    face("Head", 1, (-0.055, 0.055), (-0.045, 0.05), keep, HEAD_HALF, HEAD_GAP, on_head)
+    # forearms (capsules along the link x axis; chart u = x, v = r phi)
+    radius = 0.022
+    x1 = {j["name"]: j["xyz"] for j in load_description()["joints"]}["LWristYaw"][0]
     ex = np.array([1.0, 0.0, 0.0])
-    for i, side in enumerate("LR"):
-        for j, (name, radius, x0, x1) in enumerate(limbs):
-            span = (-math.pi * radius, math.pi * radius)
-            for patch in _scatter_patches(face_rng(2 + 2 * i + j), (x0, x1), span, [], (0.007, 0.01), 0.012):
-                phi = patch[1] / radius
-                n = np.array([0.0, math.cos(phi), math.sin(phi)])
-                sag = max(patch[2], patch[3]) ** 2 / (2 * radius)
-                centre = ex * patch[0] + (radius + 0.0005) * n
-                add(f"{side}{name}", centre, ex, np.cross(n, ex), patch, 0.001 + sag)
+
+    def on_forearm(p: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        phi = p[1] / radius
+        n = np.array([0.0, math.cos(phi), math.sin(phi)])
+        sag = max(p[2], p[3]) ** 2 / (2 * radius)
+        return ex * p[0] + (radius + 0.0005) * n, ex, np.cross(n, ex), 0.001 + sag
+
+    span = (-math.pi * radius, math.pi * radius)
+    for k, side in enumerate("LR"):
+        face(f"{side}ForeArm", 2 + k, (0.0, x1), span, [], (0.007, 0.01), 0.012, on_forearm)
     return {k: tuple(v) for k, v in out.items()}
 
 

@@ -170,7 +170,8 @@ def test_scene_rendering_recovers_a_displacement_of_the_observed_robot():
         rig.views.close()
     assert case["pnp"]["valid_pct"] == 100
     assert case["pnp"]["error"] < 0.005
-    assert case["homography"]["error"] < 0.01
+    # the paper's planar model: the forearm and face details lie off the torso's plane
+    assert case["homography"]["error"] < 0.02
 
 
 def test_head_rotation_from_kinematics_is_not_a_displacement(setup):
@@ -228,7 +229,7 @@ def test_pnp_with_the_reference_depth_recovers_the_motion(setup, R, t):
 def test_tracking_from_the_warped_reference_converges_on_a_turned_plane(setup, warp_model):
     tex, T0, ref = setup
     depth = np.full((H, W), D, np.float32)
-    opts = VisualFeedbackOptions(warp_model=warp_model)
+    opts = VisualFeedbackOptions(warp_model=warp_model, warp_max_rms_px=None)
     vf = VisualFeedback(ref, K, ReferencePlane.fronto_parallel(D), np.eye(4), np.eye(4), opts, depth)
     M = T0 @ make_transform(_rot_y(0.17), np.array([0.02, 0.0, 0.03])) @ invert(T0)
     img, _ = _render(tex, M @ T0)
@@ -242,6 +243,10 @@ def test_tracking_from_the_warped_reference_converges_on_a_turned_plane(setup, w
     np.testing.assert_allclose(res.camera_motion[:3, :3], M[:3, :3], atol=5e-3)
     vf.update(np.full((H, W), 128, np.uint8))  # lost: the next frame starts from the reference
     assert vf._warp is None
+    # a pose that does not explain the tracked points well enough is not warped to
+    strict = VisualFeedbackOptions(warp_model=warp_model, warp_max_rms_px=1e-6)
+    vf = VisualFeedback(ref, K, ReferencePlane.fronto_parallel(D), np.eye(4), np.eye(4), strict, depth)
+    assert vf.update(img).valid and vf._warp is None
 
 
 def test_warp_options_are_checked():
@@ -249,5 +254,7 @@ def test_warp_options_are_checked():
         VisualFeedbackOptions(warp_model="mesh")
     with pytest.raises(PerceptionConfigError, match="lk_levels_warped"):
         VisualFeedbackOptions(lk_levels_warped=-1)
+    with pytest.raises(PerceptionConfigError, match="warp_max_rms_px"):
+        VisualFeedbackOptions(warp_max_rms_px=0.0)
     with pytest.raises(PerceptionConfigError, match="warp_passes"):
         VisualFeedbackOptions(warp_passes=0)

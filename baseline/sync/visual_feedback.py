@@ -95,6 +95,10 @@ class VisualFeedbackOptions:
             ``"homography"``) or ``"homography"`` (one least-squares homography for the whole
             robot; a Lucas-Kanade window that straddles parts at different depths then averages
             their motions, which biases the yaw towards zero).
+        warp_max_rms_px: warp only after a frame whose inliers the estimated rigid pose
+            reprojects this well (root mean square [px]); otherwise the next frame tracks from the
+            reference itself. While the observed robot walks its arms move on its chest and a
+            warp by the chest's pose misplaces them (None: always warp after a valid frame).
         warp_passes: tracking passes per frame with ``warp_reference``; each pass after the first
             warps the reference by the pass before's estimate (1: only the last frame's).
         gain: proportional gain from the pose error to the relative chest velocity [1/s].
@@ -125,6 +129,7 @@ class VisualFeedbackOptions:
     lk_levels_warped: int | None = 1
     warp_model: Literal["depth", "homography"] = "depth"
     warp_passes: int = 1
+    warp_max_rms_px: float | None = 0.25
     gain: float = 1.0
     max_linear_speed: float = 0.05
     max_angular_speed: float = 0.2
@@ -161,6 +166,8 @@ class VisualFeedbackOptions:
             raise PerceptionConfigError(
                 f"warp_model must be 'depth' or 'homography', got {self.warp_model!r}"
             )
+        if self.warp_max_rms_px is not None and self.warp_max_rms_px <= 0:
+            raise PerceptionConfigError(f"warp_max_rms_px must be > 0, got {self.warp_max_rms_px}")
         if self.warp_passes < 1:
             raise PerceptionConfigError(f"warp_passes must be >= 1, got {self.warp_passes}")
         if self.reacquire_margin_px < 0:
@@ -530,6 +537,11 @@ class VisualFeedback:
             warp = self._prediction_warp(est)
             guess = est.predicted
         self._warp = self._prediction_warp(est) if est.valid else None
+        if self._warp is not None and opts.warp_max_rms_px is not None:
+            fit = est.inliers
+            rms = float(np.sqrt(np.mean(np.sum((est.predicted[fit] - tracked[fit]) ** 2, axis=1))))
+            if rms > opts.warp_max_rms_px:  # the rigid pose does not explain the image well
+                self._warp = None
         n_matched = int(ok.sum())
         n_unmatched = n - n_matched
         n_rejected = n_matched - int(est.inliers.sum()) if est.attempted else 0
