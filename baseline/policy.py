@@ -53,6 +53,8 @@ class ScriptedPolicyOptions:
         vf_window: robot 2's place comes from the mean of the valid visual-feedback displacements
             of the last ``vf_window`` seconds (one frame's measure jitters by centimetres and
             several hundredths of a radian while walking) [s].
+        vo_mask_margin: margin around the partner's and the table's footprints hidden from the
+            visual odometry [m].
         stop_horizon: a failed replan stops the pair only when the foreseen collision on the
             current path is at most this far ahead in plan time [s].
         stopped_budget_scale: a fresh plan while the pair stands stopped gets this many times the
@@ -73,7 +75,7 @@ class ScriptedPolicyOptions:
         mapping: occupancy mapping options (``MappingOptions``; default when None; its
             resolution is set to the planner's).
         visual_odometry: ``VisualOdometryOptions`` (default when None).
-        fusion: ``FusionOptions`` (default when None).
+        fusion: ``FusionOptions`` (when None, with a 5 mm / 10 mrad innovation gate).
         reflection: ``ReflectionOptions`` (default when None).
         visual_feedback: ``VisualFeedbackOptions`` (default when None).
     """
@@ -84,6 +86,7 @@ class ScriptedPolicyOptions:
     replan_period: float = 1.0
     retrack: bool = False
     vf_window: float = 1.0
+    vo_mask_margin: float = 0.10
     stop_horizon: float = 4.0
     stopped_budget_scale: float = 5.0
     self_margin: float = 0.12
@@ -208,7 +211,14 @@ class ScriptedPolicy:
         for a in AGENTS:
             self.walkers[a].reset(observations[a])
         self.vo = {a: VisualOdometry(self.K, o.visual_odometry) for a in AGENTS}
-        self.fusion = {a: OdometryFusion(self.start[a], o.fusion) for a in AGENTS}
+        from baseline.perception.fusion import FusionOptions
+
+        # The innovation gate: a visual frame that disagrees with the encoders' motion since the
+        # last frame by more than 5 mm or 10 mrad (the visual odometry's p99 on the straight carry)
+        # is dropped, so that the visual odometry corrects the encoders' slow drift without
+        # taking over when it goes wrong (turning near the partner, plain obstacles in view).
+        fusion = o.fusion or FusionOptions(max_innovation=(0.005, 0.010))
+        self.fusion = {a: OdometryFusion(self.start[a], fusion) for a in AGENTS}
         # Obstacles in the maps stand 0.3 m or more; a higher band floor keeps the walking sway
         # (a degree of camera pitch is 3.5 cm of height at 2 m) from turning floor into obstacles.
         mapping = o.mapping or MappingOptions(
@@ -296,12 +306,20 @@ class ScriptedPolicy:
         from baseline.perception.mapping import pair_footprints, pair_pixel_mask
 
         images = fresh and "rgb" in observations["r1"]
+        if images:
+            # The partner where the pair is now (robot 2 from the visual feedback's recent measure),
+            # not only at the synchronised position: turning and bending, the partner leaves its
+            # nominal place, and features on it would pull the visual odometry towards standing still.
+            r1, r2 = self._pair_poses()
+            r2_in_r1 = compose(inverse(r1), r2)
+            partners = {"r1": r2_in_r1, "r2": inverse(r2_in_r1)}
         for a in AGENTS:
             obs = observations[a]
             visual = None
             if images:
-                partner = (2 * geo.PELVIS_TO_TABLE_CENTRE, 0.0, math.pi)  # the synchronised position
-                vo_mask = pair_pixel_mask(obs["depth"], self.K, chest[a].camera, chest[a].height, partner)
+                margin = self.options.vo_mask_margin
+                cam, height = chest[a].camera, chest[a].height
+                vo_mask = pair_pixel_mask(obs["depth"], self.K, cam, height, partners[a], margin)
                 visual = self.vo[a].update(obs["rgb"], obs["depth"], vo_mask)
                 self.status.visual_valid[a] = bool(visual.valid)
             fused = self.fusion[a].update(self._encoder_pose(a, obs), visual, chest[a].camera)

@@ -170,3 +170,36 @@ def test_recovery_in_the_same_segment_is_continuous_or_jumps_back_by_option():
             assert jump > 0.03
     with pytest.raises(PerceptionConfigError, match="reanchor"):
         FusionOptions(reanchor="never")
+
+
+def test_ticks_without_an_image_are_no_visual_loss():
+    # The control loop runs faster than the camera: between frames the fusion gets visual=None.
+    # The visual odometry must still own the pose across those ticks (no re-anchoring on the
+    # drifting encoder at the next frame).
+    path = _path(60)
+    enc = _drifting_encoder(path)
+    vo_frame = transform_from_pose2d(path[0]) @ CAM_IN_CHEST
+    fusion = OdometryFusion(path[0])
+    for k, (t, e) in enumerate(zip(path, enc, strict=True)):
+        image = k % 4 == 0
+        out = fusion.update(e, _vo_result(_camera(t), vo_frame, 0) if image else None, CAM_IN_CHEST)
+        if image:
+            assert out.visual and out.reanchored == (k == 0)
+            _assert_pose_close(out.pose, t)
+
+
+def test_innovation_gate_drops_inconsistent_frames_and_reanchors():
+    path = _path(40)
+    vo_frame = transform_from_pose2d(path[0]) @ CAM_IN_CHEST
+    fusion = OdometryFusion(path[0], FusionOptions(max_innovation=(0.005, 0.01)))
+    for k, t in enumerate(path):
+        seen = t
+        if k == 20:  # the visual odometry jumps by 10 cm for one frame
+            seen = compose2d(t, (0.10, 0.0, 0.0))
+        out = fusion.update(t, _vo_result(_camera(seen), vo_frame, 0), CAM_IN_CHEST)
+        if k == 20:
+            assert not out.visual  # dropped: the encoder prediction is kept
+        _assert_pose_close(out.pose, t)
+        assert out.reanchored == (k in (0, 21))
+    with pytest.raises(PerceptionConfigError, match="max_innovation"):
+        FusionOptions(max_innovation=(0.0, 0.01))

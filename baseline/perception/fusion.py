@@ -14,6 +14,7 @@ the joint encoders and the robot model).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -44,12 +45,23 @@ class FusionOptions:
             ``"new_segment"`` only when the visual odometry restarted in a new frame (Eq. 7 read
             literally: after a loss within the same segment the pose jumps back to the visual
             estimate, undoing the encoder drift accumulated during the loss).
+        max_innovation: ``(translation [m], yaw [rad])``: a valid visual frame whose pose differs
+            from the encoder prediction since the last visual frame by more than this counts as a
+            loss (an innovation gate; the next consistent frame re-anchors), or None (Eq. 7 as in
+            the paper: every valid frame is taken).
     """
 
     use_visual: bool = True
     reanchor: Literal["recovery", "new_segment"] = "recovery"
+    max_innovation: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
+        if self.max_innovation is not None and (
+            len(self.max_innovation) != 2 or not all(v > 0 for v in self.max_innovation)
+        ):
+            raise PerceptionConfigError(
+                f"max_innovation must be None or (translation > 0, yaw > 0), got {self.max_innovation!r}"
+            )
         if self.reanchor not in ("recovery", "new_segment"):
             raise PerceptionConfigError(
                 f"reanchor must be 'recovery' or 'new_segment', got {self.reanchor!r}"
@@ -128,6 +140,12 @@ class OdometryFusion:
             self._segment = visual.segment
             reanchored = True
         fused = pose2d_from_transform(self._anchor @ T_vo @ invert(C))  # Eq. 7, first case
+        gate = self.options.max_innovation
+        if gate is not None and not reanchored:
+            dyaw = math.remainder(fused.yaw - predicted.yaw, math.tau)
+            if math.hypot(fused.x - predicted.x, fused.y - predicted.y) > gate[0] or abs(dyaw) > gate[1]:
+                self._was_valid = False
+                return FusedPose(predicted, False, self._correction, False)
         self._correction = compose2d(fused, invert2d(enc))  # Eq. 6
         return FusedPose(fused, True, self._correction, reanchored)
 
