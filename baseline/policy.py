@@ -538,8 +538,8 @@ class ScriptedPolicy:
     def _stop(self, reason: str) -> None:
         """Stand still.
 
-        Walking, at the plan's state due when the footprints being kept are stepped (the
-        controllers keep those, Sec. 5.2); otherwise where the robots are commanded now. Already
+        Walking, at the executed trajectory's pose due when the footprints being kept are stepped
+        (the controllers keep those, Sec. 5.2); otherwise where the robots are commanded now. Already
         stopped, keep standing (a new hold would splice the kept footsteps again).
         """
         already = self.status.phase == "stopped"
@@ -551,14 +551,8 @@ class ScriptedPolicy:
         holds = {a: self.walkers[a].commanded_torso() for a in AGENTS}
         delay, spliced = self.walkers["r1"].handover()
         if walking and spliced:
-            due = self.time - self._plan_start + delay
-            i = int(np.clip(np.searchsorted(self.plan.times, due), 0, len(self.plan) - 1))
-            best = dict(zip(AGENTS, self._pair_poses(), strict=True))
-            for a, poses in (("r1", self.plan.robot1), ("r2", self.plan.robot2)):
-                est = self._estimates[a]
-                if est is not None:
-                    to_odom = compose(est.torso_planar, inverse(best[a]))
-                    holds[a] = self.walkers[a].command_from_odometry(compose(to_odom, poses[i]), est)
+            # Where the trajectory being executed is due when the kept footprints are stepped.
+            holds = {a: self.walkers[a].trajectory_torso(self.walkers[a].time + delay) for a in AGENTS}
         for a in AGENTS:
             self.walkers[a].set_trajectory(np.array([0.0, 2.0]), np.stack([holds[a], holds[a]]))
 

@@ -277,6 +277,12 @@ def test_trajectory_respects_speed_limits(planners):
     v1 = np.hypot(*np.diff(traj.robot1[:, :2], axis=0).T) / dt
     v2 = np.hypot(*np.diff(traj.robot2[:, :2], axis=0).T) / dt
     assert v1.max() <= 0.08 * 1.02 and v2.max() <= 0.06 * 1.02
+    for poses in (traj.robot1, traj.robot2):  # sideways speed in each robot's own frame
+        yaw = np.unwrap(poses[:, 2])
+        mid = 0.5 * (yaw[1:] + yaw[:-1])
+        step = np.diff(poses[:, :2], axis=0)
+        lateral = np.abs(-np.sin(mid) * step[:, 0] + np.cos(mid) * step[:, 1]) / dt
+        assert lateral.max() <= TrajectoryOptions().lateral_max * 1.02
     assert traj.states.shape == (len(traj), 5) and len(traj.labels) == len(traj)
     for m, i in enumerate(traj.waypoint_indices):
         expect = state_config(traj.lattice_states[m], planner.table, planner.costmap.origin)

@@ -484,6 +484,16 @@ class WalkingController:
             return self._delay, self._executed is not None and self._delay > 0.0
         return (self.options.footsteps.initial_wait if self.options.delay_start else 0.0), False
 
+    def trajectory_torso(self, time: float) -> np.ndarray:
+        """Planar ``(x, y, yaw)`` of the torso trajectory being executed at ``time`` (planning frame).
+
+        The commanded torso now when no trajectory is being executed; the last sample after its end.
+        """
+        if self._executed is None:
+            return self.commanded_torso()
+        at, poses, _ = self._executed
+        return _interp_poses(at, poses, np.array([min(float(time), float(at[-1]))]))[0]
+
     def _current_feet(self) -> tuple[np.ndarray, np.ndarray]:
         g = self.timeline.state(self.time)
         return np.array([g.left[0], g.left[1], g.left[3]]), np.array([g.right[0], g.right[1], g.right[3]])

@@ -39,16 +39,21 @@ class TrajectoryOptions:
         v1_max: robot 1's largest pelvis speed [m/s].
         v2_max: robot 2's largest pelvis speed [m/s].
         omega_max: largest yaw rate of either robot [rad/s].
+        lateral_max: largest sideways speed of either robot in its own frame [m/s]: a biped's
+            sideways stride is short (the Nao's walking stage: 3.5 cm per two 0.5 s steps, so
+            0.035 m/s at most); sideways translations, rotations about the table centre and pivots
+            move the robots sideways.
         dt: largest sample interval [s].
     """
 
     v1_max: float = 0.05
     v2_max: float = 0.05
     omega_max: float = 0.2
+    lateral_max: float = 0.025
     dt: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("v1_max", "v2_max", "omega_max", "dt"):
+        for name in ("v1_max", "v2_max", "omega_max", "lateral_max", "dt"):
             if not getattr(self, name) > 0.0:
                 raise InvalidOptions(f"TrajectoryOptions.{name} must be > 0")
 
@@ -122,7 +127,18 @@ def _duration(cfg: np.ndarray, table: PrimitiveTable, options: TrajectoryOptions
     yaw1 = np.unwrap(poses.robot1[:, 2])
     yaw2 = np.unwrap(poses.robot2[:, 2])
     turn = max(float(np.sum(np.abs(np.diff(yaw1)))), float(np.sum(np.abs(np.diff(yaw2)))))
-    return max(d1 / options.v1_max, d2 / options.v2_max, turn / options.omega_max, 1e-3)
+    side = max(_sideways(poses.robot1), _sideways(poses.robot2))
+    return max(
+        d1 / options.v1_max, d2 / options.v2_max, turn / options.omega_max, side / options.lateral_max, 1e-3
+    )
+
+
+def _sideways(poses: np.ndarray) -> float:
+    """Distance travelled along the robot's own lateral axis over a sampled path [m]."""
+    step = np.diff(poses[:, :2], axis=0)
+    unwrapped = np.unwrap(poses[:, 2])
+    yaw = 0.5 * (unwrapped[1:] + unwrapped[:-1])
+    return float(np.sum(np.abs(-np.sin(yaw) * step[:, 0] + np.cos(yaw) * step[:, 1])))
 
 
 def time_path(
