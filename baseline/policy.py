@@ -53,6 +53,12 @@ class ScriptedPolicyOptions:
         vf_window: robot 2's place comes from the mean of the valid visual-feedback displacements
             of the last ``vf_window`` seconds (one frame's measure jitters by centimetres and
             several hundredths of a radian while walking) [s].
+        mirrored_gait: robot 2 starts walking with the foot opposite to robot 1's (the same side
+            of the world, as they face each other), so that their lateral sways are in phase. Off
+            by default: on the straight carry (``benchmarks.sync``) it halves the raw relative Y
+            swing (std 55 -> 29 mm) but makes the relative yaw swing (std 0.007 -> 0.059 rad) and
+            the X offset (17 -> 24 mm) larger, and on the paper maps the pair fell earlier on two
+            of five maps and survived longer on one.
         vo_mask_margin: margin around the partner's and the table's footprints hidden from the
             visual odometry [m].
         stop_horizon: a failed replan stops the pair only when the foreseen collision on the
@@ -86,6 +92,7 @@ class ScriptedPolicyOptions:
     replan_period: float = 1.0
     retrack: bool = False
     vf_window: float = 1.0
+    mirrored_gait: bool = False
     vo_mask_margin: float = 0.10
     stop_horizon: float = 4.0
     stopped_budget_scale: float = 5.0
@@ -524,6 +531,7 @@ class ScriptedPolicy:
         keep = times >= min(first, float(times[-1])) - 1e-9
         self._plan_start = self.time + delay - float(times[keep][0])
         best = dict(zip(AGENTS, self._pair_poses(), strict=True))
+        lead = None
         for a, poses in (("r1", trajectory.robot1), ("r2", trajectory.robot2)):
             walker, est = self.walkers[a], self._estimates[a]
             if est is None:
@@ -533,7 +541,11 @@ class ScriptedPolicy:
                 local = np.array(
                     [walker.command_from_odometry(compose(to_odom, p), est) for p in poses[keep]]
                 )
-            walker.set_trajectory(times[keep] - times[keep][0], local)
+            walker.set_trajectory(times[keep] - times[keep][0], local, lead=lead)
+            if self.options.mirrored_gait and walker.lead is not None:
+                # Facing each other, robot 2 leads with the foot on robot 1's lead side of the
+                # world: both shift their weight the same way, and the pair sways as one.
+                lead = "right" if walker.lead == "left" else "left"
 
     def _stop(self, reason: str) -> None:
         """Stand still.

@@ -81,3 +81,18 @@ def test_errors_name_the_problem():
         FootstepOptions(step_time=0.05)
     with pytest.raises(TrajectoryError, match="strictly increasing"):
         FootstepPlanner().plan(np.array([0.0, 0.0]), np.zeros((2, 3)))
+
+
+def test_lead_foot_can_be_chosen():
+    planner = FootstepPlanner()
+    auto = planner.plan(*_line((1.0, 0.0, 0.0)))
+    assert auto.footprints[2].side == RIGHT  # straight ahead: the right foot by default
+    for lead in (LEFT, RIGHT):
+        plan = planner.plan(*_line((1.0, 0.0, 0.0)), lead=lead)
+        assert plan.footprints[2].side == lead
+        assert np.allclose(
+            plan.last_of(LEFT, len(plan.footprints)).pose[:2],
+            auto.last_of(LEFT, len(auto.footprints)).pose[:2],
+        )
+    with pytest.raises(TrajectoryError, match="lead"):
+        planner.plan(*_line((1.0, 0.0, 0.0)), lead="middle")

@@ -458,6 +458,7 @@ def test_ros_ascii_pgm_and_negate(tmp_path):
 
 def test_ros_png_with_alpha_and_scale_mode(tmp_path):
     import cv2
+
     bgra = np.full((4, 5, 4), 255, dtype=np.uint8)
     bgra[1, 2, :3] = 0  # black: occupied
     bgra[3, 4, 3] = 0  # transparent: unknown

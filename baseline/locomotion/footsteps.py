@@ -219,6 +219,7 @@ class FootstepPlanner:
         times: np.ndarray,
         poses: np.ndarray,
         initial: tuple[np.ndarray, np.ndarray] | None = None,
+        lead: str | None = None,
     ) -> FootstepPlan:
         """Plan the footprints of a whole trajectory.
 
@@ -226,8 +227,9 @@ class FootstepPlanner:
             times: sample times of the pelvis trajectory (N,) [s], strictly increasing.
             poses: pelvis ``(x, y, yaw)`` samples (N, 3) [m, m, rad].
             initial: current left and right footprints ``(x, y, yaw)``; by default the nominal
-            stance
-                under the first pelvis pose.
+                stance under the first pelvis pose.
+            lead: the foot that steps first (``"left"`` or ``"right"``); by default the one on
+                the side the pelvis first moves or turns to.
 
         Returns:
             The plan; its first step starts ``options.initial_wait`` after ``times[0]``.
@@ -236,6 +238,8 @@ class FootstepPlanner:
             TrajectoryError: on a malformed trajectory or when the feet cannot reach the end.
         """
         times, poses = _check_trajectory(times, poses)
+        if lead not in (None, LEFT, RIGHT):
+            raise TrajectoryError(f"lead must be None, {LEFT!r} or {RIGHT!r}, got {lead!r}")
         if initial is None:
             initial = (
                 self.foot_under_pelvis(poses[0], LEFT),
@@ -246,7 +250,7 @@ class FootstepPlanner:
             Footprint(LEFT, *map(float, initial[0]), time=t0),
             Footprint(RIGHT, *map(float, initial[1]), time=t0),
         )
-        return self._extend(list(start), times, poses, t0)
+        return self._extend(list(start), times, poses, t0, lead)
 
     def stand(self, left: np.ndarray, right: np.ndarray, time: float) -> FootstepPlan:
         """A plan without steps: both feet stay at ``left`` and ``right`` ``(x, y, yaw)``."""
@@ -275,18 +279,22 @@ class FootstepPlanner:
         return self._extend(list(plan.footprints[:keep]), times, poses, plan.start_time)
 
     def _extend(
-        self, footprints: list[Footprint], times: np.ndarray, poses: np.ndarray, t0: float
+        self,
+        footprints: list[Footprint],
+        times: np.ndarray,
+        poses: np.ndarray,
+        t0: float,
+        lead: str | None = None,
     ) -> FootstepPlan:
         o = self.options
         final = {
             side: self.foot_under_pelvis(_interp_pose(times, poses, times[-1]), side)
             for side in (LEFT, RIGHT)
         }
-        side = (
-            self._first_side(footprints, times, poses)
-            if len(footprints) == 2
-            else other_side(footprints[-1].side)
-        )
+        if len(footprints) == 2:
+            side = lead if lead is not None else self._first_side(footprints, times, poses)
+        else:
+            side = other_side(footprints[-1].side)
         while True:
             k = len(footprints) - 2
             if self._done(footprints, final, _moving_until(times, poses, o.tolerance), t0):

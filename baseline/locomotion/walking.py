@@ -352,6 +352,7 @@ class WalkingController:
         poses: np.ndarray,
         stand: bool = False,
         table: np.ndarray | None = None,
+        lead: str | None = None,
     ) -> FootstepPlan:
         """Follow a timed pelvis trajectory in the odometry frame, starting now.
 
@@ -372,6 +373,9 @@ class WalkingController:
                 walking frame (``None``) lets the compliant chain follow instead (no fall, tilt
                 about 1 deg); turning them by 40 % of it (``table_yaw_share``) still tilted the
                 table 5-7 deg without following its yaw better. Kept as an option for stiffer arms.
+            lead: the foot that steps first when the robot starts walking (``"left"`` or
+                ``"right"``; by default the side it first moves or turns to). Ignored while walking:
+                the kept footprints set the alternation.
 
         Returns:
             The new footstep plan.
@@ -411,7 +415,7 @@ class WalkingController:
             if walking:
                 plan = self.planner.replan(self.plan, absolute, poses, self.time)
             else:
-                plan = self.planner.plan(absolute, poses, initial=self._current_feet())
+                plan = self.planner.plan(absolute, poses, initial=self._current_feet(), lead=lead)
             self._executed = (absolute, poses, rel)
         self.plan = plan
         self.timeline = GaitTimeline(plan, self.options.gait)
@@ -483,6 +487,12 @@ class WalkingController:
         if active:
             return self._delay, self._executed is not None and self._delay > 0.0
         return (self.options.footsteps.initial_wait if self.options.delay_start else 0.0), False
+
+    @property
+    def lead(self) -> str | None:
+        """The foot that steps first in the current footstep plan (None without steps)."""
+        fps = self.plan.footprints
+        return fps[2].side if len(fps) > 2 else None
 
     def trajectory_torso(self, time: float) -> np.ndarray:
         """Planar ``(x, y, yaw)`` of the torso trajectory being executed at ``time`` (planning frame).
