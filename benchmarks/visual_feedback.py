@@ -247,9 +247,9 @@ def run_case(
         )
         error = float(abs(np.mean(obs) - commanded))
         # The paper prints 3 decimals. Where its printed error is 0.000 (idle y -0.1: -0.100),
-        # nothing can be strictly below it: there an error that also rounds to 0.000 (< 0.5 mm)
-        # counts as beating it, the best reachable at the paper's precision.
-        beats = error < paper_error or (round(paper_error, 3) == 0 and round(error, 3) == 0)
+        # nothing can be strictly below it: an error that also rounds to 0.000 (< 0.5 mm) is the
+        # best reachable at the paper's precision, and is reported as a tie, not as beating it.
+        beats = error < paper_error
         out[name] = {
             "observed_mean": float(np.mean(obs)),
             "observed_std": float(np.std(obs)),
@@ -519,8 +519,9 @@ def main() -> None:
         for name, rows in table2.items()
     }
     print(
-        "beats: error below the paper's (errors from its printed 3-decimal means); where the paper's "
-        "error prints as 0.000 (idle y -0.1), an error that rounds to 0.000 too (< 0.5 mm)"
+        "beats: error strictly below the paper's (errors from its printed 3-decimal means); tie: equal "
+        "at its 3 printed decimals (where the paper's error prints as 0.000, idle y -0.1, "
+        "a tie is the best possible)"
     )
     for name, s in summary.items():
         print(
