@@ -54,6 +54,9 @@ class ScriptedPolicyOptions:
         vf_window: robot 2's place comes from the mean of the valid visual-feedback displacements
             of the last ``vf_window`` seconds (one frame's measure jitters by centimetres and
             several hundredths of a radian while walking) [s].
+        correction_time: on a replan, the correction between the map and each controller's
+            odometry accumulated since the last handover (the fused pose's visual corrections) is
+            brought in along the new trajectory over this plan time, not at once [s]; 0: at once.
         mirrored_gait: robot 2 starts walking with the foot opposite to robot 1's (the same side
             of the world, as they face each other), so that their lateral sways are in phase. Off
             by default: on the straight carry (``benchmarks.sync``) it halves the raw relative Y
@@ -93,6 +96,7 @@ class ScriptedPolicyOptions:
     replan_period: float = 1.0
     retrack: bool = False
     vf_window: float = 1.0
+    correction_time: float = 5.0
     mirrored_gait: bool = False
     vo_mask_margin: float = 0.10
     stop_horizon: float = 4.0
@@ -258,6 +262,7 @@ class ScriptedPolicy:
         self._visual: dict[str, Any] = {a: None for a in AGENTS}
         self._vf_result: Any = None
         self._vf_recent: list[tuple[float, np.ndarray]] = []
+        self._to_odom: dict[str, np.ndarray] = {}
         self._estimates = {a: None for a in AGENTS}
         self.status.fused_poses = dict(self._fused)
 
@@ -539,8 +544,23 @@ class ScriptedPolicy:
                 local = poses[keep] - poses[keep][0]
             else:
                 to_odom = compose(est.torso_planar, inverse(best[a]))
+                blend = self.options.correction_time
+                old = self._to_odom.get(a)
+                if continuing and spliced and old is not None and blend > 0:
+                    # The map-to-odometry correction accumulated since the last handover is
+                    # brought in along the trajectory over ``correction_time``, not at once.
+                    w = np.clip((times[keep] - times[keep][0]) / blend, 0.0, 1.0)
+                    d = to_odom - old
+                    d[2] = float(np.arctan2(np.sin(d[2]), np.cos(d[2])))
+                    maps = old[None, :] + w[:, None] * d[None, :]
+                else:
+                    maps = np.repeat(to_odom[None, :], int(keep.sum()), axis=0)
+                self._to_odom[a] = to_odom
                 local = np.array(
-                    [walker.command_from_odometry(compose(to_odom, p), est) for p in poses[keep]]
+                    [
+                        walker.command_from_odometry(compose(m, p), est)
+                        for m, p in zip(maps, poses[keep], strict=True)
+                    ]
                 )
             walker.set_trajectory(times[keep] - times[keep][0], local, lead=lead)
             if self.options.mirrored_gait and walker.lead is not None:
