@@ -47,10 +47,11 @@ class ScriptedPolicyOptions:
             controllers again from the current best poses: the fused odometry's corrections and the
             visual feedback's measure of robot 2 then reach the footsteps (Sec. 5.2's deformation
             with the next footprints kept), not only the chest tasks. Off by default: on the paper
-            maps (150 s) it ended paper_1..5 in a collision at 54 s, a collision at 71 s, a fall at
-            102 s, a collision at 117 s and a fall at 81 s, against a collision at 112 s, a fall at
-            46 s, a fall at 70 s and two pairs still walking at 150 s without it; it removes the table
-            tilts that follow replans (paper_2) but makes the pair follow the fused pose's drift.
+            maps (150 s, measured before ``correction_time`` existed) it ended paper_1..5 in a
+            collision at 54 s, a collision at 71 s, a fall at 102 s, a collision at 117 s and a fall
+            at 81 s, against a collision at 112 s, a fall at 46 s, a fall at 70 s and two pairs still
+            walking at 150 s without it; it removed the table tilts that followed replans (paper_2)
+            but made the pair follow the fused pose's drift.
         vf_window: robot 2's place comes from the mean of the valid visual-feedback displacements
             of the last ``vf_window`` seconds (one frame's measure jitters by centimetres and
             several hundredths of a radian while walking) [s].
