@@ -27,7 +27,7 @@ from baseline.errors import OptionsError
 from baseline.kinematics import RobotKinematics, chest_in_world
 from envs import geometry as geo
 from envs.robot import camera_intrinsics
-from envs.sensors import compose, inverse, joints_to_full
+from envs.sensors import compose, inverse, joints_to_full, wrap_angle
 
 SYNC_MODES = ("none", "reflection", "reflection+visual")
 """Synchronisation modes: no correction, reflection only (the paper's earlier method), both."""
@@ -202,7 +202,7 @@ class ScriptedPolicy:
                 is off.
         """
         from baseline.locomotion.walking import WalkingController, WalkingOptions, with_hand_loads
-        from baseline.perception.fusion import OdometryFusion
+        from baseline.perception.fusion import FusionOptions, OdometryFusion
         from baseline.perception.mapping import MappingOptions, OccupancyMapper
         from baseline.perception.visual_odometry import VisualOdometry
         from baseline.sync.reflection import HandPoses, Reflection, pair_grasp_offsets
@@ -224,8 +224,6 @@ class ScriptedPolicy:
         for a in AGENTS:
             self.walkers[a].reset(observations[a])
         self.vo = {a: VisualOdometry(self.K, o.visual_odometry) for a in AGENTS}
-        from baseline.perception.fusion import FusionOptions
-
         # The innovation gate: a visual frame that disagrees with the encoders' motion since the
         # last frame by more than 5 mm or 10 mrad (the visual odometry's p99 on the straight carry)
         # is dropped, so that the visual odometry corrects the encoders' slow drift without
@@ -552,7 +550,7 @@ class ScriptedPolicy:
                     # brought in along the trajectory over ``correction_time``, not at once.
                     w = np.clip((times[keep] - times[keep][0]) / blend, 0.0, 1.0)
                     d = to_odom - old
-                    d[2] = float(np.arctan2(np.sin(d[2]), np.cos(d[2])))
+                    d[2] = float(wrap_angle(d[2]))
                     maps = old[None, :] + w[:, None] * d[None, :]
                 else:
                     maps = np.repeat(to_odom[None, :], int(keep.sum()), axis=0)

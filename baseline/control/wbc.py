@@ -134,6 +134,18 @@ class WbcResult:
     qp: CascadeResult
 
 
+def _row_buffers(m1: int, m2: int, width: int) -> tuple[np.ndarray, ...]:
+    """Preallocated ``(J1, v1, J2, v2, lower, upper)`` for the kernel, ``width`` columns wide."""
+    return (
+        np.zeros((m1, width)),
+        np.zeros(m1),
+        np.zeros((m2, width)),
+        np.zeros(m2),
+        np.zeros(width),
+        np.zeros(width),
+    )
+
+
 class WholeBodyController:
     """Eq. 16 with Eq. 17 for one robot, on its Pinocchio model.
 
@@ -206,23 +218,8 @@ class WholeBodyController:
         self._no_passive = np.zeros(0, dtype=np.int64)
         # Preallocated rows: full width for levels(), active columns for step().
         m2 = 12 + 6 + nv
-        self._full = (
-            np.zeros((16, nv)),
-            np.zeros(16),
-            np.zeros((m2, nv)),
-            np.zeros(m2),
-            np.zeros(nv),
-            np.zeros(nv),
-        )
-        na = self._active.size
-        self._act = (
-            np.zeros((16, na)),
-            np.zeros(16),
-            np.zeros((m2, na)),
-            np.zeros(m2),
-            np.zeros(na),
-            np.zeros(na),
-        )
+        self._full = _row_buffers(16, m2, nv)
+        self._act = _row_buffers(16, m2, self._active.size)
         self._dummy_p, self._dummy_R = np.zeros(3), np.asfortranarray(np.eye(3))  # layouts of pin.SE3
 
     def __deepcopy__(self, memo: dict) -> WholeBodyController:

@@ -393,7 +393,7 @@ class WalkingController:
             rel = self._table_yaw(poses, table)
             walking = self.time < self.plan.end_time
             # A trajectory still being executed (stepping, or standing through a pivot) is spliced.
-            active = walking or (self._executed is not None and self.time < self._executed[0][-1])
+            active = self._executing()
             if not active:
                 self._delay = self.options.footsteps.initial_wait if self.options.delay_start else 0.0
             # A hold (a stop) applies at once: executing the old path first would walk past it.
@@ -475,6 +475,11 @@ class WalkingController:
         quat = pin.Quaternion(self.q_cmd[6], *self.q_cmd[3:6])
         return np.array([self.q_cmd[0], self.q_cmd[1], pin.rpy.matrixToRpy(quat.toRotationMatrix())[2]])
 
+    def _executing(self) -> bool:
+        """Whether a trajectory is being executed: stepping, or standing through a pivot."""
+        stepping = self.time < self.plan.end_time
+        return stepping or (self._executed is not None and self.time < self._executed[0][-1])
+
     def handover(self) -> tuple[float, bool]:
         """When a (moving) trajectory handed over now takes effect.
 
@@ -482,9 +487,7 @@ class WalkingController:
             ``(delay, spliced)``: its first sample is due ``delay`` from now [s]; ``spliced`` says
             whether the trajectory being executed runs until then (otherwise the robot stands).
         """
-        walking = self.time < self.plan.end_time
-        active = walking or (self._executed is not None and self.time < self._executed[0][-1])
-        if active:
+        if self._executing():
             return self._delay, self._executed is not None and self._delay > 0.0
         return (self.options.footsteps.initial_wait if self.options.delay_start else 0.0), False
 
