@@ -127,7 +127,7 @@ class OdometryFusion:
         if not self.options.use_visual or visual is None or not visual.valid:
             # A tick without an image is no loss (the camera runs slower than the control loop):
             # only an invalid frame is, and only then is the next valid frame a recovery.
-            if visual is not None or not self.options.use_visual:
+            if visual is not None:
                 self._was_valid = False
             return FusedPose(predicted, False, self._correction, False)
         T_vo = check_transform(visual.pose, "visual.pose")
