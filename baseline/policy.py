@@ -27,7 +27,7 @@ from baseline.errors import OptionsError
 from baseline.kinematics import RobotKinematics, chest_in_world
 from envs import geometry as geo
 from envs.robot import camera_intrinsics
-from envs.sensors import compose, inverse, joints_to_full, wrap_angle
+from envs.sensors import compose, inverse, joints_to_full
 
 SYNC_MODES = ("none", "reflection", "reflection+visual")
 """Synchronisation modes: no correction, reflection only (the paper's earlier method), both."""
@@ -550,7 +550,9 @@ class ScriptedPolicy:
                     # brought in along the trajectory over ``correction_time``, not at once.
                     w = np.clip((times[keep] - times[keep][0]) / blend, 0.0, 1.0)
                     d = to_odom - old
-                    d[2] = float(wrap_angle(d[2]))
+                    # atan2, not wrap_angle: the last bit differs, and episodes are chaotic enough
+                    # that the benchmarks' recorded outcomes would change.
+                    d[2] = float(np.arctan2(np.sin(d[2]), np.cos(d[2])))
                     maps = old[None, :] + w[:, None] * d[None, :]
                 else:
                     maps = np.repeat(to_odom[None, :], int(keep.sum()), axis=0)
