@@ -303,6 +303,84 @@ def _parse_strip(attrs: str) -> tuple[np.ndarray, np.ndarray, float]:
     return size, pos, angle
 
 
+MARK_BLACK = "0.02 0.02 0.02 1"
+"""Colour of the tape strips, the camera and the dark printed details (``nao_strip`` class)."""
+
+
+@dataclass(frozen=True)
+class MarkBox:
+    """One visual-only box on a link: a tape strip, a printed detail or the camera housing.
+
+    Attributes:
+        centre: centre in the link frame [m].
+        rot: (3, 3) rotation whose columns are the box's axes in the link frame.
+        half: half extents along the box's axes [m].
+        rgba: colour, as MJCF ``rgba`` text.
+    """
+
+    centre: tuple[float, float, float]
+    rot: tuple[tuple[float, float, float], ...]
+    half: tuple[float, float, float]
+    rgba: str
+
+    @classmethod
+    def tangent(
+        cls, centre: np.ndarray, x: np.ndarray, y: np.ndarray, half: tuple[float, ...], rgba: str
+    ) -> MarkBox:
+        """A thin box centred at ``centre`` with its faces along ``x`` and ``y``.
+
+        The numbers are rounded as MJCF text of ``pos``/``xyaxes``/``size`` was (6 decimals for
+        the position and the axes, 5 for the sizes) and the axes are orthonormalised as MuJoCo
+        orthonormalises ``xyaxes``.
+        """
+        ax = np.round(np.asarray(x, dtype=float), 6)
+        ay = np.round(np.asarray(y, dtype=float), 6)
+        ax = ax / np.linalg.norm(ax)
+        ay = ay - (ay @ ax) * ax
+        ay = ay / np.linalg.norm(ay)
+        rot = np.column_stack([ax, ay, np.cross(ax, ay)])
+        return cls(
+            centre=tuple(float(v) for v in np.round(centre, 6)),
+            rot=tuple(tuple(float(v) for v in row) for row in rot),
+            half=tuple(round(float(h), 5) for h in half),
+            rgba=rgba,
+        )
+
+    @classmethod
+    def strip(cls, attrs: str, rgba: str = MARK_BLACK) -> MarkBox:
+        """A box from a ``_STRIPS`` attribute string (``size``, ``pos``, ``euler`` about x)."""
+        size, pos, angle = _parse_strip(attrs)
+        c, s = math.cos(angle), math.sin(angle)
+        rot = ((1.0, 0.0, 0.0), (0.0, c, -s), (0.0, s, c))
+        return cls(tuple(float(v) for v in pos), rot, tuple(float(v) for v in size), rgba)
+
+
+def _box_mesh(boxes: tuple[MarkBox, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Triangles of several boxes in one mesh: 4 vertices with the face's normal per face.
+
+    Returns:
+        ``(vertices (24 n, 3) [m], normals (24 n, 3), faces (12 n, 3) vertex indices)``, each
+        face wound counter-clockwise seen from outside.
+    """
+    verts, normals, faces = [], [], []
+    for box in boxes:
+        rot, centre, half = np.array(box.rot), np.array(box.centre), np.array(box.half)
+        for axis in range(3):
+            for sign in (-1.0, 1.0):
+                n = np.zeros(3)
+                n[axis] = sign
+                u = np.zeros(3)
+                u[(axis + 1) % 3] = 1.0
+                v = np.cross(n, u)  # (u, v, n) right-handed: counter-clockwise about n
+                base = len(verts)
+                for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+                    local = (n + a * u + b * v) * half
+                    verts.append(centre + rot @ local)
+                    normals.append(rot @ n)
+                faces += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
+    return np.array(verts), np.array(normals), np.array(faces, dtype=int)
+
+
 def _rects_overlap(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
     """Whether two oriented rectangles ``(cu, cv, hu, hv, angle)`` overlap (separating axes)."""
     axes = []
@@ -350,24 +428,15 @@ def _scatter_patches(
     return placed
 
 
-def _tangent_box(centre: np.ndarray, x: np.ndarray, y: np.ndarray, half: tuple[float, float, float]) -> str:
-    """Attributes of a thin box centred at ``centre`` with its faces along ``x`` and ``y``."""
-    axes = np.round(np.concatenate([x, y]), 6)
-    return (
-        f'type="box" size="{half[0]:.5f} {half[1]:.5f} {half[2]:.5f}" '
-        f'pos="{_fmt(np.round(centre, 6))}" xyaxes="{_fmt(axes)}"'
-    )
-
-
 @functools.lru_cache(maxsize=1)
-def _printed_details() -> dict[str, tuple[str, ...]]:
-    """Visual-only patch geoms (attributes and rgba) per link, generated once.
+def _printed_details() -> dict[str, tuple[MarkBox, ...]]:
+    """Visual-only patches (thin boxes) per link, generated once.
 
     The torso front, the face and the forearms carry patches; the upper arms do not: they swing
     with the shoulders as the arms follow the load and lie along the robot's outline, and their
     patches made the visual feedback worse, in the static tests and during a walk alike.
     """
-    out: dict[str, list[str]] = {}
+    out: dict[str, list[MarkBox]] = {}
 
     def face(link: str, k: int, u_range, v_range, keep, half, gap, place) -> None:
         rng = np.random.default_rng([_DETAIL_SEED, k])  # one stream per face: faces independent
@@ -377,7 +446,7 @@ def _printed_details() -> dict[str, tuple[str, ...]]:
             x = math.cos(angle) * e_u + math.sin(angle) * e_v
             y = -math.sin(angle) * e_u + math.cos(angle) * e_v
             rgba = _DETAIL_COLOURS[int(rng.integers(len(_DETAIL_COLOURS)))]
-            out.setdefault(link, []).append(f'{_tangent_box(centre, x, y, (hu, hv, depth))} rgba="{rgba}"')
+            out.setdefault(link, []).append(MarkBox.tangent(centre, x, y, (hu, hv, depth), rgba))
 
     ey, ez = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
     # torso front (x = 0.037; chart u = y, v = z), around the four torso strips
@@ -418,6 +487,75 @@ def _printed_details() -> dict[str, tuple[str, ...]]:
     return {k: tuple(v) for k, v in out.items()}
 
 
+XTION = MarkBox(
+    centre=(round(CAMERA_POS_IN_HEAD[0] - 0.02, 4), 0.0, round(CAMERA_POS_IN_HEAD[2] - 0.005, 4)),
+    rot=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+    half=(0.018, 0.09, 0.015),
+    rgba=MARK_BLACK,
+)
+"""The RGB-D camera's housing on top of the head (``Head`` link frame)."""
+
+
+@functools.lru_cache(maxsize=4)
+def link_marks(
+    marking_strips: bool = True, printed_details: bool = True
+) -> dict[str, tuple[tuple[str, tuple[MarkBox, ...]], ...]]:
+    """The visual-only boxes of every link, grouped by colour (black first).
+
+    Each group is drawn as one mesh geom (``robot_assets_xml``): the renderer's cost grows with
+    the number of geoms and their vertices, not with what a mesh holds, and a box drawn as a mesh
+    has 12 triangles where MuJoCo's built-in box has ``numquads`` squared times more. The boxes
+    and their colours are the ones the strips, details and camera housing always had.
+
+    Args:
+        marking_strips: include the tape strips (``NaoModelOptions.marking_strips``).
+        printed_details: include the printed details (``NaoModelOptions.printed_details``).
+
+    Returns:
+        Per link name, ``(rgba, boxes)`` pairs.
+    """
+    per_link: dict[str, list[MarkBox]] = {}
+    if marking_strips:
+        for link, strips in _STRIPS.items():
+            per_link.setdefault(link, []).extend(MarkBox.strip(a) for a in strips)
+    if printed_details:
+        for link, boxes in _printed_details().items():
+            per_link.setdefault(link, []).extend(boxes)
+    per_link.setdefault("Head", []).append(XTION)
+    out = {}
+    for link, boxes in per_link.items():
+        colours = sorted({b.rgba for b in boxes}, key=lambda c: (c != MARK_BLACK, c))
+        out[link] = tuple((c, tuple(b for b in boxes if b.rgba == c)) for c in colours)
+    return out
+
+
+def _mark_mesh_name(link: str, k: int) -> str:
+    return f"nao_{link}_marks{k}"
+
+
+def robot_assets_xml(options: NaoModelOptions | None = None) -> str:
+    """MJCF ``<asset>`` entries of the robot: the meshes of its visual-only marks.
+
+    Both robots of a scene share them (the meshes are in link frames, no prefix).
+
+    Args:
+        options: which marks exist; defaults to ``NaoModelOptions()``.
+
+    Returns:
+        ``<mesh>`` elements, one per link and colour of ``link_marks``.
+    """
+    opts = options or NaoModelOptions()
+    lines = []
+    for link, groups in link_marks(opts.marking_strips, opts.printed_details).items():
+        for k, (_, boxes) in enumerate(groups):
+            verts, normals, faces = _box_mesh(boxes)
+            lines.append(
+                f'    <mesh name="{_mark_mesh_name(link, k)}" vertex="{_fmt(verts.ravel())}" '
+                f'normal="{_fmt(normals.ravel())}" face="{" ".join(str(i) for i in faces.ravel())}"/>'
+            )
+    return "\n".join(lines)
+
+
 def _camera_xyaxes() -> str:
     pitch = math.radians(CAMERA_PITCH_DEG)
     return f"0 -1 0 {math.sin(pitch):.9g} 0 {math.cos(pitch):.9g}"
@@ -456,7 +594,8 @@ def robot_body_xml(
         free_joint: give the torso a free joint (a floating base).
 
     Returns:
-        The MJCF text of the body tree.
+        The MJCF text of the body tree; its mark geoms use the meshes of ``robot_assets_xml``,
+        which the document must declare.
     """
     opts = options or NaoModelOptions()
     desc = load_description()
@@ -490,21 +629,18 @@ def robot_body_xml(
             f'size="0.022 0.018 0.012" pos="{_fmt(fsr["xyz"])}" rgba="0 0 1 0.0"/>',
         )
 
+    marks = link_marks(opts.marking_strips, opts.printed_details)
+
     def geoms(link: str) -> list[str]:
         out = []
         for kind, attrs in _link_geoms(link):
             cls = "nao_foot" if kind == "foot" else "nao_body"
             out.append(f'<geom name="{prefix}{link}_geom" class="{cls}" {attrs}/>')
-        if opts.marking_strips:
-            for k, attrs in enumerate(_STRIPS.get(link, [])):
-                out.append(f'<geom name="{prefix}{link}_strip{k}" class="nao_strip" {attrs}/>')
-        if opts.printed_details:
-            for k, attrs in enumerate(_printed_details().get(link, ())):
-                out.append(f'<geom name="{prefix}{link}_detail{k}" class="nao_strip" {attrs}/>')
-        if link == "Head":
+        # Strips, printed details and the camera housing: one mesh per colour (``link_marks``).
+        for k, (rgba, _) in enumerate(marks.get(link, ())):
             out.append(
-                f'<geom name="{prefix}xtion" class="nao_strip" type="box" size="0.018 0.09 0.015" '
-                f'pos="{CAMERA_POS_IN_HEAD[0] - 0.02:.4f} 0 {CAMERA_POS_IN_HEAD[2] - 0.005:.4f}"/>'
+                f'<geom name="{prefix}{link}_marks{k}" class="nao_strip" type="mesh" '
+                f'mesh="{_mark_mesh_name(link, k)}" rgba="{rgba}"/>'
             )
         return out
 
@@ -624,6 +760,9 @@ def standalone_robot_mjcf(options: NaoModelOptions | None = None, timestep: floa
   <option timestep="{timestep}" integrator="implicitfast"/>
   <default>{robot_defaults_xml(options)}
   </default>
+  <asset>
+{robot_assets_xml(options)}
+  </asset>
   <worldbody>
 {robot_body_xml("", options, pos=(0, 0, 0.33))}
   </worldbody>

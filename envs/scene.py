@@ -28,6 +28,7 @@ from envs.robot import (
     NaoModelOptions,
     nominal_posture,
     robot_actuators_xml,
+    robot_assets_xml,
     robot_body_xml,
     robot_defaults_xml,
     robot_equality_xml,
@@ -423,6 +424,7 @@ def build_scene(options: SceneOptions | None = None) -> Scene:
   <asset>
     {floor_asset}
     <material name="obstacle_mat" rgba="0.25 0.45 0.75 1"/>
+{robot_assets_xml(opts.robot)}
   </asset>
   <worldbody>
     <light name="sun" directional="true" pos="0 0 5" dir="0 0 -1" diffuse="0.7 0.7 0.7"
