@@ -49,43 +49,53 @@ def time_raw(env, steps: int) -> tuple[float, float]:
 
 
 def time_capture(env, repeats: int = 30) -> dict[str, float]:
-    """Seconds per capture of every head camera, and of its parts (best of 3 x ``repeats``)."""
+    """Seconds per capture of every head camera, and of its parts (best of 3 x ``repeats``).
+
+    The parts repeat what ``CameraRig.render_rgbd`` does: one scene update (moving bodies, then
+    the static world), then per view a rasterisation into the view-sized buffer, its read-back
+    and the depth conversion with the flipped copies.
+    """
     rig = env._camera_rig()
     data, model = env.data, env.model
     w, h = env.options.camera_width, env.options.camera_height
     cams = env._cameras
     k = len(cams)
-    scene, ctx, cam = rig._scene, rig._context, rig._camera
-    rgb = np.empty((h, k * w, 3), np.uint8)
-    z = np.empty((h, k * w), np.float32)
+    scene, cam = rig._scene, rig._camera
+    ctx = rig._view_context(w, h)
+    rgb = np.empty((h, w, 3), np.uint8)
+    z = np.empty((h, w), np.float32)
     one = np.empty((1, 1, 3), np.uint8)
-    full = mujoco.MjrRect(0, 0, k * w, h)
+    full = mujoco.MjrRect(0, 0, w, h)
+    static = mujoco.mjtCatBit.mjCAT_STATIC
+    moving = int(mujoco.mjtCatBit.mjCAT_ALL) & ~int(static)
 
     def update():
         cam.fixedcamid = int(cams[0])
-        mujoco.mjv_updateScene(
-            model, data, rig._sensor_option, rig._perturb, cam, mujoco.mjtCatBit.mjCAT_ALL, scene
-        )
+        mujoco.mjv_updateScene(model, data, rig._sensor_option, rig._perturb, cam, moving, scene)
+        mujoco.mjv_addGeoms(model, data, rig._sensor_option, rig._perturb, static, scene)
 
     def rasterise():  # drawing every view, finished (a 1-pixel read waits for the rasteriser)
-        for j, c in enumerate(cams):
+        rig._gl.make_current()
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
+        for c in cams:
             cam.fixedcamid = int(c)
             mujoco.mjv_updateCamera(model, data, cam, scene)
             mujoco.mjv_makeLights(model, data, scene)
-            mujoco.mjr_render(mujoco.MjrRect(j * w, 0, w, h), scene, ctx)
-        mujoco.mjr_readPixels(one, None, mujoco.MjrRect(0, 0, 1, 1), ctx)
+            mujoco.mjr_render(full, scene, ctx)
+            mujoco.mjr_readPixels(one, None, mujoco.MjrRect(0, 0, 1, 1), ctx)
 
     def read():
-        mujoco.mjr_readPixels(rgb, z, full, ctx)
+        for _ in range(k):
+            mujoco.mjr_readPixels(rgb, z, full, ctx)
 
     def convert():
         near, far = rig._near, rig._far
-        d = z.copy()
-        np.multiply(d, 1.0 - near / far, out=d)
-        np.subtract(1.0, d, out=d)
-        np.divide(near, d, out=d)
-        for j in range(k):
-            rgb[::-1, j * w : (j + 1) * w].copy(), d[::-1, j * w : (j + 1) * w].copy()
+        for _ in range(k):
+            d = z[::-1].copy()
+            np.multiply(d, 1.0 - near / far, out=d)
+            np.subtract(1.0, d, out=d)
+            np.divide(near, d, out=d)
+            rgb[::-1].copy()
 
     def capture():
         env._capture_all()

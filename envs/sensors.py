@@ -26,6 +26,9 @@ def wrap_angle(a: float | np.ndarray) -> Any:
 
 _TWO_PI = 2.0 * math.pi
 _CAT_ALL = mujoco.mjtCatBit.mjCAT_ALL
+_CAT_STATIC = mujoco.mjtCatBit.mjCAT_STATIC
+_CAT_MOVING = int(_CAT_ALL) & ~int(_CAT_STATIC)  # dynamic bodies and decor
+_OFFSCREEN = mujoco.mjtFramebuffer.mjFB_OFFSCREEN
 _RND = mujoco.mjtRndFlag
 
 
@@ -247,6 +250,7 @@ class CameraRig:
         extent = model.stat.extent
         self._near = model.vis.map.znear * extent
         self._far = model.vis.map.zfar * extent
+        self._view_contexts: dict[tuple[int, int], Any] = {}
         self._rgbd_shape: tuple[int, int] = (0, 0)
         self._rgb_buf = np.empty((0, 0, 3), dtype=np.uint8)
         self._z_buf = np.empty((0, 0), dtype=np.float32)
@@ -267,6 +271,7 @@ class CameraRig:
             The frame (depth is empty when not requested).
         """
         self._gl.make_current()
+        mujoco.mjr_setBuffer(_OFFSCREEN, self._context)
         if isinstance(camera, mujoco.MjvCamera):
             cam = camera
         else:
@@ -292,10 +297,12 @@ class CameraRig:
     ) -> list[tuple[np.ndarray, np.ndarray]]:
         """Renders several fixed cameras at the same instant: RGB and metric depth of each.
 
-        The scene is updated once (only the camera changes between the views), the views are
-        drawn side by side into the offscreen buffer and read back with one ``mjr_readPixels``;
-        the depth conversion runs in place in a buffer kept between calls. Each returned image is
-        a fresh array (nothing returned is written again by a later call).
+        The scene is updated once (only the camera and the headlight change between the views).
+        Each view is drawn into an offscreen buffer of exactly its size (``_view_context``) and
+        read back from it; the moving bodies are drawn before the static world, so that the
+        textured floor, drawn last, is shaded only where it is seen. Neither changes an image
+        (the depth test decides what is seen); both cut llvmpipe's per-pixel work. Each returned
+        image is a fresh array (nothing returned is written again by a later call).
 
         Args:
             data: the simulation state.
@@ -307,39 +314,61 @@ class CameraRig:
             Per camera ``(rgb (H, W, 3) uint8, depth (H, W) float32 [m])``, top row first.
         """
         self._gl.make_current()
-        k = len(cameras)
-        ctx = self._context
-        per_row = max(1, min(k, ctx.offWidth // width)) if height <= ctx.offHeight else 1
-        cam = self._camera
+        ctx = self._view_context(width, height)
+        mujoco.mjr_setBuffer(_OFFSCREEN, ctx)
+        if self._rgbd_shape != (height, width):
+            self._rgb_buf = np.empty((height, width, 3), dtype=np.uint8)
+            self._z_buf = np.empty((height, width), dtype=np.float32)
+            self._rgbd_shape = (height, width)
+        rgb, z = self._rgb_buf, self._z_buf
+        rect = mujoco.MjrRect(0, 0, width, height)
+        cam, scene, opt = self._camera, self._scene, self._sensor_option
+        scale = 1.0 - self._near / self._far
         out: list[tuple[np.ndarray, np.ndarray]] = []
-        for first in range(0, k, per_row):
-            batch = cameras[first : first + per_row]
-            shape = (height, width * len(batch))
-            if self._rgbd_shape != shape:
-                self._rgb_buf = np.empty((*shape, 3), dtype=np.uint8)
-                self._z_buf = np.empty(shape, dtype=np.float32)
-                self._rgbd_shape = shape
-            for j, camera in enumerate(batch):
-                cam.fixedcamid = int(camera)
-                if first == 0 and j == 0:
-                    mujoco.mjv_updateScene(
-                        self._model, data, self._sensor_option, self._perturb, cam, _CAT_ALL, self._scene
-                    )
-                else:  # same instant: the geoms stay; the viewpoint and the headlight move
-                    mujoco.mjv_updateCamera(self._model, data, cam, self._scene)
-                    mujoco.mjv_makeLights(self._model, data, self._scene)
-                mujoco.mjr_render(mujoco.MjrRect(j * width, 0, width, height), self._scene, ctx)
-            rgb, z = self._rgb_buf, self._z_buf
-            mujoco.mjr_readPixels(rgb, z, mujoco.MjrRect(0, 0, shape[1], height), ctx)
+        for j, camera in enumerate(cameras):
+            cam.fixedcamid = int(camera)
+            if j == 0:  # moving bodies (and decor) first, the static world (floor, walls) after
+                mujoco.mjv_updateScene(self._model, data, opt, self._perturb, cam, _CAT_MOVING, scene)
+                mujoco.mjv_addGeoms(self._model, data, opt, self._perturb, _CAT_STATIC, scene)
+            else:  # same instant: the geoms stay; the viewpoint and the headlight move
+                mujoco.mjv_updateCamera(self._model, data, cam, scene)
+                mujoco.mjv_makeLights(self._model, data, scene)
+            mujoco.mjr_render(rect, scene, ctx)
+            mujoco.mjr_readPixels(rgb, z, rect, ctx)
             # OpenGL depth in [0, 1] to distance along the optical axis [m], in place (float32).
-            near, far = self._near, self._far
-            np.multiply(z, 1.0 - near / far, out=z)
-            np.subtract(1.0, z, out=z)
-            np.divide(near, z, out=z)
-            for j in range(len(batch)):
-                cols = slice(j * width, (j + 1) * width)
-                out.append((rgb[::-1, cols].copy(), z[::-1, cols].copy()))
+            depth = z[::-1].copy()
+            np.multiply(depth, scale, out=depth)
+            np.subtract(1.0, depth, out=depth)
+            np.divide(self._near, depth, out=depth)
+            out.append((rgb[::-1].copy(), depth))
         return out
+
+    def _view_context(self, width: int, height: int) -> Any:
+        """The renderer context of the head-camera views: an offscreen buffer of one view's size.
+
+        ``mjr_render`` clears its viewport with the scissor test on; llvmpipe clears a scissored
+        part of a buffer by drawing a quad (per-pixel work, 0.2 ms per 320 x 240 view measured),
+        a whole buffer with a fast clear. So the views get a buffer of exactly their size, next
+        to the full-size one that ``render`` and ``segmentation`` use. Made once per size.
+
+        Args:
+            width: view width [px].
+            height: view height [px].
+
+        Returns:
+            The ``mujoco.MjrContext``.
+        """
+        ctx = self._view_contexts.get((width, height))
+        if ctx is None:
+            visual = self._model.vis.global_
+            size = (visual.offwidth, visual.offheight)
+            visual.offwidth, visual.offheight = width, height
+            try:
+                ctx = mujoco.MjrContext(self._model, mujoco.mjtFontScale.mjFONTSCALE_100)
+            finally:
+                visual.offwidth, visual.offheight = size
+            self._view_contexts[(width, height)] = ctx
+        return ctx
 
     def segmentation(self, data: Any, camera: int, width: int, height: int) -> np.ndarray:
         """Renders the geom id seen at each pixel (-1 for none).
@@ -357,6 +386,7 @@ class CameraRig:
         self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
         try:
             self._gl.make_current()
+            mujoco.mjr_setBuffer(_OFFSCREEN, self._context)
             self._camera.fixedcamid = int(camera)
             mujoco.mjv_updateScene(
                 self._model, data, self._sensor_option, self._perturb, self._camera,
@@ -383,6 +413,9 @@ class CameraRig:
     def close(self) -> None:
         """Frees the GL context."""
         if self._gl is not None:
+            for ctx in self._view_contexts.values():
+                ctx.free()
+            self._view_contexts.clear()
             self._context.free()
             self._gl.free()
             self._gl = None
