@@ -436,3 +436,35 @@ def test_expansion_budget_makes_plans_deterministic(planners):
     assert tiny.status is PlanStatus.TIMEOUT and tiny.expansions == 1
     with pytest.raises(InvalidOptions, match="max_expansions"):
         PlannerOptions(max_expansions=0)
+
+
+def test_cost_codes_keep_non_integer_costs_exact():
+    """The kernel reads cell costs as their ranks among the map's values: with a non-integer band
+    cost, eps = 1 still equals exhaustive Dijkstra and every path edge the reference successor's."""
+    occ = np.zeros((48, 60), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    occ[18:30, 27:31] = True
+    cm = Costmap(occ, 0.05, inflation=InflationOptions(mode="band", radius=0.2, band_cost=7.3))
+    assert 7.3 in cm.cost
+    planner = LatticePlanner(cm, coarse_options())
+    res = planner.plan((0.65, 1.2, 0.0), (2.25, 1.0, 0.0))
+    assert res.optimal
+    ref = dijkstra(LatticeGraph(planner, res.goal), res.start)
+    assert res.cost == pytest.approx(ref.cost, rel=1e-12)
+    for s, t, p in zip(res.path, res.path[1:], res.primitives, strict=False):
+        assert {q: succ for succ, _, q in planner.successors(s)}[p] == t
+
+
+def test_growing_search_arrays_change_nothing(planners, monkeypatch):
+    """A search that starts with room for 16 states (so that every array grows and the hash table
+    is rebuilt many times) expands, creates and returns exactly what the default one does."""
+    from baseline.planning import planner as planner_module
+
+    planner = planners["post"]
+    start, goal = QUERIES["post"][1]
+    ref = planner.plan(start, goal)
+    monkeypatch.setattr(planner_module, "_INITIAL_CAPACITY", 16)
+    small = planner.plan(start, goal)
+    assert small.path == ref.path and small.cost == ref.cost
+    assert small.expansions == ref.expansions and small.states_created == ref.states_created
+    assert [it.cost for it in small.iterations] == [it.cost for it in ref.iterations]

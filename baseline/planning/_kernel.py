@@ -1,10 +1,23 @@
 """Numba kernel of ARA* on the state lattice (the hot loop of :class:`LatticePlanner`).
 
 The algorithm is the one of :func:`baseline.planning.search.ara_star` (Likhachev et al., 2003),
-specialised to the lattice so that successor generation, the swept-cell collision check and the
-open list run compiled. States get integer ids lazily, through an open-addressing hash table on
-the packed key ``((cell * K + k) * J2 + ab)``. Successor ids and edge costs are cached per
-(state, primitive slot), so the re-expansions of later ARA* iterations cost no collision checks.
+specialised to the lattice so that successor generation, the swept-cell cost reads and the open
+list run compiled. The expansion order, the states created and the results are those of the
+reference; what the kernel adds is bookkeeping that saves memory traffic:
+
+* States get integer ids lazily, through an open-addressing hash table on the packed key
+  ``((cell * K + k) * J2 + ab)``, and live in one 32-byte record each (:data:`STATE_DTYPE`: g, h,
+  key, parent, flags and slot), so that relaxing an edge touches one cache line of the successor.
+* Cell costs are read as small integer *codes* (the rank of the cost among the map's distinct
+  values, so that the largest code is the largest cost), in a row-wise sparse table of window
+  maxima: the largest cost under a set of cells is the largest of two reads per horizontal run.
+  The reads of a primitive are a branch-free max-reduction that the compiler vectorises.
+* Each expanded state owns a block of its successors' ids and edge costs, so the re-expansions of
+  later ARA* iterations cost no cost reads. An edge's cost is only read when it could improve its
+  successor: every edge costs at least ``g(p) * F`` (``F`` the start footprint's cost, part of
+  every sweep), so an edge into a known state whose g is already at most ``g(s) + g(p) * F`` is
+  left unread (it cannot lower that g now, and is looked at again if ``s`` is re-expanded with a
+  smaller g). Skipping it changes nothing in the search.
 
 Arrays are allocated by the caller; when they are about to overflow, :func:`improve_path` returns
 ``GROW`` before touching anything and the caller enlarges them and calls again.
@@ -18,14 +31,30 @@ from numba import njit
 OPEN = 1
 CLOSED = 2
 INCONS = 4
-READY = 8
-"""State flags; READY marks a state whose successor cache slots are initialised."""
+GOAL = 8
+"""State flags; GOAL marks a state that satisfies the goal (set when the state is created)."""
 
 DONE, BUDGET, GROW = 0, 1, 2
 """Return codes of :func:`improve_path`."""
 
-N_STATES, HEAP_SIZE, EXPANSIONS, GOAL_ID = 0, 1, 2, 3
-"""Indices into the ``counters`` array."""
+N_STATES, HEAP_SIZE, EXPANSIONS, GOAL_ID, N_CACHE = 0, 1, 2, 3, 4
+"""Indices into the ``counters`` array (``N_CACHE``: successor-cache entries in use)."""
+
+DEAD = -1
+"""Successor-cache id of an edge that does not exist (lethal sweep or hopeless successor)."""
+
+UNKNOWN = -2
+"""Successor-cache id of an edge not looked at yet."""
+
+STATE_DTYPE = np.dtype(
+    [("g", np.float64), ("h", np.float64), ("key", np.int64), ("parent", np.int32), ("info", np.int32)],
+    align=True,
+)
+"""One search state (32 bytes): cost-to-come g [s], heuristic h [s], packed lattice key, parent id
+(-1: none) and ``info = slot << 8 | flags`` (slot: the parent's primitive slot that reached it)."""
+
+HEAP_DTYPE = np.dtype([("f", np.float64), ("h", np.float64), ("id", np.int64)], align=True)
+"""One open-list entry: key ``f = g + eps h`` [s], tie-break h [s] (smaller first), then state id."""
 
 
 @njit(cache=True)
@@ -40,108 +69,108 @@ def _mix(key):
 
 
 @njit(cache=True)
-def _hash_slot(ht_keys, key):
-    mask = np.uint64(ht_keys.size - 1)
-    i = np.int64(_mix(key) & mask)
-    m = ht_keys.size - 1
+def _hash_slot(table, states, key):
+    """Slot of ``key`` in the open-addressing ``table`` of state ids: its id, or an empty (-1) slot.
+
+    The table stores ids only (4 bytes a slot); a probe compares the key of the state it holds,
+    a record the caller reads next anyway.
+    """
+    m = table.size - 1
+    i = np.int64(_mix(key) & np.uint64(m))
     while True:
-        k = ht_keys[i]
-        if k == key or k == -1:
+        sid = table[i]
+        if sid < 0 or states[sid].key == key:
             return i
         i = (i + 1) & m
 
 
 @njit(cache=True)
-def rehash(ht_keys, ht_vals, skey, n):
-    """Insert the keys of states ``0 .. n-1`` into an empty hash table."""
+def rehash(table, states, n):
+    """Insert states ``0 .. n-1`` into an empty table of ids."""
     for s in range(n):
-        slot = _hash_slot(ht_keys, skey[s])
-        ht_keys[slot] = skey[s]
-        ht_vals[slot] = s
+        table[_hash_slot(table, states, states[s].key)] = s
 
 
 @njit(cache=True)
-def _less(hf, hh, hid, a, b):
-    if hf[a] != hf[b]:
-        return hf[a] < hf[b]
-    if hh[a] != hh[b]:
-        return hh[a] < hh[b]
-    return hid[a] < hid[b]
+def _less(heap, a, b):
+    if heap[a].f != heap[b].f:
+        return heap[a].f < heap[b].f
+    if heap[a].h != heap[b].h:
+        return heap[a].h < heap[b].h
+    return heap[a].id < heap[b].id
 
 
 @njit(cache=True)
-def _swap(hf, hh, hid, a, b):
-    hf[a], hf[b] = hf[b], hf[a]
-    hh[a], hh[b] = hh[b], hh[a]
-    hid[a], hid[b] = hid[b], hid[a]
-
-
-@njit(cache=True)
-def _heap_push(hf, hh, hid, counters, f, h, sid):
+def heap_push(heap, counters, f, h, sid):
+    """Push ``(f, h, sid)`` on the 4-ary min-heap (capacity is checked by the caller)."""
     i = counters[HEAP_SIZE]
     counters[HEAP_SIZE] = i + 1
-    hf[i] = f
-    hh[i] = h
-    hid[i] = sid
     while i > 0:
-        parent = (i - 1) >> 1
-        if _less(hf, hh, hid, i, parent):
-            _swap(hf, hh, hid, i, parent)
+        parent = (i - 1) >> 2
+        e = heap[parent]
+        if f < e.f or (f == e.f and (h < e.h or (h == e.h and sid < e.id))):
+            heap[i].f, heap[i].h, heap[i].id = e.f, e.h, e.id
             i = parent
         else:
             break
+    heap[i].f = f
+    heap[i].h = h
+    heap[i].id = sid
 
 
 @njit(cache=True)
-def _heap_pop(hf, hh, hid, counters):
+def _heap_pop(heap, counters):
     size = counters[HEAP_SIZE] - 1
     counters[HEAP_SIZE] = size
-    _swap(hf, hh, hid, 0, size)
+    last = heap[size]
+    f, h, sid = last.f, last.h, last.id
     i = 0
     while True:
-        left = 2 * i + 1
-        if left >= size:
+        first = 4 * i + 1
+        if first >= size:
             break
-        child = left
-        if left + 1 < size and _less(hf, hh, hid, left + 1, left):
-            child = left + 1
-        if _less(hf, hh, hid, child, i):
-            _swap(hf, hh, hid, child, i)
+        child = first
+        end = min(first + 4, size)
+        for q in range(first + 1, end):
+            if _less(heap, q, child):
+                child = q
+        e = heap[child]
+        if e.f < f or (e.f == f and (e.h < h or (e.h == h and e.id < sid))):
+            heap[i].f, heap[i].h, heap[i].id = e.f, e.h, e.id
             i = child
         else:
             break
+    heap[i].f = f
+    heap[i].h = h
+    heap[i].id = sid
 
 
 @njit(cache=True)
-def get_state(key, h, skey, sg, sh, sparent, sslot, sflag, sfp, sc_id, n_slots, ht_keys, ht_vals, counters):
-    """Id of the state with ``key``, created (g = inf) if new; capacity is checked by the caller."""
-    slot = _hash_slot(ht_keys, key)
-    if ht_keys[slot] == key:
-        return ht_vals[slot]
+def new_state(key, h, flags, states, table, hslot, counters):
+    """Create the state with ``key`` in the empty hash slot ``hslot`` (g = inf, no parent).
+
+    Returns:
+        Its id.
+    """
     sid = counters[N_STATES]
     counters[N_STATES] = sid + 1
-    ht_keys[slot] = key
-    ht_vals[slot] = sid
-    skey[sid] = key
-    sg[sid] = np.inf
-    sh[sid] = h
-    sparent[sid] = -1
-    sslot[sid] = -1
-    sflag[sid] = 0
-    sfp[sid] = -1.0
+    table[hslot] = sid
+    st = states[sid]
+    st.key = key
+    st.g = np.inf
+    st.h = h
+    st.parent = -1
+    st.info = flags
     return sid
 
 
 @njit(cache=True)
-def footprint_cost(cell, fp_lo, fp_hi, fp_off, cost):
-    """Largest cell cost under a footprint (``inf`` if any cell is lethal)."""
-    m = 0.0
-    for q in range(fp_lo, fp_hi):
-        v = cost[cell + fp_off[q]]
-        if v > m:
-            m = v
-            if m == np.inf:
-                break
+def max_code(cell, lo, hi, offsets, table):
+    """Largest code of the sparse ``table`` read at ``cell + offsets[lo:hi]`` (0 if none)."""
+    m = table[0] * 0
+    for q in range(lo, hi):
+        v = table[cell + offsets[q]]
+        m = v if v > m else m
     return m
 
 
@@ -161,13 +190,13 @@ def heuristic_value(hv, k, goal_k, n_head, c_add, c_max):
 
 @njit(cache=True)
 def state_heuristic(
-    cell, k, c, goal_k, n_head, c_add, c_max, hgrid, hgrid2, hgridc, o2_off, oc_off, h3, h3_stride
+    cell, k, c, goal_k, n_head, c_add, c_max, hgrid, hgrid2, hgridc, o2_off, oc_off, parts, h3, h3_stride
 ):
     """Heuristic of the state (robot 1's cell, heading ``k``, combo ``c``) [s]; ``inf`` if hopeless.
 
     The largest of the (x, y, heading) term ``h3[cell * h3_stride + k]`` (``h3_stride = 0`` with a
-    zero ``h3`` turns it off), robot 1's grid term with the heading term, robot 2's grid term and
-    the table centre's grid term, each read at that part's (rounded) cell.
+    zero ``h3`` turns it off), robot 1's grid term with the heading term and, if ``parts``, robot
+    2's grid term and the table centre's grid term, each read at that part's (rounded) cell.
     """
     h = h3[cell * h3_stride + k]
     if h == np.inf:
@@ -175,12 +204,13 @@ def state_heuristic(
     h1 = heuristic_value(hgrid[cell], k, goal_k, n_head, c_add, c_max)
     if h1 > h:
         h = h1
-    h2 = hgrid2[cell + o2_off[c]]
-    if h2 > h:
-        h = h2
-    hc = hgridc[cell + oc_off[c]]
-    if hc > h:
-        h = hc
+    if parts:
+        h2 = hgrid2[cell + o2_off[c]]
+        if h2 > h:
+            h = h2
+        hc = hgridc[cell + oc_off[c]]
+        if hc > h:
+            h = hc
     return h
 
 
@@ -188,7 +218,9 @@ def state_heuristic(
 def improve_path(
     eps,
     max_expansions,
-    cost,
+    table,
+    values,
+    lethal,
     width,
     goal_mask,
     goal_k,
@@ -198,6 +230,7 @@ def improve_path(
     hgridc,
     o2_off,
     oc_off,
+    parts,
     h3,
     h3_stride,
     c_add,
@@ -214,25 +247,61 @@ def improve_path(
     sw_off,
     fp_ptr,
     fp_off,
-    n_slots,
-    skey,
-    sg,
-    sh,
-    sparent,
-    sslot,
-    sflag,
-    sfp,
+    max_slots,
+    states,
+    s_fp,
+    s_base,
     sc_id,
     sc_cost,
-    ht_keys,
-    ht_vals,
-    hf,
-    hh,
-    hid,
+    ht,
+    heap,
     counters,
     best_g,
 ):
     """One ImprovePath of ARA*, for at most ``max_expansions`` expansions.
+
+    Args:
+        eps: heuristic inflation.
+        max_expansions: expansion budget of this call.
+        table: flat row-wise sparse table of cell-cost codes (level ``m`` from ``m * cells``).
+        values: cost [dimensionless] of each code.
+        lethal: code of a lethal cell (the largest code).
+        width: padded grid width [cells].
+        goal_mask: per cell, whether robot 1's cell satisfies the goal.
+        goal_k: goal heading index.
+        goal_ab: goal relative-angle combo.
+        hgrid: robot 1's 2-D grid heuristic [s].
+        hgrid2: robot 2's grid heuristic [s] (read if ``parts``).
+        hgridc: the table centre's grid heuristic [s] (read if ``parts``).
+        o2_off: flat offset of robot 2's cell from robot 1's, per combo.
+        oc_off: flat offset of the table centre's cell, per combo.
+        parts: whether to use ``hgrid2`` and ``hgridc``.
+        h3: (x, y, heading) heuristic [s], index ``cell * h3_stride + k``.
+        h3_stride: ``n_head``, or 0 to turn ``h3`` off.
+        c_add: per heading step, added to the grid term [s].
+        c_max: per heading step, lower bound of the turning cost [s].
+        n_head: number of headings.
+        n_comb: number of relative-angle combos.
+        comb_ptr: first primitive of each combo (heading-major).
+        p_di: end column offset of each primitive [cells].
+        p_dj: end row offset [cells].
+        p_nk: end heading.
+        p_nab: end relative-angle combo.
+        p_cost: Eq. 3 cost [s].
+        sw_ptr: first read of each primitive's swept cells (start footprint included).
+        sw_off: flat table offsets of those reads.
+        fp_ptr: first read of each combo's footprint.
+        fp_off: flat table offsets of those reads.
+        max_slots: largest number of primitives of a combo.
+        states: state records (:data:`STATE_DTYPE`).
+        s_fp: per state, its footprint's code (-1: not read yet).
+        s_base: per state, the start of its block in ``sc_id``/``sc_cost`` (-1: none yet).
+        sc_id: successor id of each (state, slot) (``UNKNOWN``, ``DEAD`` or an id).
+        sc_cost: edge cost of each (state, slot) [s] (< 0: not read yet).
+        ht: hash table of state ids (-1: empty), a power of two in size.
+        heap: open list (:data:`HEAP_DTYPE`).
+        counters: ``N_STATES``, ``HEAP_SIZE``, ``EXPANSIONS``, ``GOAL_ID``, ``N_CACHE``.
+        best_g: one-element array, the best goal's g [s].
 
     Returns:
         ``DONE`` when the best goal's g is at most the smallest key in OPEN (or OPEN is empty),
@@ -242,10 +311,11 @@ def improve_path(
     while True:
         if counters[HEAP_SIZE] == 0:
             return DONE
-        top = hid[0]
-        topf = hf[0]
-        if (sflag[top] & OPEN) == 0 or topf != sg[top] + eps * sh[top]:
-            _heap_pop(hf, hh, hid, counters)
+        top = heap[0].id
+        topf = heap[0].f
+        st = states[top]
+        if (st.info & OPEN) == 0 or topf != st.g + eps * st.h:
+            _heap_pop(heap, counters)
             continue
         if counters[GOAL_ID] >= 0 and best_g[0] <= topf:
             return DONE
@@ -253,115 +323,121 @@ def improve_path(
             return BUDGET
         n = counters[N_STATES]
         if (
-            n + n_slots > skey.size
-            or counters[HEAP_SIZE] + n_slots > hf.size
-            or 2 * (n + n_slots) > ht_keys.size
+            n + max_slots > states.size
+            or counters[HEAP_SIZE] + max_slots > heap.size
+            or 4 * (n + max_slots) > ht.size
+            or counters[N_CACHE] + max_slots > sc_id.size
         ):
             return GROW
-        _heap_pop(hf, hh, hid, counters)
-        sflag[top] = (sflag[top] & ~OPEN) | CLOSED
+        _heap_pop(heap, counters)
+        st.info = (st.info & ~OPEN) | CLOSED
         done += 1
         counters[EXPANSIONS] += 1
 
-        key = skey[top]
+        key = st.key
         ab = key % n_comb
         rest = key // n_comb
         k = rest % n_head
         cell = rest // n_head
         c = k * n_comb + ab
-        fpc = sfp[top]
-        if fpc < 0.0:
-            fpc = footprint_cost(cell, fp_ptr[c], fp_ptr[c + 1], fp_off, cost)
-            sfp[top] = fpc
-        if fpc == np.inf:
+        fpc = s_fp[top]
+        if fpc < 0:
+            fpc = max_code(cell, fp_ptr[c], fp_ptr[c + 1], fp_off, table)
+            s_fp[top] = fpc
+        if fpc == lethal:
             continue
-        gs = sg[top]
+        fpv = values[fpc]
+        gs = st.g
         base = comb_ptr[c]
-        if (sflag[top] & READY) == 0:
-            sflag[top] |= READY
-            for q in range(n_slots):
-                sc_id[top * n_slots + q] = -2
-        for slot in range(comb_ptr[c + 1] - base):
-            idx = top * n_slots + slot
+        n_here = comb_ptr[c + 1] - base
+        blk = s_base[top]
+        if blk < 0:
+            blk = counters[N_CACHE]
+            counters[N_CACHE] = blk + n_here
+            s_base[top] = blk
+            for q in range(n_here):
+                sc_id[blk + q] = UNKNOWN
+                sc_cost[blk + q] = -1.0
+        for slot in range(n_here):
+            idx = blk + slot
             sid = sc_id[idx]
-            if sid == -1:
+            if sid == DEAD:
                 continue
-            if sid == -2:
-                p = base + slot
-                m = fpc
-                for q in range(sw_ptr[p], sw_ptr[p + 1]):
-                    v = cost[cell + sw_off[q]]
-                    if v > m:
-                        m = v
-                        if m == np.inf:
-                            break
-                if m == np.inf:
-                    sc_id[idx] = -1
-                    continue
+            p = base + slot
+            if sid == UNKNOWN:
                 ncell = cell + p_di[p] + p_dj[p] * width
-                hs = state_heuristic(
-                    ncell,
-                    p_nk[p],
-                    p_nk[p] * n_comb + p_nab[p],
-                    goal_k,
-                    n_head,
-                    c_add,
-                    c_max,
-                    hgrid,
-                    hgrid2,
-                    hgridc,
-                    o2_off,
-                    oc_off,
-                    h3,
-                    h3_stride,
-                )
-                if hs == np.inf:
-                    sc_id[idx] = -1
-                    continue
                 nkey = (ncell * n_head + p_nk[p]) * n_comb + p_nab[p]
-                sid = get_state(
-                    nkey,
-                    hs,
-                    skey,
-                    sg,
-                    sh,
-                    sparent,
-                    sslot,
-                    sflag,
-                    sfp,
-                    sc_id,
-                    n_slots,
-                    ht_keys,
-                    ht_vals,
-                    counters,
-                )
-                sc_id[idx] = sid
-                sc_cost[idx] = p_cost[p] * m
-            ng = gs + sc_cost[idx]
-            if ng < sg[sid]:
-                sg[sid] = ng
-                sparent[sid] = top
-                sslot[sid] = slot
-                skk = skey[sid]
-                sab = skk % n_comb
-                srest = skk // n_comb
-                if (
-                    goal_mask[srest // n_head]
-                    and srest % n_head == goal_k
-                    and sab == goal_ab
-                    and ng < best_g[0]
-                ):
+                hslot = _hash_slot(ht, states, nkey)
+                if ht[hslot] >= 0:
+                    sid = ht[hslot]
+                    sc_id[idx] = sid
+                else:
+                    hs = state_heuristic(
+                        ncell,
+                        p_nk[p],
+                        p_nk[p] * n_comb + p_nab[p],
+                        goal_k,
+                        n_head,
+                        c_add,
+                        c_max,
+                        hgrid,
+                        hgrid2,
+                        hgridc,
+                        o2_off,
+                        oc_off,
+                        parts,
+                        h3,
+                        h3_stride,
+                    )
+                    if hs == np.inf:
+                        sc_id[idx] = DEAD
+                        continue
+                    m = max_code(cell, sw_ptr[p], sw_ptr[p + 1], sw_off, table)
+                    if m < fpc:
+                        m = fpc
+                    if m == lethal:
+                        sc_id[idx] = DEAD
+                        continue
+                    flags = 0
+                    if goal_mask[ncell] and p_nk[p] == goal_k and p_nab[p] == goal_ab:
+                        flags = GOAL
+                    sid = new_state(nkey, hs, flags, states, ht, hslot, counters)
+                    s_fp[sid] = -1
+                    s_base[sid] = -1
+                    sc_id[idx] = sid
+                    sc_cost[idx] = p_cost[p] * values[m]
+            succ = states[sid]
+            cost = sc_cost[idx]
+            if cost < 0.0:
+                # Every edge costs at least g(p) * F: one that cannot improve its successor now
+                # is not read (it is looked at again if this state is re-expanded).
+                if succ.g <= gs + p_cost[p] * fpv:
+                    continue
+                m = max_code(cell, sw_ptr[p], sw_ptr[p + 1], sw_off, table)
+                if m < fpc:
+                    m = fpc
+                if m == lethal:
+                    sc_id[idx] = DEAD
+                    continue
+                cost = p_cost[p] * values[m]
+                sc_cost[idx] = cost
+            ng = gs + cost
+            if ng < succ.g:
+                succ.g = ng
+                succ.parent = top
+                info = succ.info
+                if (info & GOAL) != 0 and ng < best_g[0]:
                     best_g[0] = ng
                     counters[GOAL_ID] = sid
-                if (sflag[sid] & CLOSED) == 0:
-                    sflag[sid] |= OPEN
-                    _heap_push(hf, hh, hid, counters, ng + eps * sh[sid], sh[sid], sid)
+                if (info & CLOSED) == 0:
+                    succ.info = (slot << 8) | (info & 0xFF) | OPEN
+                    heap_push(heap, counters, ng + eps * succ.h, succ.h, sid)
                 else:
-                    sflag[sid] |= INCONS
+                    succ.info = (slot << 8) | (info & 0xFF) | INCONS
 
 
 @njit(cache=True)
-def reopen(eps, sg, sh, sflag, hf, hh, hid, counters):
+def reopen(eps, states, heap, counters):
     """Start a new ARA* iteration: OPEN <- OPEN u INCONS with keys for ``eps``, CLOSED <- {}.
 
     Returns:
@@ -370,23 +446,26 @@ def reopen(eps, sg, sh, sflag, hf, hh, hid, counters):
     counters[HEAP_SIZE] = 0
     lower = np.inf
     for s in range(counters[N_STATES]):
-        if sflag[s] & (OPEN | INCONS):
-            sflag[s] = OPEN | (sflag[s] & READY)
-            _heap_push(hf, hh, hid, counters, sg[s] + eps * sh[s], sh[s], s)
-            if sg[s] + sh[s] < lower:
-                lower = sg[s] + sh[s]
+        st = states[s]
+        info = st.info
+        if info & (OPEN | INCONS):
+            st.info = (info & ~(CLOSED | INCONS)) | OPEN
+            heap_push(heap, counters, st.g + eps * st.h, st.h, s)
+            if st.g + st.h < lower:
+                lower = st.g + st.h
         else:
-            sflag[s] = sflag[s] & READY
+            st.info = info & ~(OPEN | CLOSED | INCONS)
     return lower
 
 
 @njit(cache=True)
-def open_lower_bound(sg, sh, sflag, counters):
+def open_lower_bound(states, counters):
     """Smallest ``g + h`` over OPEN u INCONS (``inf`` if empty)."""
     lower = np.inf
     for s in range(counters[N_STATES]):
-        if sflag[s] & (OPEN | INCONS):
-            v = sg[s] + sh[s]
+        st = states[s]
+        if st.info & (OPEN | INCONS):
+            v = st.g + st.h
             if v < lower:
                 lower = v
     return lower

@@ -182,9 +182,9 @@ def build_relaxation(table: PrimitiveTable) -> Relaxation:
 
 @njit(cache=True)
 def row_sparse_table(cost, levels):
-    """``out[m, p]``: the largest of ``cost[p : p + 2**m]`` along the flat array."""
+    """``out[m, p]``: the largest of ``cost[p : p + 2**m]`` along the flat array (same dtype)."""
     n = cost.size
-    out = np.empty((levels, n))
+    out = np.empty((levels, n), dtype=cost.dtype)
     out[0, :] = cost
     for m in range(1, levels):
         h = 1 << (m - 1)

@@ -230,61 +230,68 @@ def _pose_tuple(pose: PoseLike) -> tuple[float, float, float]:
     return float(x), float(y), float(yaw)
 
 
-class _SearchArrays:
-    """Growable arrays of one search (ids are dense, ``0 .. n - 1``)."""
+_INITIAL_CAPACITY = 1 << 13
+"""States a search allocates room for before its arrays first grow."""
 
-    def __init__(self, n_slots: int, capacity: int = 1 << 14) -> None:
-        self.n_slots = n_slots
-        self._alloc_states(capacity, 0)
-        self.sc_id = np.empty(capacity * n_slots, dtype=np.int64)
-        self.sc_cost = np.empty(capacity * n_slots)
+
+class _SearchArrays:
+    """Growable arrays of one search (ids are dense, ``0 .. n - 1``; see :mod:`._kernel`)."""
+
+    def __init__(self, max_slots: int, capacity: int | None = None) -> None:
+        capacity = _INITIAL_CAPACITY if capacity is None else capacity
+        self.max_slots = max_slots
+        self.states = np.empty(capacity, dtype=kern.STATE_DTYPE)
+        self.s_fp = np.empty(capacity, dtype=np.int32)
+        self.s_base = np.empty(capacity, dtype=np.int64)
+        # Successor blocks are only allocated for expanded states (about half of the created).
+        self.sc_id = np.empty(capacity * max_slots // 2, dtype=np.int32)
+        self.sc_cost = np.empty(capacity * max_slots // 2)
         self._alloc_hash(4 * capacity)
-        self.hf = np.zeros(2 * capacity)
-        self.hh = np.zeros(2 * capacity)
-        self.hid = np.zeros(2 * capacity, dtype=np.int64)
-        self.counters = np.zeros(4, dtype=np.int64)
+        self.heap = np.empty(2 * capacity, dtype=kern.HEAP_DTYPE)
+        self.counters = np.zeros(5, dtype=np.int64)
         self.counters[kern.GOAL_ID] = -1
         self.best_g = np.array([np.inf])
 
-    def _alloc_states(self, capacity: int, keep: int) -> None:
-        # One row per state (g, h, footprint cost | key, parent, slot, flags): a successor's
-        # fields share a cache line or two, which matters more than anything else in the loop.
-        frec = np.empty((capacity, 4))
-        irec = np.empty((capacity, 4), dtype=np.int64)
-        if keep:
-            frec[:keep] = self.frec[:keep]
-            irec[:keep] = self.irec[:keep]
-        self.frec, self.irec = frec, irec
-        self.sg, self.sh, self.sfp = frec[:, 0], frec[:, 1], frec[:, 2]
-        self.skey, self.sparent, self.sslot, self.sflag = (irec[:, i] for i in range(4))
-
     def _alloc_hash(self, size: int) -> None:
-        self.ht = np.full((size, 2), -1, dtype=np.int64)
-        self.ht_keys, self.ht_vals = self.ht[:, 0], self.ht[:, 1]
+        self.ht = np.full(size, -1, dtype=np.int32)
+
+    @staticmethod
+    def _grown(a: np.ndarray, size: int, keep: int) -> np.ndarray:
+        out = np.empty(size, dtype=a.dtype)
+        out[:keep] = a[:keep]
+        return out
+
+    def add_state(self, key: int, h: float, flags: int) -> int:
+        """Create a state (see :func:`._kernel.new_state`) with its per-state fields unset."""
+        hslot = kern._hash_slot(self.ht, self.states, key)
+        sid = kern.new_state(key, h, flags, self.states, self.ht, hslot, self.counters)
+        self.s_fp[sid] = -1
+        self.s_base[sid] = -1
+        return sid
 
     def grow(self) -> None:
+        """Enlarge whatever :func:`._kernel.improve_path` could overflow on its next expansion."""
         n = int(self.counters[kern.N_STATES])
-        cap = self.skey.size
-        if n + self.n_slots > cap:
-            self._alloc_states(2 * cap, n)
-            sc_id = np.empty(2 * cap * self.n_slots, dtype=np.int64)
-            sc_cost = np.empty(2 * cap * self.n_slots)
-            sc_id[: n * self.n_slots] = self.sc_id[: n * self.n_slots]
-            sc_cost[: n * self.n_slots] = self.sc_cost[: n * self.n_slots]
-            self.sc_id, self.sc_cost = sc_id, sc_cost
-        if 2 * (n + self.n_slots) > self.ht_keys.size:
-            self._alloc_hash(2 * self.ht_keys.size)
-            kern.rehash(self.ht_keys, self.ht_vals, self.skey, n)
-        if int(self.counters[kern.HEAP_SIZE]) + self.n_slots > self.hf.size or self.hf.size < cap:
-            self.ensure_heap(2 * max(self.hf.size, cap))
+        slots = self.max_slots
+        cap = self.states.size
+        if n + slots > cap:
+            self.states = self._grown(self.states, 2 * cap, n)
+            self.s_fp = self._grown(self.s_fp, 2 * cap, n)
+            self.s_base = self._grown(self.s_base, 2 * cap, n)
+        used = int(self.counters[kern.N_CACHE])
+        if used + slots > self.sc_id.size:
+            self.sc_id = self._grown(self.sc_id, 2 * self.sc_id.size, used)
+            self.sc_cost = self._grown(self.sc_cost, 2 * self.sc_cost.size, used)
+        if 4 * (n + slots) > self.ht.size:
+            self._alloc_hash(2 * self.ht.size)
+            kern.rehash(self.ht, self.states, n)
+        self.ensure_heap(int(self.counters[kern.HEAP_SIZE]) + slots)
 
     def ensure_heap(self, size: int) -> None:
-        if size <= self.hf.size:
-            return
-        extra = size - self.hf.size
-        self.hf = np.concatenate([self.hf, np.zeros(extra)])
-        self.hh = np.concatenate([self.hh, np.zeros(extra)])
-        self.hid = np.concatenate([self.hid, np.zeros(extra, dtype=np.int64)])
+        """Make room for ``size`` open-list entries."""
+        if size > self.heap.size:
+            keep = int(self.counters[kern.HEAP_SIZE])
+            self.heap = self._grown(self.heap, max(size, 2 * self.heap.size), keep)
 
 
 @dataclass(frozen=True, eq=False)
@@ -346,12 +353,20 @@ class LatticePlanner:
         self._sw_off = self.table.swept[:, 1] * w + self.table.swept[:, 0]
         self._fp_off = self.table.fp[:, 1] * w + self.table.fp[:, 0]
         # The kernel reads maxima of horizontal runs of cells in a row-wise sparse table of window
-        # maxima (two reads a run) instead of every cell: same values, a third of the reads.
+        # maxima (two reads a run) instead of every cell: same values, a third of the reads. The
+        # table holds int32 codes, the ranks of the costs among the map's distinct values (so the
+        # largest code is the largest cost; ``inf``, always in the padding, has the largest).
         runs = _run_tables(self.table)
-        self._runs_cost = row_sparse_table(self._cost, runs.levels).ravel()
+        self._cost_values = np.unique(self._cost)
+        self._lethal_code = np.int32(self._cost_values.size - 1)
+        codes = np.searchsorted(self._cost_values, self._cost).astype(np.int32)
+        self._code_table = row_sparse_table(codes, runs.levels).ravel()
         n = self._cost.size
-        self._fp_run_ptr, self._fp_run_off = runs.fp_ptr, runs.flat_offsets(runs.fp, w, n)
-        self._sw_run_ptr, self._sw_run_off = runs.sw_ptr, runs.flat_offsets(runs.sw, w, n)
+        off_type = np.int32 if runs.levels * n < 2**31 else np.int64
+        self._fp_run_ptr = runs.fp_ptr
+        self._fp_run_off = runs.flat_offsets(runs.fp, w, n).astype(off_type)
+        self._sw_run_ptr = runs.sw_ptr
+        self._sw_run_off = runs.flat_offsets(runs.sw, w, n).astype(off_type)
         self._o2_off = self._o2[:, 1] * w + self._o2[:, 0]
         self._oc_off = self._oc[:, 1] * w + self._oc[:, 0]
         margin = self.options.heuristic_clearance_margin
@@ -542,6 +557,7 @@ class LatticePlanner:
                 heur.gridc,
                 self._o2_off,
                 self._oc_off,
+                self.options.part_heuristics,
                 heur.h3,
                 heur.h3_stride,
             )
@@ -590,38 +606,24 @@ class LatticePlanner:
 
         if not np.isfinite(h0):
             return finish(PlanStatus.NO_PATH)
-        sid = kern.get_state(
-            start_key,
-            h0,
-            arr.skey,
-            arr.sg,
-            arr.sh,
-            arr.sparent,
-            arr.sslot,
-            arr.sflag,
-            arr.sfp,
-            arr.sc_id,
-            arr.n_slots,
-            arr.ht_keys,
-            arr.ht_vals,
-            arr.counters,
-        )
-        arr.sg[sid] = 0.0
-        if (
+        is_goal = bool(
             heur.goal_mask[start_cell]
             and s0.heading == goal.heading
             and lat.joint_combo(s0.rel_ob, s0.rel_r2) == goal_ab
-        ):
+        )
+        sid = arr.add_state(start_key, h0, kern.GOAL if is_goal else 0)
+        arr.states[sid]["g"] = 0.0
+        if is_goal:
             arr.best_g[0] = 0.0
             arr.counters[kern.GOAL_ID] = sid
         schedule = AraOptions(opts.initial_epsilon, opts.epsilon_step, opts.time_limit).schedule()
         for it, eps in enumerate(schedule):
             if it == 0:
-                arr.sflag[sid] = kern.OPEN
-                kern._heap_push(arr.hf, arr.hh, arr.hid, arr.counters, eps * h0, h0, sid)
+                arr.states[sid]["info"] |= kern.OPEN
+                kern.heap_push(arr.heap, arr.counters, eps * h0, h0, sid)
             else:
                 arr.ensure_heap(int(arr.counters[kern.N_STATES]) + tab.max_slots)
-                kern.reopen(eps, arr.sg, arr.sh, arr.sflag, arr.hf, arr.hh, arr.hid, arr.counters)
+                kern.reopen(eps, arr.states, arr.heap, arr.counters)
             exp0 = int(arr.counters[kern.EXPANSIONS])
             while True:
                 chunk = opts.expansions_per_check
@@ -633,7 +635,9 @@ class LatticePlanner:
                 code = kern.improve_path(
                     eps,
                     chunk,
-                    self._runs_cost,
+                    self._code_table,
+                    self._cost_values,
+                    self._lethal_code,
                     self._width,
                     heur.goal_mask,
                     goal.heading,
@@ -643,6 +647,7 @@ class LatticePlanner:
                     heur.gridc,
                     self._o2_off,
                     self._oc_off,
+                    opts.part_heuristics,
                     heur.h3,
                     heur.h3_stride,
                     self._c_add,
@@ -659,21 +664,14 @@ class LatticePlanner:
                     self._sw_run_off,
                     self._fp_run_ptr,
                     self._fp_run_off,
-                    arr.n_slots,
-                    arr.skey,
-                    arr.sg,
-                    arr.sh,
-                    arr.sparent,
-                    arr.sslot,
-                    arr.sflag,
-                    arr.sfp,
+                    tab.max_slots,
+                    arr.states,
+                    arr.s_fp,
+                    arr.s_base,
                     arr.sc_id,
                     arr.sc_cost,
-                    arr.ht_keys,
-                    arr.ht_vals,
-                    arr.hf,
-                    arr.hh,
-                    arr.hid,
+                    arr.ht,
+                    arr.heap,
                     arr.counters,
                     arr.best_g,
                 )
@@ -687,7 +685,7 @@ class LatticePlanner:
                     return finish(PlanStatus.FOUND if iterations else PlanStatus.TIMEOUT)
             if arr.counters[kern.GOAL_ID] < 0:
                 return finish(PlanStatus.NO_PATH)
-            lower = kern.open_lower_bound(arr.sg, arr.sh, arr.sflag, arr.counters)
+            lower = kern.open_lower_bound(arr.states, arr.counters)
             best = float(arr.best_g[0])
             bound = eps if lower <= 0.0 else max(1.0, min(eps, best / lower))
             total = int(arr.counters[kern.EXPANSIONS])
@@ -718,16 +716,18 @@ class LatticePlanner:
             node = gid
             lat = self.options.lattice
             cost = 0.0
+            states = arr.states
             while node >= 0:
-                state = self._decode(int(arr.skey[node]))
+                state = self._decode(int(states[node]["key"]))
                 path.append(state)
-                parent = int(arr.sparent[node])
+                parent = int(states[node]["parent"])
                 if parent >= 0:
                     # The back-pointer path costs at most g(goal): sum its actual edges.
-                    cost += float(arr.sc_cost[parent * arr.n_slots + arr.sslot[node]])
-                    ps = self._decode(int(arr.skey[parent]))
+                    slot = int(states[node]["info"]) >> 8
+                    cost += float(arr.sc_cost[arr.s_base[parent] + slot])
+                    ps = self._decode(int(states[parent]["key"]))
                     c = self.table.combo(ps.heading, lat.joint_combo(ps.rel_ob, ps.rel_r2))
-                    prims.append(int(self.table.comb_ptr[c] + arr.sslot[node]))
+                    prims.append(int(self.table.comb_ptr[c] + slot))
                 node = parent
             path.reverse()
             prims.reverse()
