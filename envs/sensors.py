@@ -29,6 +29,9 @@ _CAT_ALL = mujoco.mjtCatBit.mjCAT_ALL
 _CAT_STATIC = mujoco.mjtCatBit.mjCAT_STATIC
 _CAT_MOVING = int(_CAT_ALL) & ~int(_CAT_STATIC)  # dynamic bodies and decor
 _OFFSCREEN = mujoco.mjtFramebuffer.mjFB_OFFSCREEN
+_CULL_GROUP = 5  # a geom group the head-camera views never show
+CULL_MARGIN = 0.01
+"""Margin added to a geom's bounding radius before it is culled from a head view [m]."""
 _RND = mujoco.mjtRndFlag
 
 
@@ -222,6 +225,10 @@ class CameraRig:
         model: the scene's MuJoCo model (its offscreen buffer bounds the image size).
         width: largest image width this rig renders [px].
         height: largest image height this rig renders [px].
+
+    Attributes:
+        cull: leave the geoms outside a head view's frustum out of its drawing (``render_rgbd``;
+            the images are the same either way, culling only saves llvmpipe vertex work).
     """
 
     def __init__(self, model: Any, width: int, height: int) -> None:
@@ -244,12 +251,14 @@ class CameraRig:
         # the scene does not use (shadows, reflections, skybox, haze, fog) left on for llvmpipe.
         self._sensor_option = mujoco.MjvOption()
         self._sensor_option.sitegroup[:] = 0
+        self._sensor_option.geomgroup[_CULL_GROUP] = 0
         self._perturb = mujoco.MjvPerturb()
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
         extent = model.stat.extent
         self._near = model.vis.map.znear * extent
         self._far = model.vis.map.zfar * extent
+        self.cull = True
         self._view_contexts: dict[tuple[int, int], Any] = {}
         self._rgbd_shape: tuple[int, int] = (0, 0)
         self._rgb_buf = np.empty((0, 0, 3), dtype=np.uint8)
@@ -297,12 +306,12 @@ class CameraRig:
     ) -> list[tuple[np.ndarray, np.ndarray]]:
         """Renders several fixed cameras at the same instant: RGB and metric depth of each.
 
-        The scene is updated once (only the camera and the headlight change between the views).
-        Each view is drawn into an offscreen buffer of exactly its size (``_view_context``) and
-        read back from it; the moving bodies are drawn before the static world, so that the
-        textured floor, drawn last, is shaded only where it is seen. Neither changes an image
-        (the depth test decides what is seen); both cut llvmpipe's per-pixel work. Each returned
-        image is a fresh array (nothing returned is written again by a later call).
+        Each view gets its own scene update (``_update_view_scene``: geoms outside its frustum
+        left out, the static world drawn after the moving bodies), is drawn into an offscreen
+        buffer of exactly its size (``_view_context``) and read back from it. None of this
+        changes an image (the depth test decides what is seen); all of it cuts llvmpipe's work.
+        Each returned image is a fresh array (nothing returned is written again by a later
+        call).
 
         Args:
             data: the simulation state.
@@ -322,26 +331,77 @@ class CameraRig:
             self._rgbd_shape = (height, width)
         rgb, z = self._rgb_buf, self._z_buf
         rect = mujoco.MjrRect(0, 0, width, height)
-        cam, scene, opt = self._camera, self._scene, self._sensor_option
         scale = 1.0 - self._near / self._far
         out: list[tuple[np.ndarray, np.ndarray]] = []
-        for j, camera in enumerate(cameras):
-            cam.fixedcamid = int(camera)
-            if j == 0:  # moving bodies (and decor) first, the static world (floor, walls) after
-                mujoco.mjv_updateScene(self._model, data, opt, self._perturb, cam, _CAT_MOVING, scene)
-                mujoco.mjv_addGeoms(self._model, data, opt, self._perturb, _CAT_STATIC, scene)
-            else:  # same instant: the geoms stay; the viewpoint and the headlight move
-                mujoco.mjv_updateCamera(self._model, data, cam, scene)
-                mujoco.mjv_makeLights(self._model, data, scene)
-            mujoco.mjr_render(rect, scene, ctx)
-            mujoco.mjr_readPixels(rgb, z, rect, ctx)
-            # OpenGL depth in [0, 1] to distance along the optical axis [m], in place (float32).
-            depth = z[::-1].copy()
-            np.multiply(depth, scale, out=depth)
-            np.subtract(1.0, depth, out=depth)
-            np.divide(self._near, depth, out=depth)
-            out.append((rgb[::-1].copy(), depth))
+        groups = self._model.geom_group.copy()
+        try:
+            for camera in cameras:
+                self._update_view_scene(data, int(camera), width / height, groups)
+                mujoco.mjr_render(rect, self._scene, ctx)
+                mujoco.mjr_readPixels(rgb, z, rect, ctx)
+                # OpenGL depth in [0, 1] to distance along the optical axis [m], flipped to top
+                # row first, in one fresh float32 array.
+                depth = np.multiply(z[::-1], scale)
+                np.subtract(1.0, depth, out=depth)
+                np.divide(self._near, depth, out=depth)
+                out.append((rgb[::-1].copy(), depth))
+        finally:
+            np.copyto(self._model.geom_group, groups)
         return out
+
+    def _update_view_scene(self, data: Any, camera: int, aspect: float, groups: np.ndarray) -> None:
+        """Fills the scene for one head view, in the order llvmpipe draws it fastest.
+
+        Moving bodies (and decor) first, the static world (the textured floor, the walls) after:
+        a floor fragment behind a robot or the table then fails the depth test before it is
+        textured and shaded (measured: 0.5 ms less per capture of both views than the model's
+        order; drawing the planes after the other static geoms bought nothing measurable). With
+        ``cull``, geoms wholly outside the view's frustum are left out through a hidden geom
+        group (llvmpipe would transform and light all their vertices only to clip them); the
+        caller restores ``model.geom_group``.
+
+        Args:
+            data: the simulation state.
+            camera: fixed camera id.
+            aspect: image width / height [-].
+            groups: the model's own geom groups.
+        """
+        model, opt, pert, cam = self._model, self._sensor_option, self._perturb, self._camera
+        cam.fixedcamid = camera
+        if self.cull:
+            np.copyto(model.geom_group, groups)
+            model.geom_group[self._outside_view(data, camera, aspect)] = _CULL_GROUP
+        mujoco.mjv_updateScene(model, data, opt, pert, cam, _CAT_MOVING, self._scene)
+        mujoco.mjv_addGeoms(model, data, opt, pert, _CAT_STATIC, self._scene)
+
+    def _outside_view(self, data: Any, camera: int, aspect: float) -> np.ndarray:
+        """Which geoms lie wholly outside a fixed camera's view frustum (conservative).
+
+        A geom is outside when its bounding sphere (``geom_rbound`` about its centre, enlarged
+        by ``CULL_MARGIN``) lies behind the near plane or beyond one of the four side planes.
+        Planes (``rbound`` 0: unbounded) are never outside.
+
+        Args:
+            data: the simulation state (kinematics current).
+            camera: fixed camera id.
+            aspect: image width / height [-].
+
+        Returns:
+            (ngeom,) bool.
+        """
+        model = self._model
+        rel = data.geom_xpos - data.cam_xpos[camera]
+        local = rel @ data.cam_xmat[camera].reshape(3, 3)  # camera frame: x right, y up, -z ahead
+        ahead = -local[:, 2]
+        tan_y = math.tan(0.5 * math.radians(float(model.cam_fovy[camera])))
+        tan_x = tan_y * aspect
+        radius = model.geom_rbound + CULL_MARGIN
+        # Signed distances to the side planes (outward normals, unit length).
+        side_x = (np.abs(local[:, 0]) - tan_x * ahead) / math.sqrt(1.0 + tan_x * tan_x)
+        side_y = (np.abs(local[:, 1]) - tan_y * ahead) / math.sqrt(1.0 + tan_y * tan_y)
+        outside = (ahead < self._near - radius) | (side_x > radius) | (side_y > radius)
+        outside &= model.geom_rbound > 0
+        return outside
 
     def _view_context(self, width: int, height: int) -> Any:
         """The renderer context of the head-camera views: an offscreen buffer of one view's size.

@@ -241,9 +241,9 @@ def test_head_cameras_rendered_together_match_each_camera_alone():
     together = rig.render_rgbd(e.data, e._cameras, 320, 240)
     for i, camera in enumerate(e._cameras):
         ((rgb, depth),) = rig.render_rgbd(e.data, [camera], 320, 240)
-        diff = np.abs(together[i][0].astype(int) - rgb)
-        assert diff.max() <= 1 and (diff > 0).mean() < 1e-3  # rasterisation at another x offset
-        assert np.abs(together[i][1] - depth).max() < 1e-3
+        # each view is drawn alone into a buffer of its size: the same pixels either way
+        assert np.array_equal(together[i][0], rgb)
+        assert np.array_equal(together[i][1], depth)
         assert together[i][0].flags.c_contiguous and together[i][1].flags.c_contiguous
     e.close()
 
