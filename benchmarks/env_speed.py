@@ -51,6 +51,8 @@ def time_raw(env, steps: int) -> tuple[float, float]:
 def time_capture(env, repeats: int = 30) -> dict[str, float]:
     """Seconds per capture of every head camera, and of its parts (best of 3 x ``repeats``).
 
+    Each entry (but ``cameras``) is ``(wall clock, process CPU time)``.
+
     The parts repeat what ``CameraRig.render_rgbd`` does: one scene update (moving bodies, then
     the static world), then per view a rasterisation into the view-sized buffer, its read-back
     and the depth conversion with the flipped copies.
@@ -102,13 +104,14 @@ def time_capture(env, repeats: int = 30) -> dict[str, float]:
 
     def best(f):
         f()
-        out = []
+        wall, cpu = [], []
         for _ in range(3):
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             for _ in range(repeats):
                 f()
-            out.append((time.perf_counter() - start) / repeats)
-        return min(out)
+            wall.append((time.perf_counter() - start) / repeats)
+            cpu.append((time.process_time() - start_cpu) / repeats)
+        return min(wall), min(cpu)
 
     update()
     rasterise()
@@ -177,16 +180,19 @@ def main() -> None:
     print_table(
         f"head-camera capture ({cap['cameras']} RGB-D frames of {on.options.camera_width} x "
         f"{on.options.camera_height} at one instant, every {1 / per_step:.3g} steps)",
-        ["part", "ms per capture", "us per step (amortised)"],
+        ["part", "ms per capture", "CPU ms per capture", "CPU us per step (amortised)"],
         [
-            [name.replace("_", " "), cap[name] * 1e3, cap[name] * per_step * 1e6]
+            [name.replace("_", " "), cap[name][0] * 1e3, cap[name][1] * 1e3, cap[name][1] * per_step * 1e6]
             for name in ("capture", "scene_update", "rasterise", "read_back", "depth_and_copies")
         ],
     )
-    budget = off_s / per_step
+    budget = off_c / per_step
+    in_step = (on_c - off_c) / per_step
     print(
-        f"\ngoal cameras on <= 2x off: a capture may cost {budget * 1e3:.2f} ms "
-        f"(= cameras-off step time x {1 / per_step:.3g} steps); it costs {cap['capture'] * 1e3:.2f} ms"
+        f"\ngoal cameras on <= 2x off: a capture may cost {budget * 1e3:.2f} ms CPU "
+        f"(= cameras-off CPU step time x {1 / per_step:.3g} steps); it costs "
+        f"{cap['capture'][1] * 1e3:.2f} ms alone, {in_step * 1e3:.2f} ms inside the stepping "
+        f"(the on - off CPU step time x {1 / per_step:.3g})"
     )
     write_json(
         args.json,
@@ -205,8 +211,10 @@ def main() -> None:
             "cpu_cameras_on_over_off": on_c / off_c,
             "real_time_factor_cameras_off": dt / off_s,
             "real_time_factor_cameras_on": dt / on_s,
-            "capture_s": {k: v for k, v in cap.items() if k != "cameras"},
-            "capture_budget_s": budget,
+            "capture_s": {k: v[0] for k, v in cap.items() if k != "cameras"},
+            "capture_cpu_s": {k: v[1] for k, v in cap.items() if k != "cameras"},
+            "capture_budget_cpu_s": budget,
+            "capture_in_step_cpu_s": in_step,
         },
     )
 

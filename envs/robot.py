@@ -303,6 +303,10 @@ def _parse_strip(attrs: str) -> tuple[np.ndarray, np.ndarray, float]:
     return size, pos, angle
 
 
+BODY_RGBA = {"body": "0.92 0.92 0.9 1", "foot": "0.6 0.6 0.65 1"}
+"""Colours of the shell and of the feet."""
+COLLISION_GROUP = 3
+"""Geom group of the collision primitives drawn through visual meshes (hidden by default)."""
 MARK_BLACK = "0.02 0.02 0.02 1"
 """Colour of the tape strips, the camera and the dark printed details (``nao_strip`` class)."""
 
@@ -379,6 +383,83 @@ def _box_mesh(boxes: tuple[MarkBox, ...]) -> tuple[np.ndarray, np.ndarray, np.nd
                     normals.append(rot @ n)
                 faces += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
     return np.array(verts), np.array(normals), np.array(faces, dtype=int)
+
+
+BODY_SLICES = 12
+"""Slices around a limb's visual capsule mesh (the scene's ``<quality numslices>``)."""
+BODY_CAP_RINGS = 4
+"""Latitude rings of each half sphere of a limb's visual capsule (``numstacks / 2`` of MuJoCo's)."""
+
+
+def _z_to(v: np.ndarray) -> np.ndarray:
+    """Rotation matrix turning +z onto the unit vector ``v`` the shortest way (MuJoCo's fromto)."""
+    axis = np.cross([0.0, 0.0, 1.0], v)
+    sin, cos = float(np.linalg.norm(axis)), float(v[2])
+    if sin < 1e-10:
+        return np.eye(3) if cos > 0 else np.diag([1.0, -1.0, -1.0])
+    k = axis / sin
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + sin * kx + (1.0 - cos) * (kx @ kx)
+
+
+def _capsule_mesh(p0: np.ndarray, p1: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A capsule from ``p0`` to ``p1`` as MuJoCo draws it, without the cylinder's stacks.
+
+    The same ``BODY_SLICES`` slices (at the same azimuths about the axis) and ``BODY_CAP_RINGS``
+    rings per half sphere as the built-in capsule, so the outline is the same; the straight
+    cylinder is one band of quads instead of ``numstacks`` (MuJoCo subdivides it along its
+    length only for per-vertex lighting, which along a straight side barely changes).
+
+    Returns:
+        ``(vertices (n, 3) [m], normals (n, 3), faces (m, 3))``, wound counter-clockwise seen
+        from outside.
+    """
+    axis = p1 - p0
+    half = 0.5 * float(np.linalg.norm(axis))
+    rot, centre = _z_to(axis / (2.0 * half)), 0.5 * (p0 + p1)
+    # rings from the bottom pole up: (elevation [rad], z offset of the sphere centre [m])
+    rings = [(-0.5 * math.pi * i / BODY_CAP_RINGS, -half) for i in range(BODY_CAP_RINGS - 1, 0, -1)]
+    rings += [(0.0, -half), (0.0, half)]
+    rings += [(0.5 * math.pi * i / BODY_CAP_RINGS, half) for i in range(1, BODY_CAP_RINGS)]
+    az = 2.0 * math.pi * np.arange(BODY_SLICES) / BODY_SLICES
+    normals = [np.array([0.0, 0.0, -1.0])]
+    points = [np.array([0.0, 0.0, -half - radius])]
+    for el, z in rings:
+        for a in az:
+            n = np.array([math.cos(a) * math.cos(el), math.sin(a) * math.cos(el), math.sin(el)])
+            normals.append(n)
+            points.append(radius * n + [0.0, 0.0, z])
+    normals.append(np.array([0.0, 0.0, 1.0]))
+    points.append(np.array([0.0, 0.0, half + radius]))
+    top, n = len(points) - 1, BODY_SLICES
+    faces = [(0, 1 + (j + 1) % n, 1 + j) for j in range(n)]
+    for i in range(len(rings) - 1):
+        lo, hi = 1 + i * n, 1 + (i + 1) * n
+        for j in range(n):
+            k = (j + 1) % n
+            faces += [(lo + j, lo + k, hi + k), (lo + j, hi + k, hi + j)]
+    last = 1 + (len(rings) - 1) * n
+    faces += [(last + j, last + (j + 1) % n, top) for j in range(n)]
+    verts = np.array(points) @ rot.T + centre
+    return verts, np.array(normals) @ rot.T, np.array(faces, dtype=int)
+
+
+def _body_mesh(kind: str, attrs: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The visual mesh of a limb (capsule) or a foot (box) of ``_link_geoms``, else None.
+
+    The torso box and the head sphere are drawn as they are: the torso's face is large in the
+    other robot's view and MuJoCo's subdivided box lights it closer to per-pixel lighting.
+    """
+    fields = dict(re.findall(r'(\w+)="([^"]*)"', attrs))
+    size = np.array(fields["size"].split(), dtype=float)
+    if fields["type"] == "capsule":
+        ends = np.array(fields["fromto"].split(), dtype=float)
+        return _capsule_mesh(ends[:3], ends[3:], float(size[0]))
+    if kind == "foot":
+        pos = np.array(fields.get("pos", "0 0 0").split(), dtype=float)
+        box = MarkBox(tuple(pos), ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), tuple(size), "")
+        return _box_mesh((box,))
+    return None
 
 
 def _rects_overlap(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
@@ -546,6 +627,15 @@ def robot_assets_xml(options: NaoModelOptions | None = None) -> str:
     """
     opts = options or NaoModelOptions()
     lines = []
+    for link in load_description()["links"]:
+        for kind, attrs in _link_geoms(link):
+            mesh = _body_mesh(kind, attrs)
+            if mesh is not None:
+                verts, normals, faces = mesh
+                lines.append(
+                    f'    <mesh name="nao_{link}_visual" vertex="{_fmt(verts.ravel())}" '
+                    f'normal="{_fmt(normals.ravel())}" face="{" ".join(str(i) for i in faces.ravel())}"/>'
+                )
     for link, groups in link_marks(opts.marking_strips, opts.printed_details).items():
         for k, (_, boxes) in enumerate(groups):
             verts, normals, faces = _box_mesh(boxes)
@@ -635,7 +725,15 @@ def robot_body_xml(
         out = []
         for kind, attrs in _link_geoms(link):
             cls = "nao_foot" if kind == "foot" else "nao_body"
-            out.append(f'<geom name="{prefix}{link}_geom" class="{cls}" {attrs}/>')
+            if _body_mesh(kind, attrs) is None:
+                out.append(f'<geom name="{prefix}{link}_geom" class="{cls}" {attrs}/>')
+                continue
+            # Drawn as a visual mesh (``robot_assets_xml``); the primitive collides, unseen.
+            out.append(f'<geom name="{prefix}{link}_geom" class="{cls}" group="{COLLISION_GROUP}" {attrs}/>')
+            out.append(
+                f'<geom name="{prefix}{link}_visual" class="nao_visual" type="mesh" '
+                f'mesh="nao_{link}_visual" rgba="{BODY_RGBA[kind]}"/>'
+            )
         # Strips, printed details and the camera housing: one mesh per colour (``link_marks``).
         for k, (rgba, _) in enumerate(marks.get(link, ())):
             out.append(
@@ -690,11 +788,14 @@ def robot_defaults_xml(options: NaoModelOptions | None = None) -> str:
     opts = options or NaoModelOptions()
     return f"""
     <default class="nao_body">
-      <geom contype="2" conaffinity="1" condim="3" rgba="0.92 0.92 0.9 1" friction="0.8 0.005 0.0001"/>
+      <geom contype="2" conaffinity="1" condim="3" rgba="{BODY_RGBA["body"]}" friction="0.8 0.005 0.0001"/>
     </default>
     <default class="nao_foot">
-      <geom contype="2" conaffinity="1" condim="3" rgba="0.6 0.6 0.65 1"
+      <geom contype="2" conaffinity="1" condim="3" rgba="{BODY_RGBA["foot"]}"
             friction="{opts.foot_friction:.6g} 0.005 0.0001" solref="0.005 1" priority="1"/>
+    </default>
+    <default class="nao_visual">
+      <geom contype="0" conaffinity="0" mass="0"/>
     </default>
     <default class="nao_strip">
       <geom contype="0" conaffinity="0" rgba="0.02 0.02 0.02 1" mass="0"/>
