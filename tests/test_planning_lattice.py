@@ -468,3 +468,48 @@ def test_growing_search_arrays_change_nothing(planners, monkeypatch):
     assert small.path == ref.path and small.cost == ref.cost
     assert small.expansions == ref.expansions and small.states_created == ref.states_created
     assert [it.cost for it in small.iterations] == [it.cost for it in ref.iterations]
+
+
+@pytest.mark.parametrize("horizon", [math.inf, 1.2])
+def test_bucket_dijkstra_equals_heap_dijkstra(horizon):
+    """The heading heuristic's bucket-queue Dijkstra returns exactly the heap Dijkstra's distances
+    (the same floating-point values), whole or truncated at a horizon."""
+    from baseline.planning.heading_heuristic import (
+        bucket_dijkstra,
+        build_relaxation,
+        footprint_bounds,
+        relaxed_dijkstra,
+    )
+    from baseline.planning.planner import _bucket_queue_size
+
+    occ = np.zeros((72, 88), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    occ[30:40, 40:46] = True
+    planner = LatticePlanner(Costmap(occ, 0.025, inflation=InflationOptions(radius=0.1)))
+    relax = build_relaxation(planner.table)
+    bound = footprint_bounds(relax, planner._cost.reshape(planner._height, planner._width), planner._inside)
+    nh = planner.options.lattice.num_headings
+    goal = planner.lattice_state((1.1, 0.4, 0.0))
+    start = planner.lattice_state((1.1, 1.4, 0.0))
+    assert planner.footprint_cost(goal) == planner.footprint_cost(start) == 1.0
+    seeds = np.array([planner._cell(goal.col, goal.row) * nh + goal.heading])
+    stop = planner._cell(start.col, start.row) * nh + start.heading if np.isfinite(horizon) else -1
+    args = (
+        bound,
+        nh,
+        seeds,
+        planner._width,
+        relax.move_k,
+        np.ascontiguousarray(relax.move_d[:, 0]),
+        np.ascontiguousarray(relax.move_d[:, 1]),
+        relax.move_cost,
+        relax.move_ptr,
+        stop,
+        horizon if np.isfinite(horizon) else 1.0,
+    )
+    heap, heap_limit = relaxed_dijkstra(*args)
+    width, count = _bucket_queue_size(relax.move_cost, bound)
+    buckets, bucket_limit = bucket_dijkstra(*args, width, count)
+    assert np.array_equal(heap, buckets) and heap_limit == bucket_limit
+    assert np.isfinite(heap_limit) == np.isfinite(horizon)
+    assert np.isfinite(heap).sum() > 1000

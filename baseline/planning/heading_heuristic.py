@@ -347,3 +347,129 @@ def relaxed_dijkstra(
                 dist[v] = limit
         return dist, limit
     return dist, np.inf
+
+
+@njit(cache=True)
+def _bucket_of(d, inv_width):
+    return np.int64(d * inv_width)
+
+
+@njit(cache=True)
+def bucket_dijkstra(
+    f_bound,
+    n_head,
+    seeds,
+    width,
+    move_k,
+    move_di,
+    move_dj,
+    move_cost,
+    move_ptr,
+    stop_node,
+    stop_factor,
+    bucket_width,
+    n_buckets,
+):
+    """:func:`relaxed_dijkstra` with a circular bucket queue (Dial's algorithm): same output.
+
+    Every edge costs at least ``bucket_width`` [s], so an edge out of a node whose distance lies in
+    bucket ``b = floor(d / bucket_width)`` lands in bucket ``b + 1`` or later: the nodes of the
+    lowest non-empty bucket are final, in any order, and each node's distance is the same minimum
+    over the same settled neighbours as in the heap version (the same floating-point values). A
+    bucket is a linked list of entries in a pool that reuses the slots of processed entries, and
+    ``n_buckets`` (a power of two) must exceed the largest edge cost over ``bucket_width`` plus 1.
+    No heap, so each node costs a few sequential reads instead of a sift through a large heap.
+
+    Args:
+        f_bound: ``(N * K,)`` footprint bounds (index ``cell * K + k``; ``inf`` = blocked).
+        n_head: number of headings K.
+        seeds: node indices ``cell * K + k`` at distance 0.
+        width: padded grid width [cells].
+        move_k: heading before each move (moves sorted by the heading after).
+        move_di: robot 1's column offset of each move [cells].
+        move_dj: robot 1's row offset of each move [cells].
+        move_cost: cost factor of each move (times the larger footprint bound) [s].
+        move_ptr: ``(K + 1,)`` start of the moves ending at each heading.
+        stop_node: node whose settling starts the truncation (< 0: none).
+        stop_factor: ``D / d(stop_node)`` (>= 1).
+        bucket_width: at most the smallest edge cost [s] (> 0).
+        n_buckets: number of circular buckets (a power of two).
+
+    Returns:
+        ``(N * K,)`` distances and ``D`` (``inf`` when not truncated), as :func:`relaxed_dijkstra`.
+    """
+    dist = np.full(f_bound.size, np.inf)
+    done = np.zeros(f_bound.size, dtype=np.bool_)
+    head = np.full(n_buckets, -1, dtype=np.int64)
+    mask = n_buckets - 1
+    cap = 1 << 16
+    e_node = np.empty(cap, dtype=np.int64)
+    e_next = np.empty(cap, dtype=np.int64)
+    free = -1
+    fresh = 0
+    live = 0
+    inv = 1.0 / bucket_width
+    for s in seeds:
+        if f_bound[s] != np.inf and dist[s] > 0.0:
+            dist[s] = 0.0
+            e_node[fresh] = s
+            e_next[fresh] = head[0]
+            head[0] = fresh
+            fresh += 1
+            live += 1
+    limit = np.inf
+    b = 0
+    while live > 0:
+        if b * bucket_width > limit:
+            break
+        slot = b & mask
+        while head[slot] >= 0:
+            e = head[slot]
+            head[slot] = e_next[e]
+            u = e_node[e]
+            e_next[e] = free
+            free = e
+            live -= 1
+            if done[u] or _bucket_of(dist[u], inv) != b:
+                continue
+            done[u] = True
+            d = dist[u]
+            if u == stop_node:
+                limit = stop_factor * d + 1e-9
+            k2 = u % n_head
+            cell2 = u // n_head
+            f2 = f_bound[u]
+            for m in range(move_ptr[k2], move_ptr[k2 + 1]):
+                v = (cell2 - move_di[m] - move_dj[m] * width) * n_head + move_k[m]
+                f = f_bound[v]
+                if f == np.inf:
+                    continue
+                nd = d + move_cost[m] * (f if f > f2 else f2)
+                if nd < dist[v]:
+                    dist[v] = nd
+                    if free >= 0:
+                        e = free
+                        free = e_next[e]
+                    else:
+                        if fresh == cap:
+                            cap *= 2
+                            grown = np.empty(cap, dtype=np.int64)
+                            grown[:fresh] = e_node[:fresh]
+                            e_node = grown
+                            grown = np.empty(cap, dtype=np.int64)
+                            grown[:fresh] = e_next[:fresh]
+                            e_next = grown
+                        e = fresh
+                        fresh += 1
+                    nb = _bucket_of(nd, inv) & mask
+                    e_node[e] = v
+                    e_next[e] = head[nb]
+                    head[nb] = e
+                    live += 1
+        b += 1
+    if live > 0:  # truncated
+        for v in range(dist.size):
+            if dist[v] > limit and f_bound[v] != np.inf:
+                dist[v] = limit
+        return dist, limit
+    return dist, np.inf

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -39,6 +40,7 @@ from baseline.planning.errors import (
 )
 from baseline.planning.footprint import FootprintOptions, config_from_pair_pose, system_poses
 from baseline.planning.heading_heuristic import (
+    bucket_dijkstra,
     build_relaxation,
     footprint_bounds,
     relaxed_dijkstra,
@@ -490,7 +492,7 @@ class LatticePlanner:
         stop = -1
         if start is not None and np.isfinite(horizon):
             stop = self._cell(start.col, start.row) * nh + start.heading
-        h3, limit = relaxed_dijkstra(
+        args = (
             self._fbound,
             nh,
             heur.sources * nh + goal.heading,
@@ -503,6 +505,11 @@ class LatticePlanner:
             stop,
             horizon if np.isfinite(horizon) else 1.0,
         )
+        buckets = _bucket_queue_size(rel.move_cost, self._fbound)
+        if buckets is None:
+            h3, limit = relaxed_dijkstra(*args)
+        else:
+            h3, limit = bucket_dijkstra(*args, *buckets)
         return {"h3": h3, "h3_stride": nh, "h3_limit": float(limit)}
 
     def _grids(self, goal: DiscreteState) -> _Heuristic:
@@ -919,6 +926,22 @@ def _run_tables(table: PrimitiveTable) -> _Runs:
     sw_ptr, sw = pack(sw_runs)
     longest = int(max(fp[:, 2].max(), sw[:, 2].max()))
     return _Runs(int(np.floor(np.log2(longest))) + 1, fp_ptr, fp, sw_ptr, sw)
+
+
+def _bucket_queue_size(move_cost: np.ndarray, f_bound: np.ndarray) -> tuple[float, int] | None:
+    """Bucket width [s] and count of :func:`bucket_dijkstra` for these bounds (None: use the heap).
+
+    The width is a hair below the smallest relaxed edge cost (smallest move cost times the smallest
+    finite bound); the count, a power of two, exceeds the largest edge cost over the width plus 1.
+    """
+    finite = f_bound[np.isfinite(f_bound)]
+    if finite.size == 0 or not finite.min() > 0.0:
+        return None
+    width = float(move_cost.min() * finite.min()) * (1.0 - 1e-6)
+    span = float(move_cost.max() * finite.max()) / width + 2.0
+    if not (width > 0.0 and span < 2**22):
+        return None
+    return width, 1 << int(math.ceil(math.log2(span)))
 
 
 def _heading_costs(table: PrimitiveTable) -> tuple[float, float]:
