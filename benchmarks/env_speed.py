@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import time
+from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -48,43 +49,40 @@ def time_raw(env, steps: int) -> tuple[float, float]:
     return (time.perf_counter() - start) / steps, (time.process_time() - cpu) / steps
 
 
-def time_capture(env, repeats: int = 30) -> dict[str, float]:
+def time_capture(env, repeats: int = 30) -> dict[str, Any]:
     """Seconds per capture of every head camera, and of its parts (best of 3 x ``repeats``).
 
     Each entry (but ``cameras``) is ``(wall clock, process CPU time)``.
 
-    The parts repeat what ``CameraRig.render_rgbd`` does: one scene update (moving bodies, then
-    the static world), then per view a rasterisation into the view-sized buffer, its read-back
-    and the depth conversion with the flipped copies.
+    The parts repeat what ``CameraRig.render_rgbd`` does: per view a scene update (geoms
+    outside the view culled, moving bodies before the static world), a rasterisation into the
+    view-sized buffer, its read-back and the depth conversion with the flipped copies.
     """
     rig = env._camera_rig()
-    data, model = env.data, env.model
+    data = env.data
     w, h = env.options.camera_width, env.options.camera_height
     cams = env._cameras
     k = len(cams)
-    scene, cam = rig._scene, rig._camera
     ctx = rig._view_context(w, h)
     rgb = np.empty((h, w, 3), np.uint8)
     z = np.empty((h, w), np.float32)
     one = np.empty((1, 1, 3), np.uint8)
     full = mujoco.MjrRect(0, 0, w, h)
-    static = mujoco.mjtCatBit.mjCAT_STATIC
-    moving = int(mujoco.mjtCatBit.mjCAT_ALL) & ~int(static)
+    groups = env.model.geom_group.copy()
 
-    def update():
-        cam.fixedcamid = int(cams[0])
-        mujoco.mjv_updateScene(model, data, rig._sensor_option, rig._perturb, cam, moving, scene)
-        mujoco.mjv_addGeoms(model, data, rig._sensor_option, rig._perturb, static, scene)
+    def update():  # every view's scene update, culling included
+        for c in cams:
+            rig._update_view_scene(data, int(c), w / h, groups)
+        np.copyto(env.model.geom_group, groups)
 
-    def rasterise():  # drawing every view, finished (a 1-pixel read waits for the rasteriser)
+    def rasterise():  # every view updated and drawn, finished (a 1-pixel read waits for it)
         rig._gl.make_current()
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
         for c in cams:
-            cam.fixedcamid = int(c)
-            mujoco.mjv_updateCamera(model, data, cam, scene)
-            mujoco.mjv_makeLights(model, data, scene)
-            mujoco.mjr_render(full, scene, ctx)
+            rig._update_view_scene(data, int(c), w / h, groups)
+            mujoco.mjr_render(full, rig._scene, ctx)
             mujoco.mjr_readPixels(one, None, mujoco.MjrRect(0, 0, 1, 1), ctx)
+        np.copyto(env.model.geom_group, groups)
 
     def read():
         for _ in range(k):
@@ -117,7 +115,7 @@ def time_capture(env, repeats: int = 30) -> dict[str, float]:
     rasterise()
     return {
         "capture": best(capture),
-        "scene_update": best(update),
+        "scene_updates": best(update),
         "rasterise": best(rasterise),
         "read_back": best(read),
         "depth_and_copies": best(convert),
@@ -183,7 +181,7 @@ def main() -> None:
         ["part", "ms per capture", "CPU ms per capture", "CPU us per step (amortised)"],
         [
             [name.replace("_", " "), cap[name][0] * 1e3, cap[name][1] * 1e3, cap[name][1] * per_step * 1e6]
-            for name in ("capture", "scene_update", "rasterise", "read_back", "depth_and_copies")
+            for name in ("capture", "scene_updates", "rasterise", "read_back", "depth_and_copies")
         ],
     )
     budget = off_c / per_step
