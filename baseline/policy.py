@@ -82,7 +82,14 @@ class ScriptedPolicyOptions:
             the four hands) [kg].
         planner: ARA* options (``baseline.planning.PlannerOptions``; when None, no wall-clock
             limit and 150 000 expansions per plan, for machine-independent episodes).
-        walking: walking controller options (``WalkingOptions``; default when None).
+        walking: walking controller options (``WalkingOptions``); when None, its defaults with
+            ``hand_task=False``: the arms hold their posture and follow the torso. Holding the
+            welded hands in each robot's feet frame (Sec. 4.1's stabilisation, the controller's
+            default) made the pair's feet slide 55 mm towards each other over an 18 s straight
+            carry, the torsos lean back 0.085 rad and the pair fall on paper_1 and paper_5;
+            without it the straight carry's X sync error is 5 mm instead of 17 mm and no paper
+            map ends in a fall (``benchmarks.pipeline``; ``benchmarks.hands`` still measures the
+            stabilisation itself).
         mapping: occupancy mapping options (``MappingOptions``; default when None; its
             resolution is set to the planner's).
         visual_odometry: ``VisualOdometryOptions`` (default when None).
@@ -217,7 +224,7 @@ class ScriptedPolicy:
         nominal = np.array([2 * geo.PELVIS_TO_TABLE_CENTRE, 0.0, math.pi])
         self.start = {"r1": np.zeros(3), "r2": nominal}
         self.goal = np.asarray(observations["r1"]["goal"], dtype=float)
-        walking = o.walking or WalkingOptions()
+        walking = o.walking or WalkingOptions(hand_task=False)
         # The controllers' model carries each robot's share of the known payload at its hands.
         loaded = with_hand_loads(self.kinematics["r1"].model, o.payload_mass / 4.0)
         self.walkers = {a: WalkingController(loaded, walking) for a in AGENTS}

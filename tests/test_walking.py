@@ -56,3 +56,44 @@ def test_hand_task_cuts_hand_sway():
     free = peak_to_peak(record(WalkingOptions(hand_task=False), distance=0.4))
     held = peak_to_peak(record(WalkingOptions(hand_task=True, hand_feedback=1.0), distance=0.4))
     assert held < 0.2 * free
+
+
+def _hands_and_torso(options, distance=0.3):
+    """World x/y of the hands' midpoint and of the torso every tick of a straight walk (steady part)."""
+    import numpy as np
+
+    from baseline.locomotion.walking import WalkingController
+    from benchmarks.walking import EnvRobots, straight_trajectory
+
+    sim = EnvRobots(1)
+    obs = sim.reset()
+    ctrl = WalkingController(options=options)
+    ctrl.reset(obs["r1"])
+    ctrl.set_trajectory(*straight_trajectory((distance, 0.0, 0.0)))
+    sites = [sim.model.site("r1/l_grasp").id, sim.model.site("r1/r_grasp").id]
+    torso = sim.model.body("r1/torso").id
+    hands, body = [], []
+    start, end = ctrl.plan.start_time + 1.0, ctrl.plan.end_time - 1.0
+    while ctrl.time < ctrl.plan.end_time:
+        out = ctrl.step(obs["r1"])
+        obs = sim.step({"r1": out.action})
+        assert not sim.fallen(0)
+        if start <= ctrl.time <= end:
+            hands.append(sim.data.site_xpos[sites].mean(axis=0)[:2].copy())
+            body.append(sim.data.xpos[torso][:2].copy())
+    return np.array(hands), np.array(body)
+
+
+def test_hands_following_the_pelvis_keep_the_sideways_stabilisation():
+    import numpy as np
+
+    from baseline.locomotion.walking import WalkingOptions
+
+    free_h, free_t = _hands_and_torso(WalkingOptions(hand_task=False))
+    held_h, held_t = _hands_and_torso(WalkingOptions(hand_task=True))
+    follow_h, follow_t = _hands_and_torso(WalkingOptions(hand_task=True, hands_follow_pelvis=True))
+    # Sideways (y): the sway stays out of the hands, as with the plain hand task.
+    assert np.ptp(follow_h[:, 1]) < 0.5 * np.ptp(free_h[:, 1])
+    # Forward (x): the hands keep their place relative to the torso better than when they are held
+    # in the feet's walking frame (which stands still through each double support).
+    assert np.ptp(follow_h[:, 0] - follow_t[:, 0]) < np.ptp(held_h[:, 0] - held_t[:, 0])

@@ -135,6 +135,9 @@ class WalkingOptions:
             planner's 5 cm/s, which the pair does not survive), and every replacement jumps.
         table_yaw_share: share of the commanded table's relative yaw by which the hands turn
             about their pivot, when ``set_trajectory`` gets the table path [-].
+        hands_follow_pelvis: with the hand task, hold the hands in the walking frame sideways only
+            (the gait's sway, Sec. 4.1); along the walking direction they follow the commanded
+            pelvis, as without the hand task.
     """
 
     dt: float = 0.01
@@ -159,6 +162,7 @@ class WalkingOptions:
     alpha: tuple[float, float] = (0.5, 0.5)
     delay_start: bool = True
     table_yaw_share: float = 1.0
+    hands_follow_pelvis: bool = False
 
     def __post_init__(self) -> None:
         if abs(self.wbc.dt - self.dt) > 1e-12:
@@ -331,8 +335,11 @@ class WalkingController:
         self.set_trajectory(np.array([0.0]), torso[None, :], stand=True)
         sole_l = np.array([*self._initial_feet[0][:2], 0.0, self._initial_feet[0][2]])
         sole_r = np.array([*self._initial_feet[1][:2], 0.0, self._initial_feet[1][2]])
+        frame0 = mid_feet_frame(sole_l, sole_r)
+        d0 = self.q_cmd[:2] - frame0.translation[:2]
+        self._pelvis_ahead0 = float(frame0.rotation[0, 0] * d0[0] + frame0.rotation[1, 0] * d0[1])
         self.hands = HandStabilizer(
-            mid_feet_frame(sole_l, sole_r),
+            frame0,
             kin.pose(self.options.wbc.left_hand).copy(),
             kin.pose(self.options.wbc.right_hand).copy(),
         )
@@ -437,6 +444,12 @@ class WalkingController:
         rel = np.asarray(wrap_angle(table[:, 2] - poses[:, 2]), dtype=float)
         nominal = np.pi if abs(float(rel[0])) > 0.5 * np.pi else 0.0
         return np.asarray(wrap_angle(rel - nominal), dtype=float)
+
+    def _pelvis_ahead(self, frame: pin.SE3) -> pin.SE3:
+        """The commanded pelvis's offset along ``frame``'s heading beyond its start value, as a shift."""
+        d = self.q_cmd[:2] - frame.translation[:2]
+        ahead = float(frame.rotation[0, 0] * d[0] + frame.rotation[1, 0] * d[1]) - self._pelvis_ahead0
+        return pin.SE3(np.eye(3), np.array([ahead, 0.0, 0.0]))
 
     def _hand_frame(self, frame: pin.SE3, t: float) -> pin.SE3:
         """The walking frame turned about the hands' pivot by the table's relative yaw at ``t``."""
@@ -550,7 +563,12 @@ class WalkingController:
             mid_feet_frame(gait.left, gait.right),
             mid_feet_frame(gait_next.left, gait_next.right),
         )
-        hframe, hframe_next = self._hand_frame(frame, t), self._hand_frame(frame_next, t_next)
+        if o.hands_follow_pelvis:
+            ahead = self._pelvis_ahead(frame)
+            frame_h, frame_h_next = frame * ahead, frame_next * ahead
+        else:
+            frame_h, frame_h_next = frame, frame_next
+        hframe, hframe_next = self._hand_frame(frame_h, t), self._hand_frame(frame_h_next, t_next)
         lh, rh = self.hands.targets(hframe)
         if o.hand_task and o.hand_feedback > 0.0:
             lh, rh = self._hand_feedback(est, lh, rh)
