@@ -513,3 +513,32 @@ def test_bucket_dijkstra_equals_heap_dijkstra(horizon):
     assert np.array_equal(heap, buckets) and heap_limit == bucket_limit
     assert np.isfinite(heap_limit) == np.isfinite(horizon)
     assert np.isfinite(heap).sum() > 1000
+
+
+def test_heuristics_kept_when_costs_only_grow():
+    cm = small_map("empty")
+    planner = LatticePlanner(cm, coarse_options())
+    start, goal = (0.7, 0.6, 0.0), (2.2, 1.5, 0.0)
+    first = planner.plan(start, goal)
+    assert first.found and not first.heuristic_reused
+    # A post appears between start and goal: every cell costs the same or more.
+    occ = cm.occupied.copy()
+    occ[18:26, 27:31] = True
+    grown = Costmap(occ, cm.resolution, cm.origin, cm.inflation)
+    planner.set_costmap(grown)
+    kept = planner.plan(start, goal)
+    fresh = LatticePlanner(grown, coarse_options()).plan(start, goal)
+    assert kept.heuristic_reused and not fresh.heuristic_reused
+    assert kept.found and fresh.found and kept.epsilon == fresh.epsilon == 1.0
+    # Still optimal on the new map: the old heuristic is a consistent lower bound there.
+    assert kept.cost == pytest.approx(fresh.cost, rel=1e-12)
+    assert kept.cost > first.cost
+    # The post goes again (cells get cheaper): the heuristics are computed anew.
+    planner.set_costmap(cm)
+    back = planner.plan(start, goal)
+    assert not back.heuristic_reused and back.cost == pytest.approx(first.cost, rel=1e-12)
+    # Switched off, a grown map drops them as before.
+    off = LatticePlanner(cm, coarse_options(reuse_heuristics_on_growth=False))
+    off.plan(start, goal)
+    off.set_costmap(grown)
+    assert not off.plan(start, goal).heuristic_reused

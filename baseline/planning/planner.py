@@ -100,6 +100,10 @@ class PlannerOptions:
         max_expansions: budget of expansions of a plan, all iterations together (None: no
             budget). With ``time_limit = math.inf`` a plan is then deterministic: it stops after
             the same expansions, with the same path and bound, whatever the machine's speed.
+        reuse_heuristics_on_growth: keep the cached heuristics when a new costmap of the same
+            grid has no cell cheaper than the old one (obstacles only added): a heuristic computed
+            on lower costs is still a lower bound, and still consistent, so eps = 1 stays optimal.
+            Replanning on a map that the cameras keep filling in then skips the Dijkstra.
     """
 
     lattice: LatticeOptions = field(default_factory=LatticeOptions)
@@ -115,6 +119,7 @@ class PlannerOptions:
     heading_heuristic: bool = True
     heading_heuristic_horizon: float = 2.0
     max_expansions: int | None = None
+    reuse_heuristics_on_growth: bool = True
 
     def __post_init__(self) -> None:
         if not self.initial_epsilon >= 1.0:
@@ -340,6 +345,8 @@ class LatticePlanner:
         if getattr(self, "costmap", None) is not None and self.costmap.digest == costmap.digest:
             self.costmap = costmap
             return
+        old = getattr(self, "costmap", None)
+        old_cost = getattr(self, "_cost", None)
         self.costmap = costmap
         pad = self._pad
         ny, nx = costmap.shape
@@ -348,6 +355,15 @@ class LatticePlanner:
         cost = np.full((self._height, self._width), np.inf)
         cost[pad : pad + ny, pad : pad + nx] = costmap.cost
         self._cost = cost.ravel()
+        # Costs that only grew leave every cached heuristic a consistent lower bound.
+        grown = (
+            self.options.reuse_heuristics_on_growth
+            and old is not None
+            and old.shape == costmap.shape
+            and np.allclose(old.origin, costmap.origin, rtol=0.0, atol=1e-12)
+            and bool(np.all(self._cost >= old_cost))
+        )
+        kept = self._heuristics if grown else {}
         inside = np.zeros((self._height, self._width), dtype=bool)
         inside[pad : pad + ny, pad : pad + nx] = True
         self._inside = inside.ravel()
@@ -377,7 +393,7 @@ class LatticePlanner:
         self._weights_c = _max_within(
             cost, fopts.table_width / 2 + fopts.padding - margin, costmap.resolution
         )
-        self._heuristics: dict[DiscreteState, _Heuristic] = {}
+        self._heuristics: dict[DiscreteState, _Heuristic] = kept
         self._fbound: np.ndarray | None = None  # footprint bounds of the heading heuristic (lazy)
 
     def _cell(self, col: int, row: int) -> int:
