@@ -90,6 +90,12 @@ class ScriptedPolicyOptions:
             without it the straight carry's X sync error is 5 mm instead of 17 mm and no paper
             map ends in a fall (``benchmarks.pipeline``; ``benchmarks.hands`` still measures the
             stabilisation itself).
+        tilt_stop: walking, a torso roll or pitch beyond this (the IMU's estimate) stops the
+            pair (a safety reflex: the tilts that ended in falls grew over 1-4 s) [rad]; None: off,
+            the default. At 0.15 rad (``tilt_hold`` 3 s) it turned generated:1001's fall at 65 s
+            into a walk ending 16 cm from the goal and delayed generated:1005's fall from 59 to 90 s,
+            but turned paper_5's collision at 118 s into a fall at 101 s.
+        tilt_hold: after such a stop, the pair stands this long before it plans again [s].
         mapping: occupancy mapping options (``MappingOptions``; default when None; its
             resolution is set to the planner's).
         visual_odometry: ``VisualOdometryOptions`` (default when None).
@@ -112,6 +118,8 @@ class ScriptedPolicyOptions:
     self_margin: float = 0.12
     encoder_odometry: str = "estimator"
     payload_mass: float = 0.4
+    tilt_stop: float | None = None
+    tilt_hold: float = 3.0
     planner: Any = None
     walking: Any = None
     mapping: Any = None
@@ -131,6 +139,10 @@ class ScriptedPolicyOptions:
             raise OptionsError("map_size and replan_period must be > 0 and look_frames >= 0")
         if self.vf_window < 0:
             raise OptionsError(f"vf_window must be >= 0, got {self.vf_window}")
+        if self.tilt_stop is not None and not self.tilt_stop > 0 or not self.tilt_hold >= 0:
+            raise OptionsError(
+                f"tilt_stop must be > 0 or None and tilt_hold >= 0, got {self.tilt_stop}, {self.tilt_hold}"
+            )
         if not self.stopped_budget_scale >= 1:
             raise OptionsError(f"stopped_budget_scale must be >= 1, got {self.stopped_budget_scale}")
 
@@ -220,6 +232,7 @@ class ScriptedPolicy:
         self.plan = None
         self.planner = None
         self._last_check = 0.0
+        self._hold_until = -math.inf
         self._frames_seen = 0
         nominal = np.array([2 * geo.PELVIS_TO_TABLE_CENTRE, 0.0, math.pi])
         self.start = {"r1": np.zeros(3), "r2": nominal}
@@ -308,6 +321,7 @@ class ScriptedPolicy:
         if fresh:
             self._frames_seen += 1
             self._mark_traversed()
+        self._check_tilt(observations)
         self._plan_or_replan()
         sync = self._synchronise(chest)
         actions = {}
@@ -435,6 +449,8 @@ class ScriptedPolicy:
         self._last_check = self.time
         costmap = self._costmap()
         if phase == "stopped":  # standing still: resume as soon as a safe path exists again
+            if self.time < self._hold_until:
+                return
             self._plan_fresh(costmap, self.options.stopped_budget_scale)
             return
         index = self._trajectory_index()
@@ -445,6 +461,16 @@ class ScriptedPolicy:
                 self._follow(self.plan, elapsed)
             return
         self._deform(costmap, index, hit.time)
+
+    def _check_tilt(self, observations: dict[str, Any]) -> None:
+        """The safety reflex: walking, a torso tilt beyond ``tilt_stop`` stops the pair."""
+        limit = self.options.tilt_stop
+        if limit is None or self.status.phase != "walking":
+            return
+        tilt = max(float(np.max(np.abs(observations[a]["torso_rp"]))) for a in AGENTS)
+        if tilt > limit:
+            self._stop(f"torso tilt {tilt:.3f} rad beyond {limit} rad: standing {self.options.tilt_hold} s")
+            self._hold_until = self.time + self.options.tilt_hold
 
     def _plan_fresh(self, costmap: Any = None, budget_scale: float = 1.0) -> None:
         """Plans from the pair's current fused pose; stops (stands) when there is no path.

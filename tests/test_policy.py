@@ -55,3 +55,29 @@ def test_evaluate_cli_writes_json_csv_and_plots(tmp_path):
     assert len(rows) == 1
     assert (tmp_path / "episodes.json").exists() and (tmp_path / "episodes.csv").exists()
     assert list(tmp_path.glob("*_map.png")) and list(tmp_path.glob("*_sync.png"))
+
+
+def test_a_torso_tilt_stops_the_pair_and_it_stands_before_planning_again():
+    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    obs, _ = env.reset(seed=0)
+    options = ScriptedPolicyOptions(tilt_stop=0.15, tilt_hold=1.5)
+    policy = ScriptedPolicy.for_env(env, options)
+    policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
+    while policy.status.phase != "walking":
+        obs, *_ = env.step(policy.act(obs))
+    for _ in range(50):
+        obs, *_ = env.step(policy.act(obs))
+    assert policy.status.phase == "walking"  # the straight carry itself stays below the limit
+    tilted = {a: dict(o) for a, o in obs.items()}
+    tilted["r2"]["torso_rp"] = np.array([0.0, 0.2], dtype=np.float32)  # robot 2 pitches 0.2 rad
+    obs, *_ = env.step(policy.act(tilted))
+    assert policy.status.phase == "stopped" and "tilt" in policy.status.reason
+    plans, stopped_at = policy.status.plans, policy.time
+    while policy.time < stopped_at + 1.4:
+        obs, *_ = env.step(policy.act(obs))
+        assert policy.status.phase == "stopped" and policy.status.plans == plans  # standing, no plan
+    while policy.time < stopped_at + 3.0 and policy.status.phase == "stopped":
+        obs, *_ = env.step(policy.act(obs))
+    assert policy.status.phase == "walking" and policy.status.plans == plans + 1  # planned again
+    with pytest.raises(OptionsError, match="tilt_stop"):
+        ScriptedPolicyOptions(tilt_stop=0.0)
