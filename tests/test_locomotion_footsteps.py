@@ -96,3 +96,14 @@ def test_lead_foot_can_be_chosen():
         )
     with pytest.raises(TrajectoryError, match="lead"):
         planner.plan(*_line((1.0, 0.0, 0.0)), lead="middle")
+
+
+@pytest.mark.parametrize("goal", [(0.6, 0.1, 0.3), (0.0, 0.0, 0.0)])
+def test_zmp_reference_is_the_states_zmp_exactly(goal):
+    plan = FootstepPlanner().plan(*_line(goal, duration=8.0))
+    timeline = GaitTimeline(plan)
+    dt, t0 = 0.01, -0.3
+    count = int((timeline.end_time + 0.5 - t0) / dt)
+    ref = timeline.zmp_reference(t0, count, dt)
+    states = np.array([timeline.state(t0 + i * dt).zmp for i in range(count)])
+    np.testing.assert_array_equal(ref, states)  # bit for bit: the controllers' outcomes depend on it

@@ -542,3 +542,43 @@ def test_heuristics_kept_when_costs_only_grow():
     off.plan(start, goal)
     off.set_costmap(grown)
     assert not off.plan(start, goal).heuristic_reused
+
+
+def test_first_collision_matches_the_sample_by_sample_scan(planners):
+    cm = planners["empty"].costmap
+    planner = LatticePlanner(cm, coarse_options())
+    traj = planner.plan((0.7, 0.6, 0.0), (2.2, 1.5, 0.0)).trajectory
+    fo = planner.options.footprint
+
+    def reference(costmap, start):
+        ny, nx = costmap.shape
+        for i in range(start, len(traj)):
+            cells = footprint_cells(traj.configs[i], costmap, fo)
+            out = (cells[:, 0] < 0) | (cells[:, 0] >= nx) | (cells[:, 1] < 0) | (cells[:, 1] >= ny)
+            if out.any():
+                return i, tuple(int(v) for v in cells[np.argmax(out)])
+            hit = costmap.lethal[cells[:, 1], cells[:, 0]]
+            if hit.any():
+                return i, tuple(int(v) for v in cells[np.argmax(hit)])
+        return None
+
+    rng = np.random.default_rng(3)
+    checked = 0
+    for trial in range(12):
+        occ = cm.occupied.copy()
+        for _ in range(trial % 4):  # 0 to 3 random posts
+            r, c = rng.integers(5, 43), rng.integers(5, 55)
+            occ[r : r + 3, c : c + 3] = True
+        small = trial >= 8  # a map cut short: the path leaves it
+        if small:
+            occ = occ[:, :40]
+        m = Costmap(occ, cm.resolution, cm.origin, cm.inflation)
+        for start in (0, len(traj) // 3):
+            got = first_collision(traj, m, fo, start)
+            want = reference(m, start)
+            assert (got is None) == (want is None)
+            if got is not None:
+                assert (got.index, got.cell) == want and got.time == float(traj.times[got.index])
+                checked += 1
+    assert checked >= 4
+    assert first_collision(traj, cm, fo, len(traj) + 3) is None

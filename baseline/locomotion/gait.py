@@ -156,6 +156,34 @@ class GaitTimeline:
             ]
         )
 
+    def zmp_at(self, time: float) -> np.ndarray:
+        """The reference ZMP of :meth:`state` alone (the same arithmetic, without the feet) [m]."""
+        plan, o = self.plan, self.options
+        fps = plan.footprints
+        k = plan.step_index(time)
+        n = len(plan.steps)
+        if k < 0:
+            return _mid(fps[0], fps[1], o)
+        if k >= n:
+            last_l, last_r = plan.last_of(LEFT, len(fps)), plan.last_of(RIGHT, len(fps))
+            if n == 0:
+                return _mid(last_l, last_r, o)
+            a = min(1.0, (time - plan.end_time) / o.settle_time)
+            stance = plan.last_of(other_side(fps[-1].side), len(fps))
+            return (1 - a) * _zmp_on(stance, o) + a * _mid(last_l, last_r, o)
+        index = 2 + k
+        swing = fps[index].side
+        stance = plan.last_of(other_side(swing), index)
+        tau = (time - plan.start_time - k * plan.step_time) / plan.step_time
+        ds = plan.double_support_ratio
+        zmp_stance = _zmp_on(stance, o)
+        if tau < ds:
+            origin = plan.last_of(swing, index)
+            zmp_from = _mid(fps[0], fps[1], o) if k == 0 else _zmp_on(origin, o)
+            a = tau / ds
+            return (1 - a) * zmp_from + a * zmp_stance
+        return zmp_stance
+
     def zmp_reference(self, t0: float, count: int, dt: float) -> np.ndarray:
         """ZMP reference sampled at ``t0 + i dt`` for ``i < count``, shape (count, 2) [m]."""
-        return np.array([self.state(t0 + i * dt).zmp for i in range(count)])
+        return np.array([self.zmp_at(t0 + i * dt) for i in range(count)])

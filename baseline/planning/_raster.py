@@ -78,3 +78,35 @@ def raster_rectangles(rects: np.ndarray, res: float) -> np.ndarray:
                 out[n, 1] = j + jmin
                 n += 1
     return out
+
+
+@njit(cache=True)
+def first_blocked_sample(
+    rects: np.ndarray, res: float, lethal: np.ndarray, start: int
+) -> tuple[int, int, int]:
+    """First sample whose rasterised footprint leaves the grid or touches a lethal cell.
+
+    Each sample's cells are those of :func:`raster_rectangles`, scanned in its order; a cell off the
+    grid is reported before a lethal one (as ``replanning.first_collision`` always did).
+
+    Args:
+        rects: ``(K, M, 5)`` rectangles of each sample, in the grid frame of :func:`raster_rectangles`.
+        res: cell size [m].
+        lethal: ``(ny, nx)`` lethal cells.
+        start: first sample to check.
+
+    Returns:
+        ``(sample, col, row)``, or ``(-1, 0, 0)`` when every sample from ``start`` on is clear.
+    """
+    ny, nx = lethal.shape
+    for k in range(max(start, 0), rects.shape[0]):
+        cells = raster_rectangles(rects[k], res)
+        for n in range(cells.shape[0]):
+            i, j = cells[n, 0], cells[n, 1]
+            if i < 0 or i >= nx or j < 0 or j >= ny:
+                return k, i, j
+        for n in range(cells.shape[0]):
+            i, j = cells[n, 0], cells[n, 1]
+            if lethal[j, i]:
+                return k, i, j
+    return -1, 0, 0

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from baseline.planning._raster import raster_rectangles
+from baseline.planning._raster import first_blocked_sample, raster_rectangles
 from baseline.planning.costmap import Costmap
 from baseline.planning.footprint import FootprintOptions, footprint_rectangles
 from baseline.planning.trajectory import Trajectory
@@ -66,19 +66,21 @@ def first_collision(
         The first collision, or None if the rest of the trajectory is clear.
     """
     footprint = footprint if footprint is not None else FootprintOptions()
-    ny, nx = costmap.shape
-    lethal = costmap.lethal
-    for i in range(max(start_index, 0), len(trajectory)):
-        cells = footprint_cells(trajectory.configs[i], costmap, footprint)
-        out = (cells[:, 0] < 0) | (cells[:, 0] >= nx) | (cells[:, 1] < 0) | (cells[:, 1] >= ny)
-        if out.any():
-            c = cells[np.argmax(out)]
-            return CollisionReport(i, float(trajectory.times[i]), (int(c[0]), int(c[1])))
-        hit = lethal[cells[:, 1], cells[:, 0]]
-        if hit.any():
-            c = cells[np.argmax(hit)]
-            return CollisionReport(i, float(trajectory.times[i]), (int(c[0]), int(c[1])))
-    return None
+    first = max(start_index, 0)
+    if first >= len(trajectory):
+        return None
+    # All samples' rectangles at once (the same values as one sample at a time), then one compiled
+    # scan that rasterises each sample and stops at the first blocked one.
+    configs = np.asarray(trajectory.configs[first:], dtype=float)
+    rects = footprint_rectangles(configs, footprint).reshape(len(configs), -1, 5).copy()
+    res = costmap.resolution
+    rects[:, :, 0] -= costmap.origin[0] + 0.5 * res
+    rects[:, :, 1] -= costmap.origin[1] + 0.5 * res
+    k, col, row = first_blocked_sample(rects, res, np.ascontiguousarray(costmap.lethal), 0)
+    if k < 0:
+        return None
+    i = first + int(k)
+    return CollisionReport(i, float(trajectory.times[i]), (int(col), int(row)))
 
 
 @dataclass(frozen=True, eq=False)
