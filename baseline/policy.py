@@ -88,8 +88,8 @@ class ScriptedPolicyOptions:
             default) made the pair's feet slide 55 mm towards each other over an 18 s straight
             carry, the torsos lean back 0.085 rad and the pair fall on paper_1 and paper_5;
             without it the straight carry's X sync error is 5 mm instead of 17 mm and no paper
-            map ends in a fall (``benchmarks.pipeline``; ``benchmarks.hands`` still measures the
-            stabilisation itself).
+            map ends in a fall, though two of the first ten generated rooms do (none did with it)
+            (``benchmarks.pipeline``; ``benchmarks.hands`` still measures the stabilisation).
         tilt_stop: walking, a torso roll or pitch beyond this (the IMU's estimate) stops the
             pair (a safety reflex: the tilts that ended in falls grew over 1-4 s) [rad]; None: off,
             the default. At 0.15 rad (``tilt_hold`` 3 s) it turned generated:1001's fall at 65 s
