@@ -94,7 +94,9 @@ class ScriptedPolicyOptions:
             pair (a safety reflex: the tilts that ended in falls grew over 1-4 s) [rad]; None: off,
             the default. At 0.15 rad (``tilt_hold`` 3 s) it turned generated:1001's fall at 65 s
             into a walk ending 16 cm from the goal and delayed generated:1005's fall from 59 to 90 s,
-            but turned paper_5's collision at 118 s into a fall at 101 s.
+            but paper_1 fell at 82 s instead of walking on, paper_5's collision at 118 s became a fall
+            at 101 s, generated:1004's collision a fall and generated:1006 collided instead of
+            delivering the table (each stop and fresh plan is itself a jolt).
         tilt_hold: after such a stop, the pair stands this long before it plans again [s].
         mapping: occupancy mapping options (``MappingOptions``; default when None; its
             resolution is set to the planner's).
