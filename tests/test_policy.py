@@ -81,3 +81,16 @@ def test_a_torso_tilt_stops_the_pair_and_it_stands_before_planning_again():
     assert policy.status.phase == "walking" and policy.status.plans == plans + 1  # planned again
     with pytest.raises(OptionsError, match="tilt_stop"):
         ScriptedPolicyOptions(tilt_stop=0.0)
+
+
+def test_localisation_benchmark_compares_the_fused_pose_with_ground_truth():
+    from benchmarks.localisation import run
+
+    rows = run("configs/maps/straight.yaml", 3.0, 1.0)
+    robots = [r for r in rows if r["robot"] != "-"]
+    assert [r["robot"] for r in robots[:2]] == ["r1", "r2"] and len(robots) == 6
+    assert rows[-1]["phase"] == "time limit"
+    for r in robots:
+        assert 0.0 <= r["fused_xy_mm"] < 50.0 and abs(r["fused_yaw_mrad"]) < 50.0
+    assert np.isnan(robots[0]["leg_forward_mm"]) and np.isfinite(robots[-1]["leg_forward_mm"])
+    assert all(0.0 <= r["vo_valid_pct"] <= 100.0 for r in robots)

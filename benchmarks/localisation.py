@@ -1,0 +1,132 @@
+"""Localisation of the pair during a whole scripted-pipeline episode, against ground truth.
+
+    python -m benchmarks.localisation [--json PATH] [--map paper_5] [--seconds 40] [--every 5]
+
+Every ``--every`` seconds of one episode (the scripted pipeline, cameras on, seed 0) it prints, per
+robot: the fused pose's error in the map frame (robot 1's start torso), and over the window the leg
+odometry's error along the robot's own heading (the walking controller's estimate from encoders, FSRs
+and gyro, the fusion's proprioceptive input: blind to foot slip) and the share of valid visual-odometry
+frames. The episode's metrics stay with ``baseline.evaluate``; this script looks at where the fused
+pose goes wrong.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmarks.common import parser, print_table, write_json
+
+AGENTS = ("r1", "r2")
+
+
+def _wrap(a: float) -> float:
+    return float((a + np.pi) % (2.0 * np.pi) - np.pi)
+
+
+def _window(policy, infos, to_map, last, valid) -> list[dict[str, float | str]]:
+    """The rows of one window (see :func:`run`); updates ``last`` and empties ``valid``."""
+    from envs.sensors import compose, inverse
+
+    rows = []
+    for a in AGENTS:
+        truth = np.asarray(infos[a]["torso_pose"], dtype=float)
+        leg = np.asarray(policy.walkers[a].last_estimate.torso_planar, dtype=float)
+        err = np.asarray(policy.status.fused_poses[a], dtype=float) - compose(to_map, truth)
+        fwd = lat = float("nan")
+        if a in last:
+            d_leg = compose(inverse(last[a][0]), leg)
+            d_true = compose(inverse(last[a][1]), truth)
+            fwd, lat = (1000.0 * float(d_leg[i] - d_true[i]) for i in (0, 1))
+        last[a] = (leg, truth)
+        frames = valid[a]
+        rows.append(
+            {
+                "time": float(infos[a]["time"]),
+                "robot": a,
+                "phase": policy.status.phase,
+                "fused_xy_mm": 1000.0 * float(np.hypot(err[0], err[1])),
+                "fused_yaw_mrad": 1000.0 * _wrap(float(err[2])),
+                "leg_forward_mm": fwd,
+                "leg_lateral_mm": lat,
+                "vo_valid_pct": 100.0 * float(np.mean(frames)) if frames else float("nan"),
+            }
+        )
+        valid[a] = []
+    return rows
+
+
+def run(map_name: str, seconds: float, every: float) -> list[dict[str, float | str]]:
+    """One episode; a row per window and robot.
+
+    Args:
+        map_name: a map for ``cotransport_v0``.
+        seconds: simulated time limit [s].
+        every: window length [s].
+
+    Returns:
+        Rows with ``time`` [s], ``robot``, ``phase``, ``fused_xy_mm``, ``fused_yaw_mrad``,
+        ``leg_forward_mm`` (leg odometry minus truth along the heading, this window),
+        ``leg_lateral_mm``, ``vo_valid_pct``.
+    """
+    from baseline.policy import ScriptedPolicy
+    from envs import cotransport_v0
+    from envs.cotransport_v0 import resolve_map
+    from envs.sensors import inverse
+
+    env = cotransport_v0.parallel_env(map=resolve_map(map_name), max_cycles=int(round(seconds * 100)))
+    policy = ScriptedPolicy.for_env(env)
+    obs, infos = env.reset(seed=0)
+    policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
+    to_map = inverse(np.asarray(infos["r1"]["torso_pose"], dtype=float))
+    ticks = max(1, int(round(every / policy.control_dt)))
+    last: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    valid = {a: [] for a in AGENTS}
+    rows: list[dict[str, float | str]] = []
+    k = 0
+    end = False
+    while env.agents and not end:
+        fresh = bool(obs["r1"].get("frame_fresh", 0))
+        actions = policy.act(obs)  # the fused poses now estimate the state that ``infos`` describes
+        if fresh:
+            for a in AGENTS:
+                valid[a].append(bool(policy.status.visual_valid.get(a, False)))
+        k += 1
+        if k % ticks == 0:
+            rows += _window(policy, infos, to_map, last, valid)
+        obs, _, terms, truncs, infos = env.step(actions)
+        end = not infos or any(terms.values()) or any(truncs.values())
+    if infos:
+        end_cause = infos["r1"]["termination"] or "time limit"
+        rows.append({"time": float(infos["r1"]["time"]), "robot": "-", "phase": end_cause})
+    return rows
+
+
+def main() -> None:
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--map", default="paper_5")
+    p.add_argument("--seconds", type=float, default=40.0)
+    p.add_argument("--every", type=float, default=5.0)
+    args = p.parse_args()
+    rows = run(args.map, args.seconds, args.every)
+    keys = ["time", "robot", "phase", "fused_xy_mm", "fused_yaw_mrad", "leg_forward_mm", "leg_lateral_mm",
+            "vo_valid_pct"]  # fmt: skip
+    print_table(
+        f"Localisation on {args.map} (scripted pipeline, seed 0; fused error in the map frame, leg odometry "
+        f"error over each {args.every:g} s window along the robot's heading)",
+        [
+            "t [s]",
+            "robot",
+            "phase",
+            "fused xy [mm]",
+            "fused yaw [mrad]",
+            "leg fwd [mm]",
+            "leg lat [mm]",
+            "VO valid %",
+        ],  # fmt: skip
+        [[r.get(k, "") for k in keys] for r in rows],
+    )
+    write_json(args.json, {"map": args.map, "seconds": args.seconds, "every": args.every, "rows": rows})
+
+
+if __name__ == "__main__":
+    main()
