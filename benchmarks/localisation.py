@@ -6,7 +6,8 @@ Every ``--every`` seconds of one episode (the scripted pipeline, cameras on, see
 robot: the fused pose's error in the map frame (robot 1's start torso), and over the window the leg
 odometry's error along the robot's own heading (the walking controller's estimate from encoders, FSRs
 and gyro, the fusion's proprioceptive input: blind to foot slip) and the share of valid visual-odometry
-frames. The episode's metrics stay with ``baseline.evaluate``; this script looks at where the fused
+frames, and the stance feet's ground-truth slide along the heading during single supports. The
+episode's metrics stay with ``baseline.evaluate``; this script looks at where the fused
 pose goes wrong.
 """
 
@@ -19,12 +20,51 @@ from benchmarks.common import parser, print_table, write_json
 AGENTS = ("r1", "r2")
 
 
+class _StanceSlip:
+    """Ground-truth slide of each robot's stance foot along its heading, summed over single supports."""
+
+    def __init__(self, env) -> None:
+        import mujoco
+
+        body = mujoco.mjtObj.mjOBJ_BODY
+        self.data = env.data
+        self.ankle = {
+            (a, side): mujoco.mj_name2id(env.model, body, f"{a}/{side[0]}_ankle")
+            for a in AGENTS
+            for side in ("left", "right")
+        }
+        self.torso = {a: mujoco.mj_name2id(env.model, body, f"{a}/torso") for a in AGENTS}
+        self.last: dict[str, tuple[str, np.ndarray]] = {}
+        self.window = {a: 0.0 for a in AGENTS}
+
+    def update(self, policy) -> None:
+        """Adds this tick's slide (the planned support foot of each controller) [m]."""
+        for a in AGENTS:
+            walker = policy.walkers[a]
+            support = walker.timeline.state(walker.time).support
+            if support not in ("left", "right"):
+                self.last.pop(a, None)
+                continue
+            p = self.data.xpos[self.ankle[(a, support)]][:2].copy()
+            prev = self.last.get(a)
+            if prev is not None and prev[0] == support:
+                r = self.data.xmat[self.torso[a]].reshape(3, 3)
+                heading = np.array([r[0, 0], r[1, 0]]) / np.hypot(r[0, 0], r[1, 0])
+                self.window[a] += float((p - prev[1]) @ heading)
+            self.last[a] = (support, p)
+
+    def take(self, agent: str) -> float:
+        """The slide since the last call for ``agent`` [mm]."""
+        out, self.window[agent] = 1000.0 * self.window[agent], 0.0
+        return out
+
+
 def _wrap(a: float) -> float:
     return float((a + np.pi) % (2.0 * np.pi) - np.pi)
 
 
-def _window(policy, infos, to_map, last, valid) -> list[dict[str, float | str]]:
-    """The rows of one window (see :func:`run`); updates ``last`` and empties ``valid``."""
+def _window(policy, infos, to_map, last, valid, slip) -> list[dict[str, float | str]]:
+    """The rows of one window (see :func:`run`); updates ``last`` and empties ``valid`` and ``slip``."""
     from envs.sensors import compose, inverse
 
     rows = []
@@ -49,6 +89,7 @@ def _window(policy, infos, to_map, last, valid) -> list[dict[str, float | str]]:
                 "leg_forward_mm": fwd,
                 "leg_lateral_mm": lat,
                 "vo_valid_pct": 100.0 * float(np.mean(frames)) if frames else float("nan"),
+                "stance_slip_mm": slip.take(a),
             }
         )
         valid[a] = []
@@ -66,7 +107,8 @@ def run(map_name: str, seconds: float, every: float) -> list[dict[str, float | s
     Returns:
         Rows with ``time`` [s], ``robot``, ``phase``, ``fused_xy_mm``, ``fused_yaw_mrad``,
         ``leg_forward_mm`` (leg odometry minus truth along the heading, this window),
-        ``leg_lateral_mm``, ``vo_valid_pct``.
+        ``leg_lateral_mm``, ``vo_valid_pct`` and ``stance_slip_mm`` (the stance feet's ground-truth
+        slide along the heading during single supports, this window).
     """
     from baseline.policy import ScriptedPolicy
     from envs import cotransport_v0
@@ -82,17 +124,19 @@ def run(map_name: str, seconds: float, every: float) -> list[dict[str, float | s
     last: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     valid = {a: [] for a in AGENTS}
     rows: list[dict[str, float | str]] = []
+    slip = _StanceSlip(env)
     k = 0
     end = False
     while env.agents and not end:
         fresh = bool(obs["r1"].get("frame_fresh", 0))
+        slip.update(policy)  # the state ``infos`` describes, with the support the controllers plan for it
         actions = policy.act(obs)  # the fused poses now estimate the state that ``infos`` describes
         if fresh:
             for a in AGENTS:
                 valid[a].append(bool(policy.status.visual_valid.get(a, False)))
         k += 1
         if k % ticks == 0:
-            rows += _window(policy, infos, to_map, last, valid)
+            rows += _window(policy, infos, to_map, last, valid, slip)
         obs, _, terms, truncs, infos = env.step(actions)
         end = not infos or any(terms.values()) or any(truncs.values())
     if infos:
@@ -109,10 +153,10 @@ def main() -> None:
     args = p.parse_args()
     rows = run(args.map, args.seconds, args.every)
     keys = ["time", "robot", "phase", "fused_xy_mm", "fused_yaw_mrad", "leg_forward_mm", "leg_lateral_mm",
-            "vo_valid_pct"]  # fmt: skip
+            "vo_valid_pct", "stance_slip_mm"]  # fmt: skip
     print_table(
         f"Localisation on {args.map} (scripted pipeline, seed 0; fused error in the map frame, leg odometry "
-        f"error over each {args.every:g} s window along the robot's heading)",
+        f"error and stance feet's slide over each {args.every:g} s window, along the robot's heading)",
         [
             "t [s]",
             "robot",
@@ -122,6 +166,7 @@ def main() -> None:
             "leg fwd [mm]",
             "leg lat [mm]",
             "VO valid %",
+            "stance slip [mm]",
         ],  # fmt: skip
         [[r.get(k, "") for k in keys] for r in rows],
     )
