@@ -107,3 +107,15 @@ def test_zmp_reference_is_the_states_zmp_exactly(goal):
     ref = timeline.zmp_reference(t0, count, dt)
     states = np.array([timeline.state(t0 + i * dt).zmp for i in range(count)])
     np.testing.assert_array_equal(ref, states)  # bit for bit: the controllers' outcomes depend on it
+    # Independently of the code: in single support the ZMP sits on the stance sole, zmp_forward
+    # ahead of its frame and zmp_inset towards the other foot.
+    o = timeline.options
+    for i in range(count):
+        g = timeline.state(t0 + i * dt)
+        if g.support in (LEFT, RIGHT):
+            sole = g.left if g.support == LEFT else g.right
+            inward = -1.0 if g.support == LEFT else 1.0
+            c, s = np.cos(sole[3]), np.sin(sole[3])
+            local = np.array([o.zmp_forward, inward * o.zmp_inset])
+            expected = sole[:2] + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
+            np.testing.assert_allclose(ref[i], expected, atol=1e-12)

@@ -107,41 +107,31 @@ class GaitTimeline:
         return self.plan.end_time + self.options.settle_time
 
     def state(self, time: float) -> GaitState:
-        """The planned feet, support and ZMP at ``time`` [s]."""
-        plan, o = self.plan, self.options
+        """The planned feet, support and ZMP at ``time`` [s] (the ZMP from :meth:`zmp_at`)."""
+        plan = self.plan
         fps = plan.footprints
         k = plan.step_index(time)
         n = len(plan.steps)
+        zmp = self.zmp_at(time)
         if k < 0:
-            return GaitState(_sole(fps[0]), _sole(fps[1]), "double", 0.0, _mid(fps[0], fps[1], o), -1)
+            return GaitState(_sole(fps[0]), _sole(fps[1]), "double", 0.0, zmp, -1)
         if k >= n:
             last_l, last_r = plan.last_of(LEFT, len(fps)), plan.last_of(RIGHT, len(fps))
-            if n == 0:
-                return GaitState(_sole(last_l), _sole(last_r), "double", 0.0, _mid(last_l, last_r, o), 0)
-            a = min(1.0, (time - plan.end_time) / o.settle_time)
-            stance = plan.last_of(other_side(fps[-1].side), len(fps))
-            zmp = (1 - a) * _zmp_on(stance, o) + a * _mid(last_l, last_r, o)
             return GaitState(_sole(last_l), _sole(last_r), "double", 0.0, zmp, n)
         index = 2 + k
         target = fps[index]
         swing = target.side
         stance_side = other_side(swing)
-        stance = plan.last_of(stance_side, index)
         origin = plan.last_of(swing, index)
         tau = (time - plan.start_time - k * plan.step_time) / plan.step_time
         ds = plan.double_support_ratio
-        # In the previous step the foot about to swing was the stance foot.
-        zmp_from = _mid(fps[0], fps[1], o) if k == 0 else _zmp_on(origin, o)
-        zmp_stance = _zmp_on(stance, o)
-        feet = {stance_side: _sole(stance)}
+        feet = {stance_side: _sole(plan.last_of(stance_side, index))}
         if tau < ds:
-            a = tau / ds
-            zmp = (1 - a) * zmp_from + a * zmp_stance
             feet[swing] = _sole(origin)
             return GaitState(feet[LEFT], feet[RIGHT], "double", 0.0, zmp, k)
         s = (tau - ds) / (1.0 - ds)
         feet[swing] = self._swing(origin, target, s)
-        return GaitState(feet[LEFT], feet[RIGHT], stance_side, s, zmp_stance, k)
+        return GaitState(feet[LEFT], feet[RIGHT], stance_side, s, zmp, k)
 
     def _swing(self, origin: Footprint, target: Footprint, s: float) -> np.ndarray:
         a = _quintic(s)
@@ -157,7 +147,12 @@ class GaitTimeline:
         )
 
     def zmp_at(self, time: float) -> np.ndarray:
-        """The reference ZMP of :meth:`state` alone (the same arithmetic, without the feet) [m]."""
+        """The reference ZMP at ``time`` [m] (what :meth:`state` reports, without the feet).
+
+        The feet midpoint before the first step, shifting to the stance sole through each double
+        support, on it through single support, and back to the midpoint over ``settle_time``
+        after the last step.
+        """
         plan, o = self.plan, self.options
         fps = plan.footprints
         k = plan.step_index(time)
