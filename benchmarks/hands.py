@@ -43,19 +43,21 @@ VARIANTS = {
 
 
 def record(options: WalkingOptions, distance: float = 1.0) -> dict:
-    """Walk ``distance`` forward and record both grasp sites' world positions every tick."""
+    """Walk ``distance`` forward and record both grasp sites' and the torso's world positions every tick."""
     sim = EnvRobots(1)
     obs = sim.reset()
     ctrl = WalkingController(options=options)
     ctrl.reset(obs["r1"])
     ctrl.set_trajectory(*straight_trajectory((distance, 0.0, 0.0)))
     sites = [sim.model.site("r1/l_grasp").id, sim.model.site("r1/r_grasp").id]
-    t, hands, fallen = [], [], False
+    torso_id = sim.model.body("r1/torso").id
+    t, hands, torso, fallen = [], [], [], False
     while ctrl.time < ctrl.timeline.end_time:
         out = ctrl.step(obs["r1"])
         obs = sim.step({"r1": out.action})
         t.append(ctrl.time)
         hands.append([sim.data.site_xpos[s].copy() for s in sites])
+        torso.append(sim.data.xpos[torso_id].copy())
         if sim.fallen(0):
             fallen = True
             break
@@ -63,6 +65,7 @@ def record(options: WalkingOptions, distance: float = 1.0) -> dict:
     return {
         "t": np.array(t),
         "hands": np.array(hands),
+        "torso": np.array(torso),
         "fallen": fallen,
         "walk_start": plan.start_time,
         "walk_end": plan.end_time,

@@ -60,28 +60,13 @@ def test_hand_task_cuts_hand_sway():
 
 def _hands_and_torso(options, distance=0.3):
     """World x/y of the hands' midpoint and of the torso every tick of a straight walk (steady part)."""
-    import numpy as np
+    from benchmarks.hands import record
 
-    from baseline.locomotion.walking import WalkingController
-    from benchmarks.walking import EnvRobots, straight_trajectory
-
-    sim = EnvRobots(1)
-    obs = sim.reset()
-    ctrl = WalkingController(options=options)
-    ctrl.reset(obs["r1"])
-    ctrl.set_trajectory(*straight_trajectory((distance, 0.0, 0.0)))
-    sites = [sim.model.site("r1/l_grasp").id, sim.model.site("r1/r_grasp").id]
-    torso = sim.model.body("r1/torso").id
-    hands, body = [], []
-    start, end = ctrl.plan.start_time + 1.0, ctrl.plan.end_time - 1.0
-    while ctrl.time < ctrl.plan.end_time:
-        out = ctrl.step(obs["r1"])
-        obs = sim.step({"r1": out.action})
-        assert not sim.fallen(0)
-        if start <= ctrl.time <= end:
-            hands.append(sim.data.site_xpos[sites].mean(axis=0)[:2].copy())
-            body.append(sim.data.xpos[torso][:2].copy())
-    return np.array(hands), np.array(body)
+    run = record(options, distance=distance)
+    assert not run["fallen"]
+    t = run["t"]
+    steady = (t >= run["walk_start"] + 1.0) & (t <= run["walk_end"] - 1.0)
+    return run["hands"][steady].mean(axis=1)[:, :2], run["torso"][steady][:, :2]
 
 
 def test_hands_following_the_pelvis_keep_the_sideways_stabilisation():
