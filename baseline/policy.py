@@ -617,11 +617,12 @@ class ScriptedPolicy:
         self.status.reason = reason
         if already:
             return
-        holds = {a: self.walkers[a].commanded_torso() for a in AGENTS}
         delay, spliced = self.walkers["r1"].handover()
         if walking and spliced:
             # Where the trajectory being executed is due when the kept footprints are stepped.
             holds = {a: self.walkers[a].trajectory_torso(self.walkers[a].time + delay) for a in AGENTS}
+        else:
+            holds = {a: self.walkers[a].commanded_torso() for a in AGENTS}
         for a in AGENTS:
             self.walkers[a].set_trajectory(np.array([0.0, 2.0]), np.stack([holds[a], holds[a]]))
 

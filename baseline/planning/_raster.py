@@ -81,9 +81,7 @@ def raster_rectangles(rects: np.ndarray, res: float) -> np.ndarray:
 
 
 @njit(cache=True)
-def first_blocked_sample(
-    rects: np.ndarray, res: float, lethal: np.ndarray, start: int
-) -> tuple[int, int, int]:
+def first_blocked_sample(rects: np.ndarray, res: float, lethal: np.ndarray) -> tuple[int, int, int]:
     """First sample whose rasterised footprint leaves the grid or touches a lethal cell.
 
     Each sample's cells are those of :func:`raster_rectangles`, scanned in its order; a cell off the
@@ -93,13 +91,12 @@ def first_blocked_sample(
         rects: ``(K, M, 5)`` rectangles of each sample, in the grid frame of :func:`raster_rectangles`.
         res: cell size [m].
         lethal: ``(ny, nx)`` lethal cells.
-        start: first sample to check.
 
     Returns:
-        ``(sample, col, row)``, or ``(-1, 0, 0)`` when every sample from ``start`` on is clear.
+        ``(sample, col, row)``, or ``(-1, 0, 0)`` when every sample is clear.
     """
     ny, nx = lethal.shape
-    for k in range(max(start, 0), rects.shape[0]):
+    for k in range(rects.shape[0]):
         cells = raster_rectangles(rects[k], res)
         for n in range(cells.shape[0]):
             i, j = cells[n, 0], cells[n, 1]

@@ -342,10 +342,10 @@ class LatticePlanner:
                 f"costmap resolution {costmap.resolution} m differs from the "
                 f"lattice resolution {lat.resolution} m"
             )
-        if getattr(self, "costmap", None) is not None and self.costmap.digest == costmap.digest:
+        old = getattr(self, "costmap", None)
+        if old is not None and old.digest == costmap.digest:
             self.costmap = costmap
             return
-        old = getattr(self, "costmap", None)
         old_cost = getattr(self, "_cost", None)
         self.costmap = costmap
         pad = self._pad

@@ -76,7 +76,7 @@ def first_collision(
     res = costmap.resolution
     rects[:, :, 0] -= costmap.origin[0] + 0.5 * res
     rects[:, :, 1] -= costmap.origin[1] + 0.5 * res
-    k, col, row = first_blocked_sample(rects, res, np.ascontiguousarray(costmap.lethal), 0)
+    k, col, row = first_blocked_sample(rects, res, np.ascontiguousarray(costmap.lethal))
     if k < 0:
         return None
     i = first + int(k)
