@@ -152,6 +152,18 @@ class CotransportOptions:
         camera_rate_hz: head camera frame rate [Hz].
         camera_width: head camera image width [px].
         camera_height: head camera image height [px].
+        camera_latency_ticks: control ticks between a head-camera capture and the observation
+            that delivers it (``frame_fresh`` = 1 there). 0: drawn synchronously, delivered at the
+            tick of the capture. k >= 1: the state is snapshotted at the capture tick and drawn
+            on a worker thread while the physics goes on, delivered k ticks (k x 10 ms) later;
+            the frames are bit-identical to the synchronous ones, delayed (the frame at reset is
+            always synchronous). At most one capture in flight: k x ``control_dt`` must be less
+            than the frame period.
+        camera_threads: worker threads that draw the head views, each with its own EGL context:
+            0 draws them on the env's own thread, 1 on one worker, 2 one worker per robot's view
+            (drawn side by side). ``None``: 0 when ``camera_latency_ticks`` is 0, else 1. Only
+            the wall-clock time changes (frames are bit-identical); it shrinks only where a core
+            is free.
         depth_range: ``(min, max)`` valid depth [m]; pixels outside read 0 (no return).
         gyro_noise_std: gyro noise [rad/s].
         accel_noise_std: accelerometer noise [m/s^2].
@@ -180,6 +192,8 @@ class CotransportOptions:
     camera_rate_hz: float = 15.0
     camera_width: int = 320
     camera_height: int = 240
+    camera_latency_ticks: int = 0
+    camera_threads: int | None = None
     depth_range: tuple[float, float] = (0.3, 4.0)
     gyro_noise_std: float = 0.0
     accel_noise_std: float = 0.0
@@ -221,6 +235,28 @@ class CotransportOptions:
             raise ConfigError(
                 f"camera_rate_hz {self.camera_rate_hz} exceeds the control rate {1 / control_dt:.1f} Hz"
             )
+        latency = self.camera_latency_ticks
+        if isinstance(latency, bool) or not isinstance(latency, int) or latency < 0:
+            raise ConfigError(f"camera_latency_ticks must be an integer >= 0, got {latency!r}")
+        if latency * control_dt >= 1.0 / self.camera_rate_hz - 1e-9:
+            raise ConfigError(
+                f"camera_latency_ticks {latency} x {control_dt * 1e3:g} ms is not shorter than the "
+                f"frame period {1e3 / self.camera_rate_hz:.1f} ms (one capture in flight at most)"
+            )
+        threads = self.camera_threads
+        if threads is not None and (
+            isinstance(threads, bool) or not isinstance(threads, int) or not 0 <= threads <= self.robots
+        ):
+            raise ConfigError(f"camera_threads must be None or an integer in [0, robots], got {threads!r}")
+        if threads == 0 and latency > 0:
+            raise ConfigError("camera_latency_ticks > 0 draws on a worker: camera_threads must be >= 1")
+
+    @property
+    def head_camera_threads(self) -> int:
+        """The worker threads that draw the head views (``camera_threads`` resolved)."""
+        if self.camera_threads is None:
+            return 0 if self.camera_latency_ticks == 0 else 1
+        return self.camera_threads
 
     @property
     def control_dt(self) -> float:

@@ -33,7 +33,10 @@ Observation space (per agent, a ``Dict``: only what a real Nao with a head RGB-D
       that odometry frame [m, rad].
     * with ``cameras=True``: ``rgb`` (H, W, 3) uint8, ``depth`` (H, W) float32 [m] (0: no return,
       outside ``depth_range``), and ``frame_fresh`` (0/1): 1 on the tick a new frame arrived,
-      0 while the last frame is held (frames come at ``camera_rate_hz``, default 15 Hz).
+      0 while the last frame is held (frames come at ``camera_rate_hz``, default 15 Hz). By
+      default a frame shows the state of the tick that delivers it; ``camera_latency_ticks=k``
+      delivers it k ticks (k x 10 ms) after its capture, drawn meanwhile on a worker thread
+      (bit-identical frames, delayed; the frame at reset is never delayed).
     ``envs.wrappers.FlattenObservation`` flattens the proprioceptive part for RL.
 
 State
@@ -65,7 +68,8 @@ Arguments:
     ``configs/env/`` override the defaults: ``parallel_env(config="configs/env/default.yaml")``.
 
 Version history
-    * v0: first release.
+    * v0: first release. Later, without changing the default observations: the options
+      ``camera_latency_ticks`` and ``camera_threads`` (head views drawn on worker threads).
 """
 
 from __future__ import annotations
@@ -91,6 +95,7 @@ from envs.sensors import (
     ODOMETRY_STATE,
     SWITCH_RATIO,
     CameraRig,
+    CameraWorker,
     leg_chains,
     planar_from_matrix,
     proprio_kernel,
@@ -220,6 +225,24 @@ def _truth_kernel(
     return out
 
 
+class _Capture(NamedTuple):
+    """A head-camera capture's own data, taken at its tick (``CotransportEnv._plan_capture``)."""
+
+    due: int  # the tick (``num_cycles``) whose observation delivers it
+    blackout: bool  # black frames (a camera blackout fault)
+    depth_noise: tuple[np.ndarray, ...]  # per camera (H, W) float32, or empty: no depth noise
+    image_noise: tuple[np.ndarray, ...]  # per camera (H, W, 3) float64 [grey levels], or empty
+    blur: tuple[int, ...]  # per camera motion-blur length [px] (< 2: none)
+
+
+def _blur(rgb: np.ndarray, length: int) -> np.ndarray:
+    """Horizontal box blur of ``length`` pixels (motion blur of a yawing head)."""
+    import cv2
+
+    kernel = np.full((1, length), 1.0 / length, dtype=np.float32)
+    return cv2.filter2D(rgb, -1, kernel)
+
+
 @njit(cache=True)
 def _all_finite(values: np.ndarray) -> bool:
     for v in values:
@@ -314,6 +337,8 @@ class CotransportEnv(ParallelEnv):
         self._build()
         self._viewer = None
         self._rig: CameraRig | None = None
+        self._worker: CameraWorker | None = None
+        self._in_flight: _Capture | None = None
 
     # ------------------------------------------------------------------ construction
     def _build(self) -> None:
@@ -511,6 +536,7 @@ class CotransportEnv(ParallelEnv):
         """
         if seed is not None or not hasattr(self, "_rng"):
             self._rng = np.random.default_rng(seed)
+        self._drop_capture()
         self.scene.reset(self.data)
         if self._table >= 0:
             self.data.eq_active[list(self.scene.weld_ids)] = 1
@@ -658,20 +684,13 @@ class CotransportEnv(ParallelEnv):
         buffer that a later step writes (a held camera frame is the same, unchanged array).
         """
         opts = self.options
-        data = self.data
         if self._noise_size:
             n = len(self.possible_agents)
             noise = self._rng.normal(0.0, self._noise_std).reshape(n, self._noise_size)
         else:
             noise = self._no_noise
         values = self._proprio(noise, self._noise_cols)
-        fresh = False
-        if opts.cameras and data.time + 1e-9 >= self._next_frame_time:
-            fresh = True
-            self._next_frame_time += self._camera_period
-            if self._next_frame_time <= data.time:
-                self._next_frame_time = data.time + self._camera_period
-            self._frames = self._capture_all()
+        fresh = self._update_frames() if opts.cameras else False
         live = self.agents
         out = {}
         for i, agent in enumerate(self.possible_agents):
@@ -685,46 +704,117 @@ class CotransportEnv(ParallelEnv):
             out[agent] = obs
         return out
 
+    def _update_frames(self) -> bool:
+        """Delivers a capture that is due and captures when a frame is due; whether one arrived."""
+        opts = self.options
+        fresh = False
+        pending = self._in_flight
+        if pending is not None and self.num_cycles >= pending.due:
+            self._in_flight = None
+            self._frames = self._deliver(pending)
+            fresh = True
+        t = self.data.time
+        if t + 1e-9 < self._next_frame_time:
+            return fresh
+        self._next_frame_time += self._camera_period
+        if self._next_frame_time <= t:
+            self._next_frame_time = t + self._camera_period
+        if opts.head_camera_threads == 0:
+            self._frames = self._capture_all()
+            return True
+        latency = opts.camera_latency_ticks
+        capture = self._begin_capture(self.num_cycles + latency)
+        if latency == 0 or self.num_cycles == 0:  # the frame at reset: no earlier state to show
+            self._frames = self._deliver(capture)
+            return True
+        self._in_flight = capture
+        return fresh
+
     def _capture_all(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        """A frame of every head camera at this instant (one scene update, one read-back)."""
+        """A frame of every head camera at this instant, drawn now (one scene update per view)."""
+        opts = self.options
+        capture = self._plan_capture(self.num_cycles)
+        if capture.blackout:
+            return self._finish_capture(capture, [])
+        w, h = opts.camera_width, opts.camera_height
+        return self._finish_capture(capture, self._camera_rig().render_rgbd(self.data, self._cameras, w, h))
+
+    def _begin_capture(self, due: int) -> _Capture:
+        """Snapshots every head view now and starts drawing it on the worker (``_finish_capture``)."""
+        capture = self._plan_capture(due)
+        if not capture.blackout:
+            self._camera_worker().submit(self.data)
+        return capture
+
+    def _deliver(self, capture: _Capture) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The frames of a capture begun by ``_begin_capture`` (waiting for the worker if need be)."""
+        return self._finish_capture(capture, [] if capture.blackout else self._camera_worker().collect())
+
+    def _plan_capture(self, due: int) -> _Capture:
+        """What a capture at this instant needs besides the drawing: blackout, noise, blur.
+
+        Everything that reads the state or the generator is taken here, at the capture tick and
+        in the order of the synchronous capture, so that a delayed frame equals the synchronous
+        one bit for bit and the generator's stream does not depend on the latency.
+        """
         opts = self.options
         faults = opts.faults
-        h, w = opts.camera_height, opts.camera_width
         t = self.data.time
         if any(t0 <= t < t1 for t0, t1 in faults.camera_blackouts):
+            return _Capture(due, True, (), (), ())
+        shape = (opts.camera_height, opts.camera_width)
+        depth_noise, image_noise, blur = [], [], []
+        for i in range(len(self.possible_agents)):
+            if faults.depth_noise_std > 0:
+                depth_noise.append(self._rng.normal(0.0, faults.depth_noise_std, shape).astype(np.float32))
+            blur.append(self._blur_length(i) if faults.motion_blur else 0)
+            if faults.image_noise_std > 0:
+                image_noise.append(self._rng.normal(0.0, faults.image_noise_std, (*shape, 3)))
+        return _Capture(due, False, tuple(depth_noise), tuple(image_noise), tuple(blur))
+
+    def _finish_capture(
+        self, capture: _Capture, frames: list[tuple[np.ndarray, np.ndarray]]
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The observed frames: the drawn ones with the capture's depth range, noise and blur."""
+        opts = self.options
+        h, w = opts.camera_height, opts.camera_width
+        if capture.blackout:
             return [
                 (np.zeros((h, w, 3), np.uint8), np.zeros((h, w), np.float32)) for _ in self.possible_agents
             ]
-        frames = self._camera_rig().render_rgbd(self.data, self._cameras, w, h)
         lo, hi = opts.depth_range
         out = []
         for i, (rgb, depth) in enumerate(frames):
-            if faults.depth_noise_std > 0:
-                noise = self._rng.normal(0.0, faults.depth_noise_std, depth.shape).astype(np.float32)
-                depth = depth + noise * depth**2
+            if capture.depth_noise:
+                depth = depth + capture.depth_noise[i] * depth**2
             depth[~((depth >= lo) & (depth <= hi))] = 0.0  # no return (NaN included)
-            if faults.motion_blur:
-                rgb = self._blur(i, rgb)
-            if faults.image_noise_std > 0:
-                noisy = rgb.astype(np.float32) + self._rng.normal(0.0, faults.image_noise_std, rgb.shape)
-                rgb = np.clip(noisy, 0, 255).astype(np.uint8)
+            if capture.blur[i] >= 2:
+                rgb = _blur(rgb, capture.blur[i])
+            if capture.image_noise:
+                rgb = np.clip(rgb.astype(np.float32) + capture.image_noise[i], 0, 255).astype(np.uint8)
             out.append((rgb, depth))
         return out
 
-    def _capture(self, i: int) -> tuple[np.ndarray, np.ndarray]:
-        """One head camera's frame now (``_capture_all`` renders both at once)."""
-        return self._capture_all()[i]
+    def _drop_capture(self) -> None:
+        """Discards a capture in flight (waiting for the worker to finish drawing it)."""
+        self._in_flight = None
+        if self._worker is not None:
+            self._worker.wait()
 
-    def _blur(self, i: int, rgb: np.ndarray) -> np.ndarray:
-        import cv2
-
+    def _blur_length(self, i: int) -> int:
+        """Length of robot ``i``'s horizontal motion blur now [px] (head yaw rate x exposure)."""
         yaw_rate = abs(self.data.sensordata[self._gyro[i] + 2]) + abs(self.data.qvel[self._head_yaw_dof[i]])
         focal = 0.5 * self.options.camera_height / math.tan(math.radians(22.5))
-        length = int(round(yaw_rate * self.options.faults.exposure * focal))
-        if length < 2:
-            return rgb
-        kernel = np.full((1, length), 1.0 / length, dtype=np.float32)
-        return cv2.filter2D(rgb, -1, kernel)
+        return int(round(yaw_rate * self.options.faults.exposure * focal))
+
+    def _camera_worker(self) -> CameraWorker:
+        if self._worker is None:
+            opts = self.options
+            self._worker = CameraWorker(
+                self._camera_rig(), self.model, self._cameras, opts.camera_width, opts.camera_height,
+                threads=opts.head_camera_threads,
+            )  # fmt: skip
+        return self._worker
 
     def _camera_rig(self) -> CameraRig:
         if self._rig is None:
@@ -932,7 +1022,11 @@ class CotransportEnv(ParallelEnv):
         return np.isin(seg, self.scene.robot_geoms[1 - i])
 
     def close(self) -> None:
-        """Frees the renderer and the viewer."""
+        """Joins the head cameras' worker thread, frees the renderers and the viewer."""
+        self._in_flight = None
+        if self._worker is not None:
+            self._worker.close()
+            self._worker = None
         if self._rig is not None:
             self._rig.close()
             self._rig = None

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -218,6 +219,53 @@ class CameraFrame:
     depth: np.ndarray
 
 
+def _head_scene(model: Any) -> Any:
+    """An ``MjvScene`` with the render effects the scene does not use turned off (for llvmpipe)."""
+    scene = mujoco.MjvScene(model, maxgeom=2000)
+    for flag in (_RND.mjRND_SHADOW, _RND.mjRND_REFLECTION, _RND.mjRND_SKYBOX, _RND.mjRND_HAZE):
+        scene.flags[int(flag)] = 0
+    scene.flags[int(_RND.mjRND_FOG)] = 0
+    return scene
+
+
+def _sized_context(model: Any, width: int, height: int) -> Any:
+    """An ``MjrContext`` (in the current GL context) whose offscreen buffer is ``width x height`` [px]."""
+    visual = model.vis.global_
+    size = (visual.offwidth, visual.offheight)
+    visual.offwidth, visual.offheight = width, height
+    try:
+        return mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+    finally:
+        visual.offwidth, visual.offheight = size
+
+
+def _draw_rgbd(
+    scene: Any, ctx: Any, rect: Any, rgb: np.ndarray, z: np.ndarray, near: float, far: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Draws a filled scene into ``ctx``'s offscreen buffer, reads it back and converts it.
+
+    Args:
+        scene: the view's ``MjvScene`` (already updated).
+        ctx: an ``MjrContext`` whose offscreen buffer is bound, in the current GL context.
+        rect: the viewport (the whole buffer).
+        rgb: (H, W, 3) uint8 read-back buffer (overwritten).
+        z: (H, W) float32 read-back buffer (overwritten).
+        near: near clipping distance [m].
+        far: far clipping distance [m].
+
+    Returns:
+        ``(rgb, depth [m])``, fresh arrays, top row first.
+    """
+    mujoco.mjr_render(rect, scene, ctx)
+    mujoco.mjr_readPixels(rgb, z, rect, ctx)
+    # OpenGL depth in [0, 1] to distance along the optical axis [m], flipped to top row first,
+    # in one fresh float32 array.
+    depth = np.multiply(z[::-1], 1.0 - near / far)
+    np.subtract(1.0, depth, out=depth)
+    np.divide(near, depth, out=depth)
+    return rgb[::-1].copy(), depth
+
+
 class CameraRig:
     """Offscreen renderer for the head cameras and the overview: RGB and depth in one pass.
 
@@ -235,15 +283,7 @@ class CameraRig:
         self._model = model
         self._gl = mujoco.GLContext(width, height)
         self._gl.make_current()
-        self._scene = mujoco.MjvScene(model, maxgeom=2000)
-        for flag in (
-            _RND.mjRND_SHADOW,
-            _RND.mjRND_REFLECTION,
-            _RND.mjRND_SKYBOX,
-            _RND.mjRND_HAZE,
-            _RND.mjRND_FOG,
-        ):
-            self._scene.flags[int(flag)] = 0
+        self._scene = _head_scene(model)
         self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._option = mujoco.MjvOption()
@@ -331,25 +371,50 @@ class CameraRig:
             self._rgbd_shape = (height, width)
         rgb, z = self._rgb_buf, self._z_buf
         rect = mujoco.MjrRect(0, 0, width, height)
-        scale = 1.0 - self._near / self._far
         out: list[tuple[np.ndarray, np.ndarray]] = []
         groups = self._model.geom_group.copy()
         try:
             for camera in cameras:
                 self._update_view_scene(data, int(camera), width / height, groups)
-                mujoco.mjr_render(rect, self._scene, ctx)
-                mujoco.mjr_readPixels(rgb, z, rect, ctx)
-                # OpenGL depth in [0, 1] to distance along the optical axis [m], flipped to top
-                # row first, in one fresh float32 array.
-                depth = np.multiply(z[::-1], scale)
-                np.subtract(1.0, depth, out=depth)
-                np.divide(self._near, depth, out=depth)
-                out.append((rgb[::-1].copy(), depth))
+                out.append(_draw_rgbd(self._scene, ctx, rect, rgb, z, self._near, self._far))
         finally:
             np.copyto(self._model.geom_group, groups)
         return out
 
-    def _update_view_scene(self, data: Any, camera: int, aspect: float, groups: np.ndarray) -> None:
+    def update_view_scenes(
+        self, data: Any, cameras: Sequence[int], width: int, height: int, scenes: Sequence[Any]
+    ) -> None:
+        """Fills one scene per head view from the current state, as ``render_rgbd`` would.
+
+        This is the snapshot of a capture (no OpenGL): what is drawn later from ``scenes`` is
+        the state now. ``CameraWorker`` draws them on a thread of its own.
+
+        Args:
+            data: the simulation state.
+            cameras: fixed camera ids.
+            width: image width of every view [px].
+            height: image height of every view [px].
+            scenes: one ``MjvScene`` per camera (``new_head_scene``), overwritten.
+        """
+        groups = self._model.geom_group.copy()
+        try:
+            for camera, scene in zip(cameras, scenes, strict=True):
+                self._update_view_scene(data, int(camera), width / height, groups, scene)
+        finally:
+            np.copyto(self._model.geom_group, groups)
+
+    def new_head_scene(self) -> Any:
+        """A scene configured as the head views' (for ``update_view_scenes``)."""
+        return _head_scene(self._model)
+
+    @property
+    def clip(self) -> tuple[float, float]:
+        """The near and far clipping distances of every view ``(near, far)`` [m]."""
+        return self._near, self._far
+
+    def _update_view_scene(
+        self, data: Any, camera: int, aspect: float, groups: np.ndarray, scene: Any = None
+    ) -> None:
         """Fills the scene for one head view, in the order llvmpipe draws it fastest.
 
         Moving bodies (and decor) first, the static world (the textured floor, the walls) after:
@@ -365,14 +430,16 @@ class CameraRig:
             camera: fixed camera id.
             aspect: image width / height [-].
             groups: the model's own geom groups.
+            scene: the ``MjvScene`` to fill (default: the rig's own).
         """
         model, opt, pert, cam = self._model, self._sensor_option, self._perturb, self._camera
+        scene = self._scene if scene is None else scene
         cam.fixedcamid = camera
         if self.cull:
             np.copyto(model.geom_group, groups)
             model.geom_group[self._outside_view(data, camera, aspect)] = _CULL_GROUP
-        mujoco.mjv_updateScene(model, data, opt, pert, cam, _CAT_MOVING, self._scene)
-        mujoco.mjv_addGeoms(model, data, opt, pert, _CAT_STATIC, self._scene)
+        mujoco.mjv_updateScene(model, data, opt, pert, cam, _CAT_MOVING, scene)
+        mujoco.mjv_addGeoms(model, data, opt, pert, _CAT_STATIC, scene)
 
     def _outside_view(self, data: Any, camera: int, aspect: float) -> np.ndarray:
         """Which geoms lie wholly outside a fixed camera's view frustum (conservative).
@@ -420,13 +487,7 @@ class CameraRig:
         """
         ctx = self._view_contexts.get((width, height))
         if ctx is None:
-            visual = self._model.vis.global_
-            size = (visual.offwidth, visual.offheight)
-            visual.offwidth, visual.offheight = width, height
-            try:
-                ctx = mujoco.MjrContext(self._model, mujoco.mjtFontScale.mjFONTSCALE_100)
-            finally:
-                visual.offwidth, visual.offheight = size
+            ctx = _sized_context(self._model, width, height)
             self._view_contexts[(width, height)] = ctx
         return ctx
 
@@ -479,6 +540,146 @@ class CameraRig:
             self._context.free()
             self._gl.free()
             self._gl = None
+
+
+class _DrawThread:
+    """One worker thread with its own EGL context and view-sized buffer (``CameraWorker``)."""
+
+    def __init__(self, model: Any, width: int, height: int, name: str) -> None:
+        self._model = model
+        self._size = (width, height)
+        self._gl: Any = None
+        self._ctx: Any = None
+        self.pool: ThreadPoolExecutor | None = ThreadPoolExecutor(1, thread_name_prefix=name)
+        try:
+            self.pool.submit(self._open).result()  # the GL context is current on that thread only
+        except BaseException:
+            self.close()
+            raise
+
+    def _open(self) -> None:
+        width, height = self._size
+        self._gl = mujoco.GLContext(width, height)
+        self._gl.make_current()
+        self._ctx = _sized_context(self._model, width, height)
+        mujoco.mjr_setBuffer(_OFFSCREEN, self._ctx)
+        self._rgb = np.empty((height, width, 3), dtype=np.uint8)
+        self._z = np.empty((height, width), dtype=np.float32)
+        self._rect = mujoco.MjrRect(0, 0, width, height)
+
+    def draw(self, scenes: Sequence[Any], near: float, far: float) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Runs on the thread: ``_draw_rgbd`` of each scene."""
+        ctx, rect, rgb, z = self._ctx, self._rect, self._rgb, self._z
+        return [_draw_rgbd(scene, ctx, rect, rgb, z, near, far) for scene in scenes]
+
+    def _free(self) -> None:
+        if self._ctx is not None:
+            self._ctx.free()
+            self._ctx = None
+        if self._gl is not None:
+            self._gl.free()
+            self._gl = None
+
+    def close(self) -> None:
+        """Frees the GL context on its thread and joins the thread."""
+        if self.pool is not None:
+            self.pool.submit(self._free).result()
+            self.pool.shutdown(wait=True)
+            self.pool = None
+
+
+class CameraWorker:
+    """Draws head-view snapshots on threads of their own, while the caller goes on simulating.
+
+    ``submit`` fills one scene per view from the current state on the caller's thread
+    (``CameraRig.update_view_scenes``: what is drawn is exactly the state at that call); worker
+    threads, each with its own EGL context and view-sized buffer, then rasterise, read back and
+    convert them with the same calls as ``CameraRig.render_rgbd``, so the frames are
+    bit-identical to a synchronous capture of that state. MuJoCo's Python bindings release the
+    GIL inside ``mjr_render``, ``mjr_readPixels`` and ``mj_step``, and NumPy inside the depth
+    conversion, so the drawing can overlap the caller's physics, and the views each other, on
+    free cores.
+
+    One capture is in flight at a time: ``submit`` first waits for the previous one.
+
+    Args:
+        rig: the rig whose scene update (culling, draw order) and clipping the views use.
+        model: the scene's MuJoCo model.
+        cameras: fixed camera ids of the views.
+        width: image width of every view [px].
+        height: image height of every view [px].
+        threads: worker threads; view ``k`` is drawn by thread ``k % threads`` (1: one thread
+            draws every view in turn; ``len(cameras)``: one thread per view).
+    """
+
+    def __init__(
+        self, rig: CameraRig, model: Any, cameras: Sequence[int], width: int, height: int, threads: int = 1
+    ) -> None:
+        if not 1 <= threads <= len(cameras):
+            raise ValueError(f"threads must be in [1, {len(cameras)}], got {threads}")
+        self._rig = rig
+        self._cameras = [int(c) for c in cameras]
+        self._size = (width, height)
+        self._scenes = [rig.new_head_scene() for _ in self._cameras]
+        self._threads: list[_DrawThread] = []
+        try:
+            for k in range(threads):
+                self._threads.append(_DrawThread(model, width, height, f"head-cameras-{k}"))
+        except BaseException:
+            self.close()
+            raise
+        self._pending: list[Future] = []
+
+    @property
+    def busy(self) -> bool:
+        """Whether a submitted capture has not been collected yet."""
+        return bool(self._pending)
+
+    def submit(self, data: Any) -> None:
+        """Takes the snapshot of every view now and starts drawing it on the worker threads.
+
+        Args:
+            data: the simulation state (kinematics current).
+        """
+        if not self._threads:
+            raise RuntimeError("CameraWorker is closed")
+        self.wait()
+        width, height = self._size
+        self._rig.update_view_scenes(data, self._cameras, width, height, self._scenes)
+        near, far = self._rig.clip
+        n = len(self._threads)
+        self._pending = [
+            t.pool.submit(t.draw, self._scenes[k::n], near, far) for k, t in enumerate(self._threads)
+        ]
+
+    def collect(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The frames of the last ``submit``, waiting for them if they are not drawn yet.
+
+        Returns:
+            Per camera ``(rgb (H, W, 3) uint8, depth (H, W) float32 [m])``, fresh arrays.
+
+        Raises:
+            RuntimeError: nothing was submitted; whatever the drawing raised is re-raised.
+        """
+        if not self._pending:
+            raise RuntimeError("CameraWorker.collect without a submitted capture")
+        pending, self._pending = self._pending, []
+        parts = [f.result() for f in pending]
+        n = len(parts)
+        return [parts[k % n][k // n] for k in range(len(self._cameras))]
+
+    def wait(self) -> None:
+        """Waits for a capture in flight and discards it (before a reset, or to close)."""
+        pending, self._pending = self._pending, []
+        for f in pending:
+            f.exception()  # waits; an error of a discarded capture does not matter
+
+    def close(self) -> None:
+        """Joins the worker threads and frees their GL contexts (each on its own thread)."""
+        self.wait()
+        for t in self._threads:
+            t.close()
+        self._threads = []
 
 
 def joints_to_full(actuated: np.ndarray) -> np.ndarray:

@@ -67,9 +67,13 @@ def test_state_test():
     state_test(cotransport_v0.env(map=SMALL, cameras=False), make(), num_cycles=20)
 
 
-def test_same_seed_same_actions_give_identical_rollouts_for_500_steps():
+@pytest.mark.parametrize("latency", [0, 1])  # head views drawn on the env's thread / on a worker
+def test_same_seed_same_actions_give_identical_rollouts_for_500_steps(latency):
     opts = dict(
-        cameras=True, faults={"encoder_noise_std": 0.001, "image_noise_std": 3.0}, gyro_noise_std=0.01
+        cameras=True,
+        faults={"encoder_noise_std": 0.001, "image_noise_std": 3.0},
+        gyro_noise_std=0.01,
+        camera_latency_ticks=latency,
     )
     a, b = make(**opts), make(**opts)
     oa, ia = a.reset(seed=7)

@@ -1,10 +1,14 @@
-"""Head-camera rendering: what the speed-ups of ``CameraRig.render_rgbd`` must not change."""
+"""Head-camera rendering: what the speed-ups (``CameraRig.render_rgbd``, worker threads) must not change."""
+
+import threading
 
 import mujoco
 import numpy as np
 import pytest
 
 from envs import cotransport_v0, robot
+from envs.config import CotransportOptions
+from envs.errors import ConfigError
 from envs.robot import ACTUATED_JOINT_NAMES, nominal_posture
 
 NOMINAL = np.delete(nominal_posture(), 8).astype(np.float32)  # RHipYawPitch is not actuated
@@ -107,3 +111,111 @@ def test_capsule_mesh_has_the_builtin_outline():
     a, b, c = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
     assert (np.einsum("ij,ij->i", np.cross(b - a, c - a), normals[faces].sum(axis=1)) > 0).all()
     assert len(faces) == 2 * robot.BODY_SLICES * (2 * robot.BODY_CAP_RINGS)  # 2 fans + quads
+
+
+# ---------------------------------------------------------------- head cameras on worker threads
+FAULTS = {
+    "image_noise_std": 3.0,
+    "depth_noise_std": 0.01,
+    "motion_blur": True,
+    "encoder_noise_std": 0.001,
+    "camera_blackouts": [(0.1, 0.2)],
+}
+
+
+def rollout(steps=45, seed=3, **options):
+    """Observations of a wiggling pair (the reset's first), every field copied."""
+    e = cotransport_v0.parallel_env(map="paper_1", max_cycles=10**6, **options)
+    obs, _ = e.reset(seed=seed)
+    out = [obs]
+    rng = np.random.default_rng(0)
+    for t in range(steps):
+        action = NOMINAL + np.float32(0.05 * np.sin(0.1 * t)) + rng.normal(0, 0.01, 25).astype(np.float32)
+        action[HEAD_YAW] = 0.8 * np.sin(0.2 * t)  # a turning head: motion blur
+        obs, *_ = e.step({a: action for a in e.agents})
+        out.append(obs)
+    e.close()
+    return out
+
+
+@pytest.fixture(scope="module")
+def synchronous():
+    return rollout(faults=FAULTS)
+
+
+@pytest.mark.parametrize(("latency", "threads"), [(1, 1), (0, 2), (2, 2), (6, 1)])
+def test_frames_drawn_on_workers_are_the_synchronous_frames_delayed(synchronous, latency, threads):
+    delayed = rollout(faults=FAULTS, camera_latency_ticks=latency, camera_threads=threads)
+    fresh_sync = [t for t, o in enumerate(synchronous) if o["r1"]["frame_fresh"]]
+    fresh = [t for t, o in enumerate(delayed) if o["r1"]["frame_fresh"]]
+    # the frame at reset is not delayed (there is no earlier state); every later one by `latency`
+    expected = [0] + [t + latency for t in fresh_sync[1:] if t + latency < len(synchronous)]
+    assert fresh == expected
+    black = 0
+    for t, obs in enumerate(delayed):
+        # the frame shown at t is the synchronous frame shown `latency` ticks earlier (held between)
+        shown = max(s for s in fresh_sync if s + (latency if s else 0) <= t)
+        for agent in obs:
+            for key in ("joint_pos", "joint_vel", "odometry", "gyro"):  # the same noise stream
+                assert np.array_equal(obs[agent][key], synchronous[t][agent][key]), (t, agent, key)
+            for key in ("rgb", "depth"):
+                assert np.array_equal(obs[agent][key], synchronous[shown][agent][key]), (t, agent, key)
+        black += int(obs["r1"]["rgb"].max() == 0)
+    assert black > 0  # the blackout window was delivered late too
+
+
+def test_same_seed_same_actions_identical_with_a_camera_worker():
+    a = rollout(steps=200, seed=11, faults=FAULTS, camera_latency_ticks=1)
+    b = rollout(steps=200, seed=11, faults=FAULTS, camera_latency_ticks=1)
+    for t, (oa, ob) in enumerate(zip(a, b, strict=True)):
+        for agent in oa:
+            for key in oa[agent]:
+                assert np.array_equal(oa[agent][key], ob[agent][key]), (t, agent, key)
+
+
+def head_camera_threads():
+    return [t for t in threading.enumerate() if t.name.startswith("head-cameras")]
+
+
+def test_reset_render_and_close_with_a_capture_in_flight():
+    before = len(head_camera_threads())
+    e = cotransport_v0.parallel_env(map="paper_1", camera_latency_ticks=3, max_cycles=10**6)
+    reference = cotransport_v0.parallel_env(map="paper_1", max_cycles=10**6)
+    first, _ = e.reset(seed=0)
+    reference.reset(seed=0)
+    assert first["r1"]["frame_fresh"] == 1  # the frame at reset is there at once
+    for _ in range(7):  # the capture at tick 7 is now being drawn
+        e.step({a: NOMINAL for a in e.agents})
+        reference.step({a: NOMINAL for a in reference.agents})
+    assert e._worker.busy and len(head_camera_threads()) == before + 1
+    # render() reads the current state with the rig's own context: the worker changes nothing
+    assert np.array_equal(
+        e.render_camera("overview", 160, 120), reference.render_camera("overview", 160, 120)
+    )
+    obs, _ = e.reset(seed=0)  # drops the capture in flight
+    assert not e._worker.busy
+    for agent in obs:
+        for key in obs[agent]:
+            assert np.array_equal(obs[agent][key], first[agent][key]), (agent, key)
+    for _ in range(7):
+        e.step({a: NOMINAL for a in e.agents})
+    assert e._worker.busy
+    e.close()  # joins the worker with a capture in flight
+    assert len(head_camera_threads()) == before
+    e.close()  # twice is fine
+    reference.close()
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"camera_latency_ticks": 7}, "frame period"),
+        ({"camera_latency_ticks": -1}, "integer >= 0"),
+        ({"camera_latency_ticks": 1, "camera_threads": 0}, "camera_threads must be >= 1"),
+        ({"camera_threads": 3}, "camera_threads must be None or an integer in"),
+        ({"robots": 1, "camera_threads": 2}, "camera_threads must be None or an integer in"),
+    ],
+)
+def test_camera_worker_options_are_checked(options, message):
+    with pytest.raises(ConfigError, match=message):
+        CotransportOptions.from_dict(options)
