@@ -24,6 +24,7 @@ from envs import geometry as geo
 from envs.errors import ConfigError, SceneError
 from envs.robot import (
     ACTUATED_JOINT_NAMES,
+    COLLISION_GROUP,
     JOINT_NAMES,
     NaoModelOptions,
     nominal_posture,
@@ -285,9 +286,109 @@ def _floor_xml(options: SceneOptions) -> tuple[str, str]:
     return asset, geom
 
 
-def _walls_xml(options: SceneOptions) -> list[str]:
+CLUTTER_TEXTURE_SIZE = 1.0
+"""Side of one copy of the texture on walls and obstacles [m] (the floor's copy is 2 m)."""
+_CLUTTER_RGBA = {"wall": "0.95 0.95 0.92 1", "obstacle": "0.55 0.7 1 1"}
+_PLAIN_RGBA = {"wall": "0.75 0.78 0.8 1", "obstacle": "0.25 0.45 0.75 1"}
+
+
+def _textured_box_mesh(half: tuple[float, float, float]) -> tuple[np.ndarray, ...]:
+    """A box centred at the origin with texture coordinates in world units.
+
+    Args:
+        half: half-sizes ``(x, y, z)`` [m].
+
+    Returns:
+        ``(vertices (24, 3), normals (24, 3), texcoords (24, 2), faces (12, 3))``: four vertices per
+        face (flat shading), each face's texture running ``CLUTTER_TEXTURE_SIZE`` per copy along
+        its two edges, so a wall 5 m long shows five undistorted copies.
+    """
+    h = np.asarray(half, dtype=float)
+    verts, normals, uvs, faces = [], [], [], []
+    for axis in range(3):
+        u_ax, v_ax = [a for a in range(3) if a != axis]
+        for sign in (1.0, -1.0):
+            n = np.zeros(3)
+            n[axis] = sign
+            base = len(verts)
+            corners = ((-1, -1), (1, -1), (1, 1), (-1, 1))
+            for cu, cv in corners:
+                p = np.zeros(3)
+                p[axis] = sign * h[axis]
+                p[u_ax], p[v_ax] = cu * h[u_ax], cv * h[v_ax]
+                verts.append(p)
+                normals.append(n)
+                uvs.append((p[u_ax] / CLUTTER_TEXTURE_SIZE, p[v_ax] / CLUTTER_TEXTURE_SIZE))
+            # Counter-clockwise seen from outside (the triangle's normal along the face's).
+            a, b, c = (verts[base + i] for i in (0, 1, 2))
+            ccw = float(np.cross(b - a, c - a) @ n) > 0.0
+            tri = [(0, 1, 2), (0, 2, 3)] if ccw else [(0, 2, 1), (0, 3, 2)]
+            faces += [tuple(base + i for i in t) for t in tri]
+    return np.array(verts), np.array(normals), np.array(uvs), np.array(faces, dtype=int)
+
+
+def _textured_cylinder_mesh(radius: float, half_height: float, slices: int = 24) -> tuple[np.ndarray, ...]:
+    """A z-axis cylinder centred at the origin, texture in world units (arc length on the side).
+
+    Args:
+        radius: radius [m].
+        half_height: half its height [m].
+        slices: segments around the axis.
+
+    Returns:
+        ``(vertices, normals, texcoords, faces)`` as :func:`_textured_box_mesh`.
+    """
+    verts, normals, uvs, faces = [], [], [], []
+    angles = np.linspace(0.0, 2.0 * np.pi, slices + 1)
+    for a in angles:  # side: a seam vertex pair at 0 and 2 pi so the texture wraps without a jump
+        c, s_ = np.cos(a), np.sin(a)
+        for z in (-half_height, half_height):
+            verts.append((radius * c, radius * s_, z))
+            normals.append((c, s_, 0.0))
+            uvs.append((a * radius / CLUTTER_TEXTURE_SIZE, z / CLUTTER_TEXTURE_SIZE))
+    for k in range(slices):
+        b = 2 * k
+        faces += [(b, b + 2, b + 3), (b, b + 3, b + 1)]
+    for z, nz in ((half_height, 1.0), (-half_height, -1.0)):  # caps
+        centre = len(verts)
+        verts.append((0.0, 0.0, z))
+        normals.append((0.0, 0.0, nz))
+        uvs.append((0.0, 0.0))
+        for a in angles[:-1]:
+            x, y = radius * np.cos(a), radius * np.sin(a)
+            verts.append((x, y, z))
+            normals.append((0.0, 0.0, nz))
+            uvs.append((x / CLUTTER_TEXTURE_SIZE, y / CLUTTER_TEXTURE_SIZE))
+        for k in range(slices):
+            i, j = centre + 1 + k, centre + 1 + (k + 1) % slices
+            faces.append((centre, i, j) if nz > 0 else (centre, j, i))
+    return np.array(verts), np.array(normals), np.array(uvs), np.array(faces, dtype=int)
+
+
+def _mesh_asset(name: str, mesh: tuple[np.ndarray, ...]) -> str:
+    verts, normals, uvs, faces = mesh
+    fmt = lambda a: " ".join(f"{v:.6g}" for v in np.ravel(a))  # noqa: E731
+    return (
+        f'<mesh name="{name}" vertex="{fmt(verts)}" normal="{fmt(normals)}" texcoord="{fmt(uvs)}" '
+        f'face="{" ".join(str(int(i)) for i in np.ravel(faces))}"/>'
+    )
+
+
+def _solid_geom(name: str, kind: str, shape: str, mesh: str | None) -> list[str]:
+    """The collision geom of a wall or an obstacle and, textured, its visual mesh over it."""
+    if mesh is None:
+        return [f'<geom name="{name}" {shape} rgba="{_PLAIN_RGBA[kind]}" contype="1" conaffinity="0"/>']
+    return [
+        f'<geom name="{name}" {shape} group="{COLLISION_GROUP}" contype="1" conaffinity="0"/>',
+        f'<geom name="visual_{name}" type="mesh" mesh="{mesh}" material="{kind}_mat" contype="0" '
+        'conaffinity="0" mass="0"/>',
+    ]
+
+
+def _walls_xml(options: SceneOptions) -> tuple[list[str], list[str]]:
+    """The walls' geoms and (textured room) their mesh assets."""
     if not options.walls:
-        return []
+        return [], []
     x0, y0, x1, y1 = options.room
     t, h = WALL_THICKNESS, WALL_HEIGHT
     cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
@@ -298,29 +399,44 @@ def _walls_xml(options: SceneOptions) -> list[str]:
         (x0 - t / 2, cy, t / 2, hy),
         (x1 + t / 2, cy, t / 2, hy),
     ]
-    return [
-        f'<geom name="wall{i}" type="box" size="{sx:.4f} {sy:.4f} {h / 2}" pos="{x:.4f} {y:.4f} '
-        f'{h / 2}" rgba="0.75 0.78 0.8 1" contype="1" conaffinity="0"/>'
-        for i, (x, y, sx, sy) in enumerate(walls)
-    ]
+    textured = options.floor == "textured"
+    geoms, assets = [], []
+    for i, (x, y, sx, sy) in enumerate(walls):
+        mesh = f"wall{i}_mesh" if textured else None
+        if textured:
+            assets.append(_mesh_asset(mesh, _textured_box_mesh((sx, sy, h / 2))))
+        shape = f'type="box" size="{sx:.4f} {sy:.4f} {h / 2}" pos="{x:.4f} {y:.4f} {h / 2}"'
+        inner = _solid_geom(f"wall{i}", "wall", shape, mesh)
+        if textured:  # the mesh at the wall's place: a body-less geom needs its own pos
+            inner[1] = inner[1].replace("<geom ", f'<geom pos="{x:.4f} {y:.4f} {h / 2}" ', 1)
+        geoms += inner
+    return geoms, assets
 
 
-def _obstacles_xml(options: SceneOptions) -> list[str]:
-    out = []
+def _obstacles_xml(options: SceneOptions) -> tuple[list[str], list[str]]:
+    """The obstacles' bodies and (textured room) their mesh assets."""
+    textured = options.floor == "textured"
+    out, assets = [], []
     for i, ob in enumerate(options.obstacles):
         if hasattr(ob, "radius"):
-            geom = f'type="cylinder" size="{ob.radius:.4f} {ob.height / 2:.4f}"'
+            shape = f'type="cylinder" size="{ob.radius:.4f} {ob.height / 2:.4f}"'
             quat = "1 0 0 0"
+            mesh = _textured_cylinder_mesh(ob.radius, ob.height / 2) if textured else None
         else:
-            geom = f'type="box" size="{ob.size_x / 2:.4f} {ob.size_y / 2:.4f} {ob.height / 2:.4f}"'
+            shape = f'type="box" size="{ob.size_x / 2:.4f} {ob.size_y / 2:.4f} {ob.height / 2:.4f}"'
             quat = f"{math.cos(ob.yaw / 2):.9g} 0 0 {math.sin(ob.yaw / 2):.9g}"
+            half = (ob.size_x / 2, ob.size_y / 2, ob.height / 2)
+            mesh = _textured_box_mesh(half) if textured else None
+        name = f"obstacle{i}_mesh" if textured else None
+        if textured:
+            assets.append(_mesh_asset(name, mesh))
+        geoms = "".join(_solid_geom(f"obstacle{i}", "obstacle", shape, name))
         # Obstacles are mocap bodies so that the env can move one at a given time (a fault).
         out.append(
             f'<body name="obstacle{i}" mocap="true" pos="{ob.x:.4f} {ob.y:.4f} {ob.height / 2:.4f}" '
-            f'quat="{quat}"><geom name="obstacle{i}" {geom} material="obstacle_mat" '
-            'contype="1" conaffinity="0"/></body>'
+            f'quat="{quat}">{geoms}</body>'
         )
-    return out
+    return out, assets
 
 
 def _table_xml(options: SceneOptions, height: float) -> str:
@@ -381,6 +497,18 @@ def build_scene(options: SceneOptions | None = None) -> Scene:
     poses = robot_start_poses(opts)
     torso_z = _standing_torso_height(posture)
     floor_asset, floor_geom = _floor_xml(opts)
+    wall_geoms, wall_meshes = _walls_xml(opts)
+    obstacle_bodies, obstacle_meshes = _obstacles_xml(opts)
+    if opts.floor == "textured":  # walls and obstacles textured too, so the room has features
+        clutter = [
+            f'<texture name="clutter_tex" type="2d" file="{FLOOR_TEXTURE}"/>',
+            *(f'<material name="{k}_mat" texture="clutter_tex" rgba="{c}"/>' for k, c in _CLUTTER_RGBA.items()),
+            *wall_meshes,
+            *obstacle_meshes,
+        ]
+    else:
+        clutter = []
+    clutter_assets = "\n    ".join(clutter)
     x0, y0, x1, y1 = opts.room
     cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
     cam_z = 1.1 * max(x1 - x0, (y1 - y0) * 4 / 3) / 2 / math.tan(math.radians(30))
@@ -423,7 +551,7 @@ def build_scene(options: SceneOptions | None = None) -> Scene:
   </default>
   <asset>
     {floor_asset}
-    <material name="obstacle_mat" rgba="0.25 0.45 0.75 1"/>
+    {clutter_assets}
 {robot_assets_xml(opts.robot)}
   </asset>
   <worldbody>
@@ -433,8 +561,8 @@ def build_scene(options: SceneOptions | None = None) -> Scene:
            castshadow="false"/>
     <camera name="overview" pos="{cx:.4f} {cy:.4f} {cam_z:.4f}" xyaxes="1 0 0 0 1 0" fovy="60"/>
     {floor_geom}
-    {chr(10).join("    " + wl for wl in _walls_xml(opts))}
-    {chr(10).join("    " + ob for ob in _obstacles_xml(opts))}
+    {chr(10).join("    " + wl for wl in wall_geoms)}
+    {chr(10).join("    " + ob for ob in obstacle_bodies)}
 {bodies}
 {_table_xml(opts, hand_z) if opts.table else ""}
   </worldbody>

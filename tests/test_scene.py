@@ -81,8 +81,8 @@ def test_single_robot_scene_has_no_table():
 
 
 def test_plain_floor_option_builds():
-    scene = build_scene(SceneOptions(floor="plain"))
-    assert scene.model.ntex == 0
+    scene = build_scene(SceneOptions(floor="plain", obstacles=(Box(1.0, 0.8, 0.3, 0.2, 0.4),)))
+    assert scene.model.ntex == 0  # a plain room: floor, walls and obstacles without texture
 
 
 def test_unknown_scene_option_is_named():
@@ -139,3 +139,69 @@ def test_camera_intrinsics_project_a_world_point_onto_its_rendered_pixel(pair):
     u, v = (uvw[:2] / uvw[2]).round().astype(int)
     head_body = model.geom_bodyid[head]
     assert model.geom_bodyid[seg[v, u]] == head_body  # the head sphere or its face strip
+
+
+def _face_normals(verts, faces):
+    a, b, c = (verts[faces[:, i]] for i in range(3))
+    n = np.cross(b - a, c - a)
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+@pytest.mark.parametrize("half", [(0.2, 0.15, 0.25), (2.55, 0.05, 0.25)])
+def test_textured_box_mesh_is_the_box_with_world_unit_texture(half):
+    from envs.scene import CLUTTER_TEXTURE_SIZE, _textured_box_mesh
+
+    verts, normals, uvs, faces = _textured_box_mesh(half)
+    assert np.allclose(np.abs(verts), half)  # every vertex is a corner
+    # Faces wind counter-clockwise seen from outside: their normals are the vertex normals.
+    assert np.allclose(_face_normals(verts, faces), normals[faces[:, 0]])
+    assert np.allclose((verts * normals).sum(1), (np.abs(normals) @ np.asarray(half)))
+    # Each face's texture spans its two edges in units of CLUTTER_TEXTURE_SIZE (no stretching).
+    for f in range(6):
+        idx = np.arange(4 * f, 4 * f + 4)
+        axis = int(np.argmax(np.abs(normals[idx[0]])))
+        edges = sorted(2 * h for a, h in enumerate(half) if a != axis)
+        spans = sorted(np.ptp(uvs[idx], axis=0) * CLUTTER_TEXTURE_SIZE)
+        assert np.allclose(spans, edges)
+
+
+def test_textured_cylinder_mesh_has_its_radius_height_and_outward_faces():
+    from envs.scene import CLUTTER_TEXTURE_SIZE, _textured_cylinder_mesh
+
+    r, hh = 0.12, 0.2
+    verts, normals, uvs, faces = _textured_cylinder_mesh(r, hh, slices=24)
+    radial = np.hypot(verts[:, 0], verts[:, 1])
+    side = np.abs(normals[:, 2]) < 0.5
+    assert np.allclose(radial[side], r) and np.allclose(np.abs(verts[:, 2]), hh)
+    fn = _face_normals(verts, faces)
+    centroid = verts[faces].mean(1)
+    assert np.all((fn * centroid).sum(1) > 0)  # every face looks away from the axis' centre
+    # The side's texture runs the circumference in world units.
+    assert np.isclose(np.ptp(uvs[side, 0]) * CLUTTER_TEXTURE_SIZE, 2 * np.pi * r)
+
+
+def test_textured_room_draws_walls_and_obstacles_as_meshes_over_hidden_colliders():
+    import mujoco
+
+    from envs.robot import COLLISION_GROUP
+
+    obstacles = (Box(1.0, 0.8, 0.3, 0.2, 0.4, 0.3), Cylinder(1.5, -0.8, 0.1, 0.4))
+    for floor, meshes in (("textured", True), ("plain", False)):
+        scene = build_scene(SceneOptions(floor=floor, obstacles=obstacles))
+        m = scene.model
+        solid = [*scene.obstacle_geoms, *scene.wall_geoms]
+        assert len(solid) == 6
+        for g in solid:
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g)
+            visual = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"visual_{name}")
+            assert (visual >= 0) == meshes
+            assert (m.geom_group[g] == COLLISION_GROUP) == meshes  # hidden only under a mesh
+            if meshes:
+                assert m.geom_type[visual] == mujoco.mjtGeom.mjGEOM_MESH
+                assert m.geom_contype[visual] == 0 and m.geom_conaffinity[visual] == 0
+                assert m.geom_bodyid[visual] == m.geom_bodyid[g]
+                assert m.mat_texid[m.geom_matid[visual]].max() >= 0
+                d = mujoco.MjData(m)
+                mujoco.mj_forward(m, d)
+                assert np.allclose(d.geom_xpos[visual], d.geom_xpos[g], atol=1e-6)
+        assert (m.ntex > 0) == meshes
