@@ -2,7 +2,7 @@
 
     python -m baseline.evaluate --maps paper_1 --episodes 1 --out runs/eval [--video] [--json PATH]
         [--seeds 0,1] [--faults blackout,slip,moved,plain,noise] [--sync reflection+visual]
-        [--max-seconds 150]
+        [--max-seconds 300]
 
 Per episode (ground truth from ``infos``, for metrics only): success (table delivered, no fall, no
 collision), collisions, falls, time, table path length, mean velocity, sync error in X, Y and yaw
@@ -115,7 +115,7 @@ def run_episode(
     seed: int,
     fault: str = "none",
     sync: str = "reflection+visual",
-    max_seconds: float = 150.0,
+    max_seconds: float = 300.0,
     video: Path | None = None,
     progress: bool = True,
     policy_options: Any = None,
@@ -374,7 +374,7 @@ def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
     p.add_argument("--seeds", default=None, help="comma-separated seeds (overrides --episodes)")
     p.add_argument("--faults", default="none", help=f"comma-separated fault sets: {sorted(FAULTS)}")
     p.add_argument("--sync", default="reflection+visual", choices=SYNC_MODES)
-    p.add_argument("--max-seconds", type=float, default=150.0)
+    p.add_argument("--max-seconds", type=float, default=300.0)
     p.add_argument("--video", action="store_true", help="write an MP4 per episode")
     p.add_argument("--out", type=Path, default=Path("runs/eval"))
     p.add_argument("--json", type=Path, default=None)

@@ -46,12 +46,12 @@ class ScriptedPolicyOptions:
         retrack: every ``replan_period`` with no collision ahead, hand the rest of the plan to the
             controllers again from the current best poses: the fused odometry's corrections and the
             visual feedback's measure of robot 2 then reach the footsteps (Sec. 5.2's deformation
-            with the next footprints kept), not only the chest tasks. Off by default: on the paper
-            maps (150 s, measured before ``correction_time`` existed) it ended paper_1..5 in a
-            collision at 54 s, a collision at 71 s, a fall at 102 s, a collision at 117 s and a fall
-            at 81 s, against a collision at 112 s, a fall at 46 s, a fall at 70 s and two pairs still
-            walking at 150 s without it; it removed the table tilts that followed replans (paper_2)
-            but made the pair follow the fused pose's drift.
+            with the next footprints kept), not only the chest tasks. On by default since the room
+            is textured and the fused pose holds within a few centimetres: without it the
+            controllers walk on leg odometry between plans, which the feet's slip drags 20-60 mm
+            per 5 s, and on the paper maps (150 s) four of five pairs ended in a collision; with
+            it none did (see the README's pipeline table). In the blank room of earlier versions
+            it made the pair follow the fused pose's drift.
         vf_window: robot 2's place comes from the mean of the valid visual-feedback displacements
             of the last ``vf_window`` seconds (one frame's measure jitters by centimetres and
             several hundredths of a radian while walking) [s].
@@ -66,6 +66,9 @@ class ScriptedPolicyOptions:
             of five maps and survived longer on one.
         vo_mask_margin: margin around the partner's and the table's footprints hidden from the
             visual odometry [m].
+        arrival_tolerance: ``(distance [m], yaw [rad])`` of the estimated table pose from the goal
+            beyond which an arrived pair plans the rest again.
+        arrival_corrections: most such fresh plans per episode.
         stop_horizon: a failed replan stops the pair only when the foreseen collision on the
             current path is at most this far ahead in plan time [s].
         stopped_budget_scale: a fresh plan while the pair stands stopped gets this many times the
@@ -110,7 +113,7 @@ class ScriptedPolicyOptions:
     map_size: float = 8.0
     look_frames: int = 3
     replan_period: float = 1.0
-    retrack: bool = False
+    retrack: bool = True
     vf_window: float = 1.0
     correction_time: float = 5.0
     mirrored_gait: bool = False
@@ -121,6 +124,8 @@ class ScriptedPolicyOptions:
     encoder_odometry: str = "estimator"
     payload_mass: float = 0.4
     tilt_stop: float | None = None
+    arrival_tolerance: tuple[float, float] = (0.04, 0.1)
+    arrival_corrections: int = 2
     tilt_hold: float = 3.0
     planner: Any = None
     walking: Any = None
@@ -144,6 +149,11 @@ class ScriptedPolicyOptions:
         if self.tilt_stop is not None and not self.tilt_stop > 0 or not self.tilt_hold >= 0:
             raise OptionsError(
                 f"tilt_stop must be > 0 or None and tilt_hold >= 0, got {self.tilt_stop}, {self.tilt_hold}"
+            )
+        if self.arrival_corrections < 0 or not all(v > 0 for v in self.arrival_tolerance):
+            raise OptionsError(
+                f"arrival_corrections must be >= 0 and arrival_tolerance > 0, got "
+                f"{self.arrival_corrections}, {self.arrival_tolerance}"
             )
         if not self.stopped_budget_scale >= 1:
             raise OptionsError(f"stopped_budget_scale must be >= 1, got {self.stopped_budget_scale}")
@@ -236,6 +246,7 @@ class ScriptedPolicy:
         self._last_check = 0.0
         self._hold_until = -math.inf
         self._frames_seen = 0
+        self._corrections = 0
         nominal = np.array([2 * geo.PELVIS_TO_TABLE_CENTRE, 0.0, math.pi])
         self.start = {"r1": np.zeros(3), "r2": nominal}
         self.goal = np.asarray(observations["r1"]["goal"], dtype=float)
@@ -247,10 +258,14 @@ class ScriptedPolicy:
             self.walkers[a].reset(observations[a])
         self.vo = {a: VisualOdometry(self.K, o.visual_odometry) for a in AGENTS}
         # The innovation gate: a visual frame that disagrees with the encoders' motion since the
-        # last frame by more than 5 mm or 10 mrad (the visual odometry's p99 on the straight carry)
-        # is dropped, so that the visual odometry corrects the encoders' slow drift without
-        # taking over when it goes wrong (turning near the partner, plain obstacles in view).
-        fusion = o.fusion or FusionOptions(max_innovation=(0.005, 0.010))
+        # last frame by more than 15 mm or 30 mrad is dropped (a wrong PnP solution), so that the
+        # visual odometry corrects the encoders' drift without taking over when it goes wrong.
+        # Every dropped frame hands the pose to the encoders until the next one, so the gate sits
+        # above the encoders' own error per frame (the feet slip). At 5 mm / 10 mrad (the earlier
+        # default) robot 1's fused pose on paper_2 drifted to 15 cm by the goal, where the pair
+        # stopped, 16 cm off the goal; at 15 mm / 30 mrad the same episode was delivered, with at
+        # most 1 of 75 frames dropped per 5 s and robot 1 within 4 cm over the first 40 s.
+        fusion = o.fusion or FusionOptions(max_innovation=(0.015, 0.030))
         self.fusion = {a: OdometryFusion(self.start[a], fusion) for a in AGENTS}
         # Obstacles in the maps stand 0.3 m or more; a higher band floor keeps the walking sway
         # (a degree of camera pitch is 3.5 cm of height at 2 m) from turning floor into obstacles.
@@ -441,6 +456,7 @@ class ScriptedPolicy:
 
         phase = self.status.phase
         if phase == "arrived":
+            self._correct_arrival()
             return
         if phase == "looking":
             if self._frames_seen >= self.options.look_frames:
@@ -463,6 +479,35 @@ class ScriptedPolicy:
                 self._follow(self.plan, elapsed)
             return
         self._deform(costmap, index, hit.time)
+
+    def _correct_arrival(self) -> None:
+        """Arrived where the estimate says the table is off the goal: walk the rest straight.
+
+        The lattice ends a plan on its own cells and headings, and the controllers walk it on leg
+        odometry between hand-overs, so the pair can stop short of the goal although the fused
+        pose knows it. Up to ``arrival_corrections`` times, the table's estimated pose is
+        interpolated straight to the goal (when that sweep is free in the costmap), else planned
+        afresh.
+        """
+        from baseline.planning import first_collision
+        from baseline.planning.trajectory import direct_trajectory
+
+        if self._corrections >= self.options.arrival_corrections:
+            return
+        table = compose(self._fused["r1"], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
+        dist = float(np.hypot(*(table[:2] - self.goal[:2])))
+        yaw = abs(math.remainder(float(table[2] - self.goal[2]), math.tau))
+        if dist <= self.options.arrival_tolerance[0] and yaw <= self.options.arrival_tolerance[1]:
+            return
+        self._corrections += 1
+        self._last_check = self.time
+        o = self.planner_options
+        direct = direct_trajectory(tuple(table), tuple(self.goal), o.footprint, o.trajectory)
+        if first_collision(direct, self._costmap(), o.footprint, 0) is not None:
+            self._plan_fresh()
+            return
+        self._follow(direct, 0.0, continuing=False)
+        self.status.phase = "walking"
 
     def _check_tilt(self, observations: dict[str, Any]) -> None:
         """The safety reflex: walking, a torso tilt beyond ``tilt_stop`` stops the pair."""

@@ -1,16 +1,19 @@
 """The whole pipeline: success on the paper maps, on seeded generated maps, under faults; speed.
 
     python -m benchmarks.pipeline [--json PATH] [--generated 50] [--faults blackout,slip,moved,plain]
-        [--max-seconds 150] [--skip-paper]
+        [--max-seconds 300] [--skip-paper] [--jobs 1]
 
 Runs ``baseline.evaluate.run_episode`` (the scripted pipeline, cameras on, one core) on
 ``paper_1`` ... ``paper_5``, on ``generated:SEED`` for the fixed seeds 1000 ... 1000 + N - 1, and on
 ``paper_1`` with each fault set; prints success, end cause, time, path length, mean velocity and the
-real-time factor (simulated over wall-clock seconds) per episode and the success rates.
+real-time factor (simulated over wall-clock seconds) per episode and the success rates. With
+``--jobs N`` the episodes run in N processes at once (each episode still on one core; use at most
+the number of idle cores, or the real-time factors drop): the outcomes are the same as with one.
 """
 
 from __future__ import annotations
 
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict
 
 import numpy as np
@@ -27,26 +30,39 @@ def _row(group: str, m) -> list:
             m.mean_velocity, m.final_distance_m, m.real_time_factor]  # fmt: skip
 
 
+def _episode(job: tuple[str, str, float]):
+    map_name, fault, max_seconds = job
+    m = run_episode(map_name, 0, fault, max_seconds=max_seconds, progress=False)
+    m.trace = {}  # the per-tick traces stay in the worker (plots are ``baseline.evaluate``'s)
+    return m
+
+
 def main() -> None:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--generated", type=int, default=50, help="number of generated maps")
     p.add_argument("--faults", default="blackout,slip,moved,plain")
-    p.add_argument("--max-seconds", type=float, default=150.0)
+    p.add_argument("--max-seconds", type=float, default=300.0)
     p.add_argument("--skip-paper", action="store_true")
+    p.add_argument("--jobs", type=int, default=1, help="episodes run at once, one process each")
     args = p.parse_args()
-    groups: dict[str, list] = {"paper": [], "generated": [], "faults": []}
-    if not args.skip_paper:
-        groups["paper"] = [
-            run_episode(f"paper_{i}", 0, max_seconds=args.max_seconds, progress=False) for i in range(1, 6)
-        ]
-    groups["generated"] = [
-        run_episode(f"generated:{GENERATED_SEED0 + k}", 0, max_seconds=args.max_seconds, progress=False)
-        for k in range(args.generated)
-    ]
     faults = [f for f in args.faults.split(",") if f]
-    groups["faults"] = [
-        run_episode("paper_1", 0, f, max_seconds=args.max_seconds, progress=False) for f in faults
-    ]
+    jobs: dict[str, list[tuple[str, str, float]]] = {
+        "paper": [] if args.skip_paper else [(f"paper_{i}", "none", args.max_seconds) for i in range(1, 6)],
+        "generated": [
+            (f"generated:{GENERATED_SEED0 + k}", "none", args.max_seconds) for k in range(args.generated)
+        ],
+        "faults": [("paper_1", f, args.max_seconds) for f in faults],
+    }
+    flat = [j for js in jobs.values() for j in js]
+    if args.jobs > 1:
+        with ProcessPoolExecutor(args.jobs) as pool:
+            results = list(pool.map(_episode, flat))
+    else:
+        results = [_episode(j) for j in flat]
+    groups: dict[str, list] = {}
+    k = 0
+    for g, js in jobs.items():
+        groups[g], k = results[k : k + len(js)], k + len(js)
     rows = [_row(g, m) for g, ms in groups.items() for m in ms]
     print_table(
         "Scripted pipeline episodes (ground-truth metrics; cameras on, one core)",

@@ -88,7 +88,8 @@ class FaultOptions:
     """Seeded, configurable faults.
 
     Attributes:
-        plain_floor: a floor without texture (visual odometry should fail on it, as in the paper).
+        plain_floor: a plain room: floor, walls and obstacles without texture (visual odometry should
+            fail in it, as on the paper's plain floor).
         camera_blackouts: ``(t_start, t_end)`` windows [s] in which both cameras deliver black
             frames with no depth.
         encoder_noise_std: Gaussian noise on the joint encoders [rad] (velocities get it / dt).

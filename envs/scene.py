@@ -108,7 +108,10 @@ class SceneOptions:
             ``Cylinder``, such as ``envs.maps`` obstacles).
         start: pose ``(x, y, yaw)`` of the table centre (the pair) or of the single robot's
             torso [m, rad].
-        floor: ``"textured"`` (visual odometry works) or ``"plain"`` (it fails, as in the paper).
+        floor: ``"textured"``: the floor, the walls and the obstacles carry a speckle texture (the
+            head cameras see features everywhere, as in a furnished room; visual odometry works),
+            or ``"plain"``: all of them plain colours (visual odometry fails, as on the paper's
+            plain floor).
         timestep: physics step [s].
         weld_solref: ``(timeconst [s], dampratio)`` of the hand-to-handle welds.
         robot: servo and contact parameters of both robots.

@@ -582,3 +582,30 @@ def test_first_collision_matches_the_sample_by_sample_scan(planners):
                 checked += 1
     assert checked >= 4
     assert first_collision(traj, cm, fo, len(traj) + 3) is None
+
+
+def test_direct_trajectory_runs_straight_to_the_goal_within_the_speed_limits():
+    from baseline.planning.trajectory import TrajectoryOptions, direct_trajectory
+
+    fo, to = FootprintOptions(), TrajectoryOptions()
+    start, goal = (1.0, 0.5, math.pi - 0.05), (1.12, 0.46, -math.pi + 0.1)  # yaw across the wrap
+    traj = direct_trajectory(start, goal, fo, to)
+    assert np.allclose(traj.table[0], start, atol=1e-9)
+    assert np.allclose(traj.table[-1, :2], goal[:2], atol=1e-9)
+    assert math.remainder(traj.table[-1, 2] - goal[2], math.tau) == pytest.approx(0.0, abs=1e-9)
+    # The shorter way round: 0.15 rad, not 2 pi - 0.15.
+    turn = np.abs(np.diff(np.unwrap(traj.table[:, 2]))).sum()
+    assert turn == pytest.approx(0.15, abs=1e-9)
+    # The table's centre moves on the segment; the grasp stays nominal; poses are the pivot model's.
+    d = traj.table[:, :2] - np.asarray(start[:2])
+    u = np.subtract(goal[:2], start[:2])
+    assert np.allclose(d[:, 0] * u[1] - d[:, 1] * u[0], 0.0, atol=1e-9)
+    assert np.allclose(traj.configs[:, 3:], 0.0)
+    poses = system_poses(traj.configs, fo)
+    assert np.allclose(traj.robot1, poses.robot1) and np.allclose(traj.robot2, poses.robot2)
+    # Timed at the slowest limit: no sample moves faster than the limits allow.
+    dt = np.diff(traj.times)
+    assert np.all(dt > 0) and np.all(dt <= to.dt + 1e-12)
+    for poses_i, vmax in ((traj.robot1, to.v1_max), (traj.robot2, to.v2_max)):
+        assert np.all(np.hypot(*np.diff(poses_i[:, :2], axis=0).T) / dt <= vmax + 1e-9)
+    assert np.all(np.abs(np.diff(np.unwrap(traj.robot1[:, 2]))) / dt <= to.omega_max + 1e-9)

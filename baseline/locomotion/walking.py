@@ -20,7 +20,7 @@ tried improved the walks above. The joint PID of Sec. 6.1 is an option (``pid``)
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -138,21 +138,6 @@ class WalkingOptions:
         hands_follow_pelvis: with the hand task, hold the hands in the walking frame sideways only
             (the gait's sway, Sec. 4.1); along the walking direction they follow the commanded
             pelvis, as without the hand task.
-        arm_yield: share of the arms' measured deviation from their commanded joint positions
-            (encoders against the whole-body command, low-pass filtered) added to the arm servo
-            targets [-]: the arms' effective stiffness becomes ``(1 - arm_yield)`` of the servos'
-            for slow deviations. With the hands welded to the table, the two robots' commanded
-            postures never agree to the millimetre, and stiff arms turn the mismatch into a
-            horizontal pull on both robots (10 N on the straight carry, measured from the welds'
-            constraint forces) that tips them onto their toes and drags their stance feet. 0: off.
-        arm_yield_time: time constant of the low-pass filter on that deviation [s].
-        zmp_from_start: the ZMP reference's forward offset from the sole frames is where the
-            standing robot's CoM is at :meth:`WalkingController.reset` (on the model with the hand
-            loads), not ``gait.zmp_forward``: the robot starts balanced where it stands, and its
-            torso does not move to bring the CoM over ``zmp_forward``. With the hands welded to the
-            table that move stretches the table (the Nao's CoM with its share of the payload sits
-            27.5 mm ahead of the ankles, 7.5 mm ahead of ``zmp_forward``: both robots pulling back
-            7.5 mm put 10 N of tension in the table and tipped them onto their toes).
     """
 
     dt: float = 0.01
@@ -178,9 +163,6 @@ class WalkingOptions:
     delay_start: bool = True
     table_yaw_share: float = 1.0
     hands_follow_pelvis: bool = False
-    arm_yield: float = 0.0
-    arm_yield_time: float = 0.1
-    zmp_from_start: bool = False
 
     def __post_init__(self) -> None:
         if abs(self.wbc.dt - self.dt) > 1e-12:
@@ -305,8 +287,6 @@ class WalkingController:
         self._hand_dev = np.zeros((2, 3))
         self._hand_dc = np.zeros((2, 3))
         self._hand_dc_init = False
-        self._arm_dev = np.zeros(N_JOINTS - 1)
-        self._gait_options = self.options.gait
         self.time = 0.0
         self._tick = 0
 
@@ -332,7 +312,6 @@ class WalkingController:
         kin.update(self.q_cmd)
         self.posture = joints.copy()
         self.com_height = float(kin.com[2])
-        self._gait_options = self.options.gait
         self.time = 0.0
         self._tick = 0
         lf = kin.pose(self.options.wbc.left_sole)
@@ -341,11 +320,6 @@ class WalkingController:
             np.array([*lf.translation[:2], pin.rpy.matrixToRpy(lf.rotation)[2]]),
             np.array([*rf.translation[:2], pin.rpy.matrixToRpy(rf.rotation)[2]]),
         )
-        if self.options.zmp_from_start:
-            left, right = self._initial_feet
-            mid, yaw = 0.5 * (left[:2] + right[:2]), 0.5 * (left[2] + right[2])
-            ahead = float(np.cos(yaw) * (kin.com[0] - mid[0]) + np.sin(yaw) * (kin.com[1] - mid[1]))
-            self._gait_options = replace(self.options.gait, zmp_forward=ahead)
         self.preview = ZmpPreviewController(
             PreviewOptions(
                 dt=self.options.dt,
@@ -371,7 +345,6 @@ class WalkingController:
         )
         if self._pid is not None:
             self._pid.reset()
-        self._arm_dev = np.zeros(N_JOINTS - 1)
         self._hand_dev = np.zeros((2, 3))
         self._hand_dc = np.zeros((2, 3))
         self._hand_dc_init = False
@@ -452,7 +425,7 @@ class WalkingController:
                 plan = self.planner.plan(absolute, poses, initial=self._current_feet(), lead=lead)
             self._executed = (absolute, poses, rel)
         self.plan = plan
-        self.timeline = GaitTimeline(plan, self._gait_options)
+        self.timeline = GaitTimeline(plan, self.options.gait)
         self._relative_yaw = None if stand or table is None else (self._executed[0], self._executed[2])
         dt = self.options.dt
         count = int(np.ceil((self.timeline.end_time - self.time) / dt)) + self.preview.options.horizon + 2
@@ -622,10 +595,6 @@ class WalkingController:
             chest_velocity=chest_v,
             posture=self.posture,
         )
-        if o.arm_yield > 0.0:  # the arms' encoders against last tick's command
-            dev = (np.asarray(obs["joint_pos"], dtype=float) - self.q_cmd[7:][_ACTUATED]) * self._arm_mask
-            b = dt / (o.arm_yield_time + dt)
-            self._arm_dev = (1.0 - b) * self._arm_dev + b * dev
         res = self.wbc.step(self.q_cmd, ref, hand_task=o.hand_task)
         self.q_cmd = res.q
         action = self.q_cmd[7:][_ACTUATED].copy()
@@ -636,8 +605,6 @@ class WalkingController:
             share = self._left_share(gait)
             action += self._compliance.offsets(self.q_cmd, res.qdot, accel, share)[_ACTUATED]
         self._qdot_prev = res.qdot
-        if o.arm_yield > 0.0:
-            action += o.arm_yield * self._arm_dev
         if o.balance is not None:
             action += self._balance(obs, gait.support)
         if o.velocity_damping > 0.0 or o.arm_velocity_damping > 0.0:

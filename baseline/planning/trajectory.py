@@ -9,7 +9,13 @@ from typing import NamedTuple
 import numpy as np
 
 from baseline.planning.errors import InvalidOptions
-from baseline.planning.footprint import config_to_state5, system_poses
+from baseline.planning.footprint import (
+    FootprintOptions,
+    config_from_pair_pose,
+    config_to_state5,
+    system_poses,
+    wrap_angle,
+)
 from baseline.planning.lattice import PrimitiveTable
 
 
@@ -195,6 +201,62 @@ def time_path(
         waypoint_indices=np.asarray(waypoints, dtype=np.int64),
         lattice_states=tuple(states),
         primitives=tuple(table.labels[table.label[p]] for p in primitives),
+    )
+
+
+def direct_trajectory(
+    start: tuple[float, float, float],
+    goal: tuple[float, float, float],
+    footprint: FootprintOptions,
+    options: TrajectoryOptions | None = None,
+) -> Trajectory:
+    """The table pose interpolated straight from ``start`` to ``goal``, nominal grasp, timed.
+
+    Off the lattice: for the last few centimetres that the lattice's cells and headings cannot
+    express (the pair stopped short of the goal). The caller checks it against the costmap.
+
+    Args:
+        start: table-centre pose ``(x [m], y [m], yaw [rad])``.
+        goal: table-centre pose to reach.
+        footprint: system dimensions.
+        options: speed limits and sample interval.
+
+    Returns:
+        The trajectory (no lattice states; one primitive labelled ``"direct"``).
+    """
+    options = options if options is not None else TrajectoryOptions()
+    a = np.asarray(start, dtype=float)
+    b = np.asarray(goal, dtype=float).copy()
+    b[2] = a[2] + float(wrap_angle(b[2] - a[2]))
+
+    def configs_at(phase: np.ndarray) -> np.ndarray:
+        tables = a + phase[:, None] * (b - a)
+        return np.array([config_from_pair_pose(t, footprint) for t in tables])
+
+    poses = system_poses(configs_at(np.linspace(0.0, 1.0, 41)), footprint)
+    d1 = float(np.sum(np.hypot(*np.diff(poses.robot1[:, :2], axis=0).T)))
+    d2 = float(np.sum(np.hypot(*np.diff(poses.robot2[:, :2], axis=0).T)))
+    turn = abs(float(b[2] - a[2]))
+    side = max(_sideways(poses.robot1), _sideways(poses.robot2))
+    duration = max(
+        d1 / options.v1_max, d2 / options.v2_max, turn / options.omega_max, side / options.lateral_max, 1e-3
+    )
+    n = max(1, int(math.ceil(duration / options.dt)))
+    phase = np.arange(n + 1) / n
+    configs = configs_at(phase)
+    configs[:, 2] = np.unwrap(configs[:, 2])
+    poses = system_poses(configs, footprint)
+    return Trajectory(
+        times=phase * duration,
+        states=config_to_state5(configs, footprint),
+        configs=configs,
+        robot1=poses.robot1,
+        robot2=poses.robot2,
+        table=poses.table,
+        labels=("direct",) * (n + 1),
+        waypoint_indices=np.array([0, n], dtype=np.int64),
+        lattice_states=(),
+        primitives=("direct",),
     )
 
 
