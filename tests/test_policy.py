@@ -95,3 +95,32 @@ def test_localisation_benchmark_compares_the_fused_pose_with_ground_truth():
     assert np.isnan(robots[0]["leg_forward_mm"]) and np.isfinite(robots[-1]["leg_forward_mm"])
     assert all(0.0 <= r["vo_valid_pct"] <= 100.0 for r in robots)
     assert all(np.isfinite(r["stance_slip_mm"]) and abs(r["stance_slip_mm"]) < 30.0 for r in robots)
+
+
+def test_an_arrived_pair_off_the_goal_walks_the_rest_straight_and_no_further():
+    from envs import geometry as geo
+    from envs.sensors import compose
+
+    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    obs, _ = env.reset(seed=0)
+    policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(arrival_corrections=1))
+    policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
+    while policy.status.phase != "walking":
+        obs, *_ = env.step(policy.act(obs))
+    table = compose(policy.status.fused_poses["r1"], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
+    plans = policy.status.plans
+    # Arrived, 8 cm and 0.05 rad short of the goal as the fused pose sees it: a straight walk there.
+    policy.status.phase = "arrived"
+    policy.goal = table + np.array([0.08, 0.0, 0.05])
+    obs, *_ = env.step(policy.act(obs))
+    assert policy.status.phase == "walking" and policy.plan.primitives == ("direct",)
+    assert policy.status.plans == plans  # no lattice plan
+    assert np.allclose(policy.plan.table[0, :2], table[:2], atol=0.01)
+    assert np.allclose(policy.plan.table[-1], policy.goal, atol=1e-9)
+    assert 0.08 / 0.05 <= policy.plan.duration < 4.0  # at the speed limits (v_max 0.05 m/s)
+    # The correction budget is spent: arrived off the goal again, the pair stands.
+    policy.status.phase = "arrived"
+    obs, *_ = env.step(policy.act(obs))
+    assert policy.status.phase == "arrived"
+    with pytest.raises(OptionsError, match="arrival"):
+        ScriptedPolicyOptions(arrival_tolerance=(0.0, 0.1))
