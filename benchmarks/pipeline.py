@@ -1,10 +1,11 @@
 """The whole pipeline: success on the paper maps, on seeded generated maps, under faults; speed.
 
     python -m benchmarks.pipeline [--json PATH] [--generated 50] [--faults blackout,slip,moved,plain]
-        [--max-seconds 300] [--skip-paper] [--jobs 1]
+        [--max-seconds 300] [--skip-paper] [--jobs 1] [--generated-start 0]
 
 Runs ``baseline.evaluate.run_episode`` (the scripted pipeline, cameras on, one core) on
-``paper_1`` ... ``paper_5``, on ``generated:SEED`` for the fixed seeds 1000 ... 1000 + N - 1, and on
+``paper_1`` ... ``paper_5``, on ``generated:SEED`` for the fixed seeds 1000 ... 1000 + N - 1 (or a later
+slice of them with ``--generated-start``, to split the 50 maps over runs), and on
 ``paper_1`` with each fault set; prints success, end cause, time, path length, mean velocity and the
 real-time factor (simulated over wall-clock seconds) per episode and the success rates. With
 ``--jobs N`` the episodes run in N processes at once (each episode still on one core; use at most
@@ -44,12 +45,14 @@ def main() -> None:
     p.add_argument("--max-seconds", type=float, default=300.0)
     p.add_argument("--skip-paper", action="store_true")
     p.add_argument("--jobs", type=int, default=1, help="episodes run at once, one process each")
+    p.add_argument("--generated-start", type=int, default=0, help="index of the first generated map")
     args = p.parse_args()
     faults = [f for f in args.faults.split(",") if f]
     jobs: dict[str, list[tuple[str, str, float]]] = {
         "paper": [] if args.skip_paper else [(f"paper_{i}", "none", args.max_seconds) for i in range(1, 6)],
         "generated": [
-            (f"generated:{GENERATED_SEED0 + k}", "none", args.max_seconds) for k in range(args.generated)
+            (f"generated:{GENERATED_SEED0 + k}", "none", args.max_seconds)
+            for k in range(args.generated_start, args.generated_start + args.generated)
         ],
         "faults": [("paper_1", f, args.max_seconds) for f in faults],
     }
