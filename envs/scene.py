@@ -377,13 +377,21 @@ def _mesh_asset(name: str, mesh: tuple[np.ndarray, ...]) -> str:
     )
 
 
-def _solid_geom(name: str, kind: str, shape: str, mesh: str | None) -> list[str]:
-    """The collision geom of a wall or an obstacle and, textured, its visual mesh over it."""
+def _solid_geom(name: str, kind: str, shape: str, mesh: str | None, pos: str = "") -> list[str]:
+    """The collision geom of a wall or an obstacle and, textured, its visual mesh over it.
+
+    Args:
+        name: the collision geom's name (the mesh's is ``visual_`` + name).
+        kind: ``"wall"`` or ``"obstacle"`` (colour and material).
+        shape: the primitive's ``type`` and ``size`` attributes.
+        mesh: the visual mesh asset's name, or None (plain room: the primitive is drawn).
+        pos: a ``pos`` attribute for both geoms, or empty (in a body, at its origin).
+    """
     if mesh is None:
-        return [f'<geom name="{name}" {shape} rgba="{_PLAIN_RGBA[kind]}" contype="1" conaffinity="0"/>']
+        return [f'<geom name="{name}" {shape} {pos} rgba="{_PLAIN_RGBA[kind]}" contype="1" conaffinity="0"/>']
     return [
-        f'<geom name="{name}" {shape} group="{COLLISION_GROUP}" contype="1" conaffinity="0"/>',
-        f'<geom name="visual_{name}" type="mesh" mesh="{mesh}" material="{kind}_mat" contype="0" '
+        f'<geom name="{name}" {shape} {pos} group="{COLLISION_GROUP}" contype="1" conaffinity="0"/>',
+        f'<geom name="visual_{name}" type="mesh" mesh="{mesh}" {pos} material="{kind}_mat" contype="0" '
         'conaffinity="0" mass="0"/>',
     ]
 
@@ -406,14 +414,18 @@ def _walls_xml(options: SceneOptions) -> tuple[list[str], list[str]]:
     geoms, assets = [], []
     for i, (x, y, sx, sy) in enumerate(walls):
         mesh = f"wall{i}_mesh" if textured else None
-        if textured:
+        if mesh is not None:
             assets.append(_mesh_asset(mesh, _textured_box_mesh((sx, sy, h / 2))))
-        shape = f'type="box" size="{sx:.4f} {sy:.4f} {h / 2}" pos="{x:.4f} {y:.4f} {h / 2}"'
-        inner = _solid_geom(f"wall{i}", "wall", shape, mesh)
-        if textured:  # the mesh at the wall's place: a body-less geom needs its own pos
-            inner[1] = inner[1].replace("<geom ", f'<geom pos="{x:.4f} {y:.4f} {h / 2}" ', 1)
-        geoms += inner
+        shape = f'type="box" size="{sx:.4f} {sy:.4f} {h / 2}"'
+        geoms += _solid_geom(f"wall{i}", "wall", shape, mesh, f'pos="{x:.4f} {y:.4f} {h / 2}"')
     return geoms, assets
+
+
+def _obstacle_mesh(ob: Any) -> tuple[np.ndarray, ...]:
+    """The textured visual mesh of a box or cylinder obstacle, in its body frame."""
+    if hasattr(ob, "radius"):
+        return _textured_cylinder_mesh(ob.radius, ob.height / 2)
+    return _textured_box_mesh((ob.size_x / 2, ob.size_y / 2, ob.height / 2))
 
 
 def _obstacles_xml(options: SceneOptions) -> tuple[list[str], list[str]]:
@@ -424,16 +436,13 @@ def _obstacles_xml(options: SceneOptions) -> tuple[list[str], list[str]]:
         if hasattr(ob, "radius"):
             shape = f'type="cylinder" size="{ob.radius:.4f} {ob.height / 2:.4f}"'
             quat = "1 0 0 0"
-            mesh = _textured_cylinder_mesh(ob.radius, ob.height / 2) if textured else None
         else:
             shape = f'type="box" size="{ob.size_x / 2:.4f} {ob.size_y / 2:.4f} {ob.height / 2:.4f}"'
             quat = f"{math.cos(ob.yaw / 2):.9g} 0 0 {math.sin(ob.yaw / 2):.9g}"
-            half = (ob.size_x / 2, ob.size_y / 2, ob.height / 2)
-            mesh = _textured_box_mesh(half) if textured else None
-        name = f"obstacle{i}_mesh" if textured else None
-        if textured:
-            assets.append(_mesh_asset(name, mesh))
-        geoms = "".join(_solid_geom(f"obstacle{i}", "obstacle", shape, name))
+        mesh = f"obstacle{i}_mesh" if textured else None
+        if mesh is not None:
+            assets.append(_mesh_asset(mesh, _obstacle_mesh(ob)))
+        geoms = "".join(_solid_geom(f"obstacle{i}", "obstacle", shape, mesh))
         # Obstacles are mocap bodies so that the env can move one at a given time (a fault).
         out.append(
             f'<body name="obstacle{i}" mocap="true" pos="{ob.x:.4f} {ob.y:.4f} {ob.height / 2:.4f}" '
