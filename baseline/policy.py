@@ -67,8 +67,8 @@ class ScriptedPolicyOptions:
         vo_mask_margin: margin around the partner's and the table's footprints hidden from the
             visual odometry [m].
         arrival_tolerance: ``(distance [m], yaw [rad])`` of the estimated table pose from the goal
-            beyond which an arrived pair plans the rest again.
-        arrival_corrections: most such fresh plans per episode.
+            beyond which an arrived pair walks the rest (straight, else a fresh plan).
+        arrival_corrections: most such corrections per episode.
         stop_horizon: a failed replan stops the pair only when the foreseen collision on the
             current path is at most this far ahead in plan time [s].
         stopped_budget_scale: a fresh plan while the pair stands stopped gets this many times the
@@ -480,6 +480,10 @@ class ScriptedPolicy:
             return
         self._deform(costmap, index, hit.time)
 
+    def _table_estimate(self) -> np.ndarray:
+        """The table centre's pose from robot 1's fused pose and the nominal grasp (x, y, yaw)."""
+        return compose(self._fused["r1"], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
+
     def _correct_arrival(self) -> None:
         """Arrived where the estimate says the table is off the goal: walk the rest straight.
 
@@ -494,7 +498,7 @@ class ScriptedPolicy:
 
         if self._corrections >= self.options.arrival_corrections:
             return
-        table = compose(self._fused["r1"], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
+        table = self._table_estimate()
         dist = float(np.hypot(*(table[:2] - self.goal[:2])))
         yaw = abs(math.remainder(float(table[2] - self.goal[2]), math.tau))
         if dist <= self.options.arrival_tolerance[0] and yaw <= self.options.arrival_tolerance[1]:
@@ -530,7 +534,7 @@ class ScriptedPolicy:
 
         from baseline.planning import LatticePlanner, PlanningError
 
-        table = compose(self._fused["r1"], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
+        table = self._table_estimate()
         costmap = costmap if costmap is not None else self._costmap()
         if self.planner is None:
             self.planner = LatticePlanner(costmap, self.planner_options)

@@ -126,8 +126,8 @@ def state_config(state: DiscreteState, table: PrimitiveTable, origin: tuple[floa
     )
 
 
-def _duration(cfg: np.ndarray, table: PrimitiveTable, options: TrajectoryOptions) -> float:
-    poses = system_poses(cfg, table.footprint)
+def _duration(cfg: np.ndarray, footprint: FootprintOptions, options: TrajectoryOptions) -> float:
+    poses = system_poses(cfg, footprint)
     d1 = float(np.sum(np.hypot(*np.diff(poses.robot1[:, :2], axis=0).T)))
     d2 = float(np.sum(np.hypot(*np.diff(poses.robot2[:, :2], axis=0).T)))
     yaw1 = np.unwrap(poses.robot1[:, 2])
@@ -178,7 +178,7 @@ def time_path(
     for m, p in enumerate(primitives):
         start = state_config(states[m], table, origin)
         fine = table.motion(p, start, np.linspace(0.0, 1.0, 41))
-        duration = _duration(fine, table, options)
+        duration = _duration(fine, table.footprint, options)
         n = max(1, int(math.ceil(duration / options.dt)))
         phase = np.arange(1, n + 1) / n
         cfgs.append(table.motion(p, start, phase))
@@ -233,18 +233,10 @@ def direct_trajectory(
         tables = a + phase[:, None] * (b - a)
         return np.array([config_from_pair_pose(t, footprint) for t in tables])
 
-    poses = system_poses(configs_at(np.linspace(0.0, 1.0, 41)), footprint)
-    d1 = float(np.sum(np.hypot(*np.diff(poses.robot1[:, :2], axis=0).T)))
-    d2 = float(np.sum(np.hypot(*np.diff(poses.robot2[:, :2], axis=0).T)))
-    turn = abs(float(b[2] - a[2]))
-    side = max(_sideways(poses.robot1), _sideways(poses.robot2))
-    duration = max(
-        d1 / options.v1_max, d2 / options.v2_max, turn / options.omega_max, side / options.lateral_max, 1e-3
-    )
+    duration = _duration(configs_at(np.linspace(0.0, 1.0, 41)), footprint, options)
     n = max(1, int(math.ceil(duration / options.dt)))
     phase = np.arange(n + 1) / n
     configs = configs_at(phase)
-    configs[:, 2] = np.unwrap(configs[:, 2])
     poses = system_poses(configs, footprint)
     return Trajectory(
         times=phase * duration,
