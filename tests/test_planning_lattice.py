@@ -477,6 +477,7 @@ def test_bucket_dijkstra_equals_heap_dijkstra(horizon):
     from baseline.planning.heading_heuristic import (
         bucket_dijkstra,
         build_relaxation,
+        dijkstra_args,
         footprint_bounds,
         relaxed_dijkstra,
     )
@@ -494,19 +495,7 @@ def test_bucket_dijkstra_equals_heap_dijkstra(horizon):
     assert planner.footprint_cost(goal) == planner.footprint_cost(start) == 1.0
     seeds = np.array([planner._cell(goal.col, goal.row) * nh + goal.heading])
     stop = planner._cell(start.col, start.row) * nh + start.heading if np.isfinite(horizon) else -1
-    args = (
-        bound,
-        nh,
-        seeds,
-        planner._width,
-        relax.move_k,
-        np.ascontiguousarray(relax.move_d[:, 0]),
-        np.ascontiguousarray(relax.move_d[:, 1]),
-        relax.move_cost,
-        relax.move_ptr,
-        stop,
-        horizon if np.isfinite(horizon) else 1.0,
-    )
+    args = dijkstra_args(relax, bound, nh, seeds, planner._width, stop, horizon)
     heap, heap_limit = relaxed_dijkstra(*args)
     width, count = _bucket_queue_size(relax.move_cost, bound)
     buckets, bucket_limit = bucket_dijkstra(*args, width, count)

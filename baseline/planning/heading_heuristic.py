@@ -282,6 +282,41 @@ def footprint_bounds(relax: Relaxation, cost: np.ndarray, inside: np.ndarray) ->
     return _combine(maps, inside, relax.n_head, relax.n_comb, relax.combo_shape, flat_off)
 
 
+def dijkstra_args(
+    relax: Relaxation,
+    f_bound: np.ndarray,
+    n_head: int,
+    sources: np.ndarray,
+    width: int,
+    stop_node: int = -1,
+    stop_factor: float = np.inf,
+) -> tuple:
+    """The positional arguments of :func:`relaxed_dijkstra` (the first ones of :func:`bucket_dijkstra`).
+
+    Args:
+        relax: the lattice's relaxation.
+        f_bound: ``(N * K,)`` footprint bounds (:func:`footprint_bounds`).
+        n_head: number K of headings.
+        sources: seed nodes (``cell * K + heading``).
+        width: grid width [cells].
+        stop_node: node whose distance ``d`` ends the search at ``stop_factor * d``, or -1.
+        stop_factor: that horizon factor (ignored when not finite or without ``stop_node``).
+    """
+    return (
+        f_bound,
+        n_head,
+        sources,
+        width,
+        relax.move_k,
+        np.ascontiguousarray(relax.move_d[:, 0]),
+        np.ascontiguousarray(relax.move_d[:, 1]),
+        relax.move_cost,
+        relax.move_ptr,
+        stop_node,
+        stop_factor if np.isfinite(stop_factor) else 1.0,
+    )
+
+
 @njit(cache=True)
 def relaxed_dijkstra(
     f_bound, n_head, seeds, width, move_k, move_di, move_dj, move_cost, move_ptr, stop_node, stop_factor

@@ -42,6 +42,7 @@ from baseline.planning.footprint import FootprintOptions, config_from_pair_pose,
 from baseline.planning.heading_heuristic import (
     bucket_dijkstra,
     build_relaxation,
+    dijkstra_args,
     footprint_bounds,
     relaxed_dijkstra,
     row_sparse_table,
@@ -508,19 +509,8 @@ class LatticePlanner:
         stop = -1
         if start is not None and np.isfinite(horizon):
             stop = self._cell(start.col, start.row) * nh + start.heading
-        args = (
-            self._fbound,
-            nh,
-            heur.sources * nh + goal.heading,
-            self._width,
-            rel.move_k,
-            np.ascontiguousarray(rel.move_d[:, 0]),
-            np.ascontiguousarray(rel.move_d[:, 1]),
-            rel.move_cost,
-            rel.move_ptr,
-            stop,
-            horizon if np.isfinite(horizon) else 1.0,
-        )
+        seeds = heur.sources * nh + goal.heading
+        args = dijkstra_args(rel, self._fbound, nh, seeds, self._width, stop, horizon)
         buckets = _bucket_queue_size(rel.move_cost, self._fbound)
         if buckets is None:
             h3, limit = relaxed_dijkstra(*args)
