@@ -291,7 +291,7 @@ def _floor_xml(options: SceneOptions) -> tuple[str, str]:
 
 CLUTTER_TEXTURE_SIZE = 1.0
 """Side of one copy of the texture on walls and obstacles [m] (the floor's copy is 2 m)."""
-_CLUTTER = {"wall": "0.95 0.95 0.92 1", "obstacle": "0.55 0.7 1 1"}
+_TEXTURED_RGBA = {"wall": "0.95 0.95 0.92 1", "obstacle": "0.55 0.7 1 1"}
 _PLAIN_RGBA = {"wall": "0.75 0.78 0.8 1", "obstacle": "0.25 0.45 0.75 1"}
 
 
@@ -512,9 +512,10 @@ def build_scene(options: SceneOptions | None = None) -> Scene:
     wall_geoms, wall_meshes = _walls_xml(opts)
     obstacle_bodies, obstacle_meshes = _obstacles_xml(opts)
     if opts.floor == "textured":  # walls and obstacles textured too, so the room has features
+        tints = _TEXTURED_RGBA.items()
         clutter = [
             f'<texture name="clutter_tex" type="2d" file="{FLOOR_TEXTURE}"/>',
-            *(f'<material name="{k}_mat" texture="clutter_tex" rgba="{c}"/>' for k, c in _CLUTTER.items()),
+            *(f'<material name="{k}_mat" texture="clutter_tex" rgba="{rgba}"/>' for k, rgba in tints),
             *wall_meshes,
             *obstacle_meshes,
         ]
