@@ -84,7 +84,8 @@ class ScriptedPolicyOptions:
         payload_mass: mass of the carried table, known to the controllers (a quarter at each of
             the four hands) [kg].
         planner: ARA* options (``baseline.planning.PlannerOptions``; when None, no wall-clock
-            limit and 150 000 expansions per plan, for machine-independent episodes).
+            limit and 150 000 expansions per plan, for machine-independent episodes, and the
+            goal's heuristics kept over up to 400 cells that got cheaper).
         walking: walking controller options (``WalkingOptions``); when None, its defaults with
             ``hand_task=False``: the arms hold their posture and follow the torso. Holding the
             welded hands in each robot's feet frame (Sec. 4.1's stabilisation, the controller's
@@ -207,8 +208,11 @@ class ScriptedPolicy:
         self.control_dt = control_dt
         # Online, the first solutions matter: ARA* gets a budget of expansions per (re)plan (about
         # 1-2 s here), not a wall-clock limit, so that an episode is the same on any machine.
+        # The mapped costmap flickers at obstacle edges and clears around the pair between replans
+        # (tens of cells): the goal's heuristics are kept over up to 400 cheaper cells (about 1.5 s
+        # of Dijkstra a replan saved; a failed search retries on fresh ones).
         self.planner_options = self.options.planner or PlannerOptions(
-            time_limit=math.inf, max_expansions=150_000
+            time_limit=math.inf, max_expansions=150_000, heuristic_shrink_tolerance=400
         )
         self.kinematics = {a: RobotKinematics() for a in AGENTS}
         self.status = PolicyStatus()

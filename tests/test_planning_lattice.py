@@ -522,15 +522,56 @@ def test_heuristics_kept_when_costs_only_grow():
     # Still optimal on the new map: the old heuristic is a consistent lower bound there.
     assert kept.cost == pytest.approx(fresh.cost, rel=1e-12)
     assert kept.cost > first.cost
-    # The post goes again (cells get cheaper): the heuristics are computed anew.
+    # The post goes again: the map is the one the heuristics were computed on, so they are kept.
     planner.set_costmap(cm)
     back = planner.plan(start, goal)
-    assert not back.heuristic_reused and back.cost == pytest.approx(first.cost, rel=1e-12)
+    assert back.heuristic_reused and back.cost == pytest.approx(first.cost, rel=1e-12)
+    # Computed with the post, then the post goes (cells cheaper than that): computed anew.
+    on_post = LatticePlanner(grown, coarse_options())
+    on_post.plan(start, goal)
+    on_post.set_costmap(cm)
+    again = on_post.plan(start, goal)
+    assert not again.heuristic_reused and again.cost == pytest.approx(first.cost, rel=1e-12)
     # Switched off, a grown map drops them as before.
     off = LatticePlanner(cm, coarse_options(reuse_heuristics_on_growth=False))
     off.plan(start, goal)
     off.set_costmap(grown)
     assert not off.plan(start, goal).heuristic_reused
+
+
+def test_heuristics_kept_over_a_few_cheaper_cells_and_retried_when_they_block():
+    cm = small_map("empty")
+    start, goal = (0.7, 0.6, 0.0), (2.2, 1.5, 0.0)
+    fresh = LatticePlanner(cm, coarse_options()).plan(start, goal)
+    occ = cm.occupied.copy()
+    occ[18:26, 27:31] = True
+    post = Costmap(occ, cm.resolution, cm.origin, cm.inflation)
+    shrunk = int(np.count_nonzero(cm.cost < post.cost))
+    # Within the tolerance: kept (the old heuristic may overestimate there), still a path.
+    planner = LatticePlanner(post, coarse_options(heuristic_shrink_tolerance=shrunk))
+    planner.plan(start, goal)
+    planner.set_costmap(cm)
+    kept = planner.plan(start, goal)
+    assert kept.heuristic_reused and kept.found and kept.cost >= fresh.cost - 1e-9
+    # One cell over it: computed anew, optimal.
+    planner = LatticePlanner(post, coarse_options(heuristic_shrink_tolerance=shrunk - 1))
+    planner.plan(start, goal)
+    planner.set_costmap(cm)
+    anew = planner.plan(start, goal)
+    assert not anew.heuristic_reused and anew.cost == pytest.approx(fresh.cost, rel=1e-12)
+    # A wall that cuts the room: no path, and the heuristic is infinite beyond it. When a door
+    # opens in it, the kept heuristic still says "no path"; the search retries on a fresh one.
+    wall = small_map("wall")
+    planner = LatticePlanner(wall, coarse_options(heuristic_shrink_tolerance=10_000))
+    assert not planner.plan(start, goal).found
+    occ = wall.occupied.copy()
+    occ[14:34, 29:31] = False
+    door = Costmap(occ, cm.resolution, cm.origin, cm.inflation)
+    planner.set_costmap(door)
+    through = planner.plan(start, goal)
+    best = LatticePlanner(door, coarse_options()).plan(start, goal)
+    assert through.found and not through.heuristic_reused
+    assert through.cost == pytest.approx(best.cost, rel=1e-12)
 
 
 def test_first_collision_matches_the_sample_by_sample_scan(planners):

@@ -152,9 +152,11 @@ class FootstepPlan:
         raise TrajectoryError(f"no {side} footprint before index {before}")
 
 
-def _interp_pose(times: np.ndarray, poses: np.ndarray, t: float) -> np.ndarray:
+def _interp_pose(times: np.ndarray, poses: np.ndarray, t: float, yaw: np.ndarray | None = None) -> np.ndarray:
+    """The pose at ``t`` (clamped to the samples), yaw interpolated unwrapped (``yaw``: precomputed)."""
     t = float(np.clip(t, times[0], times[-1]))
-    yaw = np.unwrap(poses[:, 2])
+    if yaw is None:
+        yaw = np.unwrap(poses[:, 2])
     return np.array(
         [
             np.interp(t, times, poses[:, 0]),
@@ -287,24 +289,26 @@ class FootstepPlanner:
         lead: str | None = None,
     ) -> FootstepPlan:
         o = self.options
+        yaw = np.unwrap(poses[:, 2])
         final = {
-            side: self.foot_under_pelvis(_interp_pose(times, poses, times[-1]), side)
+            side: self.foot_under_pelvis(_interp_pose(times, poses, times[-1], yaw), side)
             for side in (LEFT, RIGHT)
         }
+        t_end = _moving_until(times, poses, o.tolerance)
         if len(footprints) == 2:
             side = lead if lead is not None else self._first_side(footprints, times, poses)
         else:
             side = other_side(footprints[-1].side)
         while True:
             k = len(footprints) - 2
-            if self._done(footprints, final, _moving_until(times, poses, o.tolerance), t0):
+            if self._done(footprints, final, t_end, t0):
                 break
             if k >= o.max_steps:
                 raise TrajectoryError(
                     f"the feet did not reach the end of the trajectory within {o.max_steps} steps"
                 )
             t_land = t0 + (k + 1) * o.step_time
-            pelvis = _interp_pose(times, poses, t_land + 0.5 * o.step_time)
+            pelvis = _interp_pose(times, poses, t_land + 0.5 * o.step_time, yaw)
             stance = next(fp for fp in reversed(footprints) if fp.side != side)
             target = self.clip(stance, self.foot_under_pelvis(pelvis, side), side)
             footprints.append(Footprint(side, *map(float, target), time=t_land))

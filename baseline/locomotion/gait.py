@@ -180,5 +180,38 @@ class GaitTimeline:
         return zmp_stance
 
     def zmp_reference(self, t0: float, count: int, dt: float) -> np.ndarray:
-        """ZMP reference sampled at ``t0 + i dt`` for ``i < count``, shape (count, 2) [m]."""
-        return np.array([self.zmp_at(t0 + i * dt) for i in range(count)])
+        """ZMP reference sampled at ``t0 + i dt`` for ``i < count``, shape (count, 2) [m].
+
+        :meth:`zmp_at` at every sample, evaluated on all of them at once with the same arithmetic
+        (so the values are the same to the last bit).
+        """
+        plan, o = self.plan, self.options
+        fps = plan.footprints
+        n = len(plan.steps)
+        times = t0 + np.arange(count) * dt
+        k = np.floor((times - plan.start_time) / plan.step_time).astype(int)
+        out = np.empty((count, 2))
+        before = k < 0
+        out[before] = _mid(fps[0], fps[1], o)
+        after = k >= n
+        if np.any(after):
+            last_l, last_r = plan.last_of(LEFT, len(fps)), plan.last_of(RIGHT, len(fps))
+            if n == 0:
+                out[after] = _mid(last_l, last_r, o)
+            else:
+                a = np.minimum(1.0, (times[after] - plan.end_time) / o.settle_time)[:, None]
+                stance = plan.last_of(other_side(fps[-1].side), len(fps))
+                out[after] = (1 - a) * _zmp_on(stance, o) + a * _mid(last_l, last_r, o)
+        ds = plan.double_support_ratio
+        for step in np.unique(k[~before & ~after]):
+            step = int(step)
+            rows = np.flatnonzero(k == step)
+            index = 2 + step
+            swing = fps[index].side
+            zmp_stance = _zmp_on(plan.last_of(other_side(swing), index), o)
+            tau = (times[rows] - plan.start_time - step * plan.step_time) / plan.step_time
+            origin = plan.last_of(swing, index)
+            zmp_from = _mid(fps[0], fps[1], o) if step == 0 else _zmp_on(origin, o)
+            a = (tau / ds)[:, None]
+            out[rows] = np.where(tau[:, None] < ds, (1 - a) * zmp_from + a * zmp_stance, zmp_stance)
+        return out

@@ -329,12 +329,15 @@ def footprint_pixel_mask(
     # Each pixel's point is its ray times its depth: rotate the (cached) rays once, scale by z.
     rays = (T[:3, :3] @ _pixel_rays(h, w, np.asarray(K, dtype=float))).astype(np.float32)
     t = T[:3, 3].astype(np.float32)
-    px, py, pz = rays[0] * z + t[0], rays[1] * z + t[1], rays[2] * z + t[2]
+    # Only points above the floor can be hidden: test the footprints on those alone.
+    above = np.flatnonzero(rays[2] * z + t[2] > min_height)
+    px, py = rays[0, above] * z[above] + t[0], rays[1, above] * z[above] + t[1]
     hidden = np.zeros(px.shape, dtype=bool)
     for fp in footprints:
         hidden |= fp.contains(px, py)
-    hidden &= pz > min_height
-    return ~hidden.reshape(h, w)
+    mask = np.ones(h * w, dtype=bool)
+    mask[above[hidden]] = False
+    return mask.reshape(h, w)
 
 
 @functools.lru_cache(maxsize=4)

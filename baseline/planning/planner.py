@@ -105,6 +105,11 @@ class PlannerOptions:
             grid has no cell cheaper than the old one (obstacles only added): a heuristic computed
             on lower costs is still a lower bound, and still consistent, so eps = 1 stays optimal.
             Replanning on a map that the cameras keep filling in then skips the Dijkstra.
+        heuristic_shrink_tolerance: also keep them when at most this many cells got cheaper (a
+            mapped map flickers at obstacle edges and clears around the robots). The kept
+            heuristic may then overestimate near those cells, so eps = 1 is no longer guaranteed
+            optimal there; a search that finds no path on a heuristic kept this way runs again on
+            a fresh one, so no path is lost. 0 keeps only admissible heuristics.
     """
 
     lattice: LatticeOptions = field(default_factory=LatticeOptions)
@@ -121,6 +126,7 @@ class PlannerOptions:
     heading_heuristic_horizon: float = 2.0
     max_expansions: int | None = None
     reuse_heuristics_on_growth: bool = True
+    heuristic_shrink_tolerance: int = 0
 
     def __post_init__(self) -> None:
         if not self.initial_epsilon >= 1.0:
@@ -312,6 +318,7 @@ class _Heuristic:
     h3: np.ndarray
     h3_stride: int
     h3_limit: float
+    base_cost: np.ndarray  # the padded cell costs it was computed on (their maximum, if parts differ)
 
 
 class LatticePlanner:
@@ -347,7 +354,6 @@ class LatticePlanner:
         if old is not None and old.digest == costmap.digest:
             self.costmap = costmap
             return
-        old_cost = getattr(self, "_cost", None)
         self.costmap = costmap
         pad = self._pad
         ny, nx = costmap.shape
@@ -357,14 +363,22 @@ class LatticePlanner:
         cost[pad : pad + ny, pad : pad + nx] = costmap.cost
         self._cost = cost.ravel()
         # Costs that only grew leave every cached heuristic a consistent lower bound.
-        grown = (
+        same_grid = (
             self.options.reuse_heuristics_on_growth
             and old is not None
             and old.shape == costmap.shape
             and np.allclose(old.origin, costmap.origin, rtol=0.0, atol=1e-12)
-            and bool(np.all(self._cost >= old_cost))
         )
-        kept = self._heuristics if grown else {}
+        kept: dict[DiscreteState, _Heuristic] = {}
+        # Heuristics kept over cells cheaper than those they were computed on: a search that fails
+        # on one retries on a fresh one (see ``heuristic_shrink_tolerance``).
+        self._inexact: set[DiscreteState] = set()
+        for key, heur in (self._heuristics.items() if same_grid else ()):
+            shrunk = int(np.count_nonzero(self._cost < heur.base_cost))
+            if shrunk <= self.options.heuristic_shrink_tolerance:
+                kept[key] = heur
+                if shrunk:
+                    self._inexact.add(key)
         inside = np.zeros((self._height, self._width), dtype=bool)
         inside[pad : pad + ny, pad : pad + nx] = True
         self._inside = inside.ravel()
@@ -483,8 +497,10 @@ class LatticePlanner:
         t0 = time.perf_counter()
         if heur is None:
             heur = self._grids(goal)
+            self._inexact.discard(key)
         if self._relax is not None:
-            heur = dataclasses.replace(heur, **self._h3(heur, goal, start))
+            base = np.maximum(heur.base_cost, self._cost)
+            heur = dataclasses.replace(heur, **self._h3(heur, goal, start), base_cost=base)
         self._heuristics.pop(key, None)
         if len(self._heuristics) >= 4:
             self._heuristics.pop(next(iter(self._heuristics)))
@@ -545,6 +561,7 @@ class LatticePlanner:
             h3=np.zeros(lat.num_headings),
             h3_stride=0,
             h3_limit=np.inf,
+            base_cost=self._cost,
         )
 
     def _grid(self, weights: np.ndarray, sources: np.ndarray) -> np.ndarray:
@@ -598,7 +615,19 @@ class LatticePlanner:
         self._validate(s0, "start", StartInCollision)
         self._validate(sg, "goal", GoalInCollision)
         heur, h_time, reused = self._heuristic(sg, s0)
-        return self._search(s0, sg, heur, h_time, reused)
+        return self._search_or_retry(s0, sg, heur, h_time, reused)
+
+    def _search_or_retry(
+        self, s0: DiscreteState, goal: DiscreteState, heur: _Heuristic, h_time: float, reused: bool
+    ) -> PlanResult:
+        """Search; when that fails on a heuristic kept over cheaper cells, again on a fresh one."""
+        result = self._search(s0, goal, heur, h_time, reused)
+        key = DiscreteState(*goal)
+        if result.found or not (reused and key in self._inexact):
+            return result
+        self._heuristics.pop(key)
+        heur, h_time, reused = self._heuristic(goal, s0)
+        return self._search(s0, goal, heur, h_time, reused)
 
     def _search(
         self, s0: DiscreteState, goal: DiscreteState, heur: _Heuristic, h_time: float, reused: bool
@@ -848,7 +877,7 @@ class LatticePlanner:
                 goal_state,
             )
         else:
-            result = self._search(start, goal_state, heur, h_time, reused)
+            result = self._search_or_retry(start, goal_state, heur, h_time, reused)
         if result.trajectory is None:
             return ReplanResult(result, None, splice, None)
         suffix = time_path(
