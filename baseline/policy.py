@@ -34,6 +34,13 @@ SYNC_MODES = ("none", "reflection", "reflection+visual")
 AGENTS = ("r1", "r2")
 
 
+def _compose_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``compose(a[i], b[i])`` of every row of two (N, 3) pose arrays."""
+    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
+    yaw = (a[:, 2] + b[:, 2] + np.pi) % (2.0 * np.pi) - np.pi
+    return np.stack([a[:, 0] + c * b[:, 0] - s * b[:, 1], a[:, 1] + s * b[:, 0] + c * b[:, 1], yaw], axis=1)
+
+
 @dataclass(frozen=True)
 class ScriptedPolicyOptions:
     """Options of the scripted pipeline.
@@ -84,8 +91,9 @@ class ScriptedPolicyOptions:
         payload_mass: mass of the carried table, known to the controllers (a quarter at each of
             the four hands) [kg].
         planner: ARA* options (``baseline.planning.PlannerOptions``; when None, no wall-clock
-            limit and 150 000 expansions per plan, for machine-independent episodes, and the
-            goal's heuristics kept over up to 400 cells that got cheaper).
+            limit and 150 000 expansions per plan, for machine-independent episodes, the
+            goal's heuristics kept over up to 400 cells that got cheaper, and paths timed at
+            0.07 m/s, 0.3 rad/s and 0.035 m/s sideways).
         walking: walking controller options (``WalkingOptions``); when None, its defaults with
             ``hand_task=False``: the arms hold their posture and follow the torso. Holding the
             welded hands in each robot's feet frame (Sec. 4.1's stabilisation, the controller's
@@ -202,6 +210,7 @@ class ScriptedPolicy:
         control_dt: float = 0.01,
     ) -> None:
         from baseline.planning import PlannerOptions
+        from baseline.planning.trajectory import TrajectoryOptions
 
         self.options = options or ScriptedPolicyOptions()
         self.K = camera_intrinsics(*camera_size)
@@ -210,9 +219,15 @@ class ScriptedPolicy:
         # 1-2 s here), not a wall-clock limit, so that an episode is the same on any machine.
         # The mapped costmap flickers at obstacle edges and clears around the pair between replans
         # (tens of cells): the goal's heuristics are kept over up to 400 cheaper cells (about 1.5 s
-        # of Dijkstra a replan saved; a failed search retries on fresh ones).
+        # of Dijkstra a replan saved; a failed search retries on fresh ones). Paths are timed at
+        # the footsteps' limits (robot 2 backs 3.5 cm a 0.5 s step: 0.07 m/s; sideways 3.5 cm in
+        # two steps: 0.035 m/s), not the planner's default 0.05 / 0.025 m/s: on the five paper maps
+        # that raised the mean velocity from 0.019-0.032 to 0.027-0.042 m/s, all still delivered.
         self.planner_options = self.options.planner or PlannerOptions(
-            time_limit=math.inf, max_expansions=150_000, heuristic_shrink_tolerance=400
+            time_limit=math.inf,
+            max_expansions=150_000,
+            heuristic_shrink_tolerance=400,
+            trajectory=TrajectoryOptions(v1_max=0.07, v2_max=0.07, omega_max=0.3, lateral_max=0.035),
         )
         self.kinematics = {a: RobotKinematics() for a in AGENTS}
         self.status = PolicyStatus()
@@ -645,12 +660,7 @@ class ScriptedPolicy:
                 else:
                     maps = np.repeat(to_odom[None, :], int(keep.sum()), axis=0)
                 self._to_odom[a] = to_odom
-                local = np.array(
-                    [
-                        walker.command_from_odometry(compose(m, p), est)
-                        for m, p in zip(maps, poses[keep], strict=True)
-                    ]
-                )
+                local = walker.commands_from_odometry(_compose_rows(maps, poses[keep]), est)
             walker.set_trajectory(times[keep] - times[keep][0], local, lead=lead)
             if self.options.mirrored_gait and walker.lead is not None:
                 # Facing each other, robot 2 leads with the foot on robot 1's lead side of the

@@ -117,7 +117,8 @@ def test_an_arrived_pair_off_the_goal_walks_the_rest_straight_and_no_further():
     assert policy.status.plans == plans  # no lattice plan
     assert np.allclose(policy.plan.table[0, :2], table[:2], atol=0.01)
     assert np.allclose(policy.plan.table[-1], policy.goal, atol=1e-9)
-    assert 0.08 / 0.05 <= policy.plan.duration < 4.0  # at the speed limits (v_max 0.05 m/s)
+    v_max = policy.planner_options.trajectory.v1_max
+    assert 0.08 / v_max <= policy.plan.duration < 4.0  # at the speed limits
     # The correction budget is spent: arrived off the goal again, the pair stands.
     policy.status.phase = "arrived"
     obs, *_ = env.step(policy.act(obs))

@@ -483,6 +483,16 @@ class WalkingController:
         d = np.asarray(pose, dtype=float)[:2] - est[:2]
         return np.array([cmd[0] + c * d[0] - s * d[1], cmd[1] + s * d[0] + c * d[1], pose[2] + dyaw])
 
+    def commands_from_odometry(self, poses: np.ndarray, estimate: BaseEstimate) -> np.ndarray:
+        """:meth:`command_from_odometry` of every row of ``poses`` (N, 3), at once (same bits)."""
+        cmd = self.commanded_torso()
+        est = estimate.torso_planar
+        dyaw = cmd[2] - est[2]
+        c, s = np.cos(dyaw), np.sin(dyaw)
+        poses = np.asarray(poses, dtype=float)
+        d0, d1 = poses[:, 0] - est[0], poses[:, 1] - est[1]
+        return np.stack([cmd[0] + c * d0 - s * d1, cmd[1] + s * d0 + c * d1, poses[:, 2] + dyaw], axis=1)
+
     def commanded_torso(self) -> np.ndarray:
         """Planar ``(x, y, yaw)`` of the commanded torso (planning frame)."""
         quat = pin.Quaternion(self.q_cmd[6], *self.q_cmd[3:6])

@@ -128,10 +128,12 @@ class MapUpdate:
     """What one depth image contributed.
 
     Attributes:
-        n_points: usable points (in range, inside the grid, outside the footprints).
-        n_obstacle: points in the obstacle band.
-        n_ground: ground points.
-        n_excluded: points dropped because they fell in a footprint.
+        n_points: usable points (in range, inside the grid, in the obstacle or ground band,
+            outside the footprints).
+        n_obstacle: of those, points in the obstacle band.
+        n_ground: of those, ground points.
+        n_excluded: points in range, inside the grid and in a band, dropped because they fell in
+            a footprint.
     """
 
     n_points: int
@@ -238,12 +240,19 @@ class OccupancyMapper:
         col = np.floor((px - self.origin[0]) / opts.resolution).astype(np.int64)
         row = np.floor((py - self.origin[1]) / opts.resolution).astype(np.int64)
         inside = (col >= 0) & (col < self.shape[1]) & (row >= 0) & (row < self.shape[0])
-        excluded = np.zeros(px.shape, dtype=bool)
+        in_obstacle_band = (pz >= opts.obstacle_min_height) & (pz <= opts.obstacle_max_height)
+        in_ground_band = pz <= opts.ground_max_height
+        candidate = inside & (in_obstacle_band | in_ground_band)
+        # The footprints are tested on the points that could be mapped only.
+        idx = np.flatnonzero(candidate)
+        hit = np.zeros(idx.shape, dtype=bool)
         for fp in exclude:
-            excluded |= fp.contains(px, py)
-        use = inside & ~excluded
-        obstacle = use & (pz >= opts.obstacle_min_height) & (pz <= opts.obstacle_max_height)
-        ground = use & (pz <= opts.ground_max_height)
+            hit |= fp.contains(px[idx], py[idx])
+        excluded = np.zeros(px.shape, dtype=bool)
+        excluded[idx[hit]] = True
+        use = candidate & ~excluded
+        obstacle = use & in_obstacle_band
+        ground = use & in_ground_band
         occ_cells = np.zeros(self.shape, dtype=bool)
         occ_cells[row[obstacle], col[obstacle]] = True
         free_cells = np.zeros(self.shape, dtype=bool)
@@ -257,7 +266,7 @@ class OccupancyMapper:
             n_points=int(use.sum()),
             n_obstacle=int(obstacle.sum()),
             n_ground=int(ground.sum()),
-            n_excluded=int((inside & excluded).sum()),
+            n_excluded=int(hit.sum()),
         )
 
     def _pixel_grid(self, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
@@ -325,33 +334,37 @@ def footprint_pixel_mask(
     depth = np.asarray(depth, dtype=np.float32)
     T = check_transform(camera_in_ground, "camera_in_ground")
     h, w = depth.shape
-    z = np.where(np.isfinite(depth), depth, 0.0).reshape(-1)
-    # Each pixel's point is its ray times its depth: rotate the (cached) rays once, scale by z.
-    rays = (T[:3, :3] @ _pixel_rays(h, w, np.asarray(K, dtype=float))).astype(np.float32)
-    t = T[:3, 3].astype(np.float32)
-    # Only points above the floor can be hidden: test the footprints on those alone.
-    above = np.flatnonzero(rays[2] * z + t[2] > min_height)
-    px, py = rays[0, above] * z[above] + t[0], rays[1, above] * z[above] + t[1]
-    hidden = np.zeros(px.shape, dtype=bool)
+    z = np.where(np.isfinite(depth), depth, np.float32(0.0)).reshape(-1)
+    # A pixel's point is ray * z in the camera frame (rays cached): any coordinate of it along an
+    # axis ``a`` of the ground frame is ``(a . R ray) z + a . t``, one matrix-vector product.
+    rays = _pixel_rays(h, w, np.asarray(K, dtype=float), np.float32)
+    R, t = T[:3, :3], T[:3, 3]
+
+    def along(axis: np.ndarray, offset: float) -> np.ndarray:
+        return (axis @ R).astype(np.float32) @ rays * z + np.float32(axis @ t + offset)
+
+    hidden = np.zeros(h * w, dtype=bool)
     for fp in footprints:
-        hidden |= fp.contains(px, py)
-    mask = np.ones(h * w, dtype=bool)
-    mask[above[hidden]] = False
-    return mask.reshape(h, w)
+        c, s = np.cos(fp.yaw), np.sin(fp.yaw)
+        u = along(np.array([c, s, 0.0]), -(c * fp.x + s * fp.y))
+        v = along(np.array([-s, c, 0.0]), s * fp.x - c * fp.y)
+        hidden |= (np.abs(u) <= np.float32(0.5 * fp.length)) & (np.abs(v) <= np.float32(0.5 * fp.width))
+    hidden &= along(np.array([0.0, 0.0, 1.0]), 0.0) > np.float32(min_height)
+    return ~hidden.reshape(h, w)
 
 
 @functools.lru_cache(maxsize=4)
-def _pixel_rays_cached(h: int, w: int, k: tuple[float, float, float, float]) -> np.ndarray:
+def _pixel_rays_cached(h: int, w: int, k: tuple[float, float, float, float], dtype: type) -> np.ndarray:
     fx, fy, cx, cy = k
     v, u = np.mgrid[0:h, 0:w]
-    rays = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones((h, w))]).reshape(3, -1)
+    rays = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones((h, w))]).reshape(3, -1).astype(dtype)
     rays.setflags(write=False)
     return rays
 
 
-def _pixel_rays(h: int, w: int, K: np.ndarray) -> np.ndarray:
-    """Unit-depth rays ``K^-1 [u v 1]`` of every pixel (3, H*W), cached per image size and K."""
-    return _pixel_rays_cached(h, w, (float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2])))
+def _pixel_rays(h: int, w: int, K: np.ndarray, dtype: type = np.float64) -> np.ndarray:
+    """Unit-depth rays ``K^-1 [u v 1]`` of every pixel (3, H*W), cached per image size, K and dtype."""
+    return _pixel_rays_cached(h, w, (float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2])), dtype)
 
 
 def pair_pixel_mask(
