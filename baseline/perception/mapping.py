@@ -258,10 +258,13 @@ class OccupancyMapper:
         free_cells = np.zeros(self.shape, dtype=bool)
         free_cells[row[ground], col[ground]] = True
         free_cells &= ~occ_cells
-        self._hits += occ_cells
-        self._free += free_cells
-        self._log_odds += opts.log_odds_hit * occ_cells + opts.log_odds_free * free_cells
-        np.clip(self._log_odds, -opts.log_odds_clamp, opts.log_odds_clamp, out=self._log_odds)
+        # Only the cells this image saw change (the same arithmetic as on the whole grid).
+        occ_idx, free_idx = np.flatnonzero(occ_cells), np.flatnonzero(free_cells)
+        self._hits.flat[occ_idx] += 1
+        self._free.flat[free_idx] += 1
+        lo, clamp = self._log_odds.reshape(-1), opts.log_odds_clamp
+        lo[occ_idx] = np.clip(lo[occ_idx] + opts.log_odds_hit, -clamp, clamp)
+        lo[free_idx] = np.clip(lo[free_idx] + opts.log_odds_free, -clamp, clamp)
         return MapUpdate(
             n_points=int(use.sum()),
             n_obstacle=int(obstacle.sum()),
