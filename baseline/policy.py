@@ -27,11 +27,13 @@ from baseline.errors import OptionsError
 from baseline.kinematics import RobotKinematics, chest_in_world
 from envs import geometry as geo
 from envs.robot import camera_intrinsics
-from envs.sensors import compose, inverse, joints_to_full
+from envs.sensors import compose, inverse, joints_to_full, wrap_angle
 
 SYNC_MODES = ("none", "reflection", "reflection+visual")
 """Synchronisation modes: no correction, reflection only (the paper's earlier method), both."""
 AGENTS = ("r1", "r2")
+ROBOT2_YAW = ("planned", "visual", "own")
+"""Sources of robot 2's yaw while the visual feedback places it (``ScriptedPolicyOptions.robot2_yaw``)."""
 
 
 def _compose_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -62,6 +64,16 @@ class ScriptedPolicyOptions:
         vf_window: robot 2's place comes from the mean of the valid visual-feedback displacements
             of the last ``vf_window`` seconds (one frame's measure jitters by centimetres and
             several hundredths of a radian while walking) [s].
+        robot2_yaw: where robot 2's yaw comes from while the visual feedback places it:
+            ``"visual"`` (the visual feedback's measured displacement, as its position),
+            ``"planned"`` (robot 1's fused yaw plus the plan's relative yaw now) or ``"own"``
+            (robot 2's own fused yaw). The visual yaw is off by 7 mrad on average on the straight
+            carry (against ground truth), more than the pair's true relative yaw error there
+            (about 1 mrad): in ``benchmarks.sync`` the mean relative yaw error is -1.0 mrad with
+            ``"visual"``, 0.005 with ``"planned"`` and -0.66 with ``"own"``. But on the paper maps
+            ``"planned"`` ended paper_5 in a fall at 9 s and paper_2 and paper_3 in collisions (all
+            three delivered with ``"visual"``): without the measured yaw, nothing brings robot 2
+            back when it turns off the plan. Hence the default.
         correction_time: on a replan, the correction between the map and each controller's
             odometry accumulated since the last handover (the fused pose's visual corrections) is
             brought in along the new trajectory over this plan time, not at once [s]; 0: at once.
@@ -124,6 +136,7 @@ class ScriptedPolicyOptions:
     replan_period: float = 1.0
     retrack: bool = True
     vf_window: float = 1.0
+    robot2_yaw: str = "visual"
     correction_time: float = 5.0
     mirrored_gait: bool = False
     vo_mask_margin: float = 0.10
@@ -155,6 +168,8 @@ class ScriptedPolicyOptions:
             raise OptionsError("map_size and replan_period must be > 0 and look_frames >= 0")
         if self.vf_window < 0:
             raise OptionsError(f"vf_window must be >= 0, got {self.vf_window}")
+        if self.robot2_yaw not in ROBOT2_YAW:
+            raise OptionsError(f"robot2_yaw must be one of {ROBOT2_YAW}, got {self.robot2_yaw!r}")
         if self.tilt_stop is not None and not self.tilt_stop > 0 or not self.tilt_hold >= 0:
             raise OptionsError(
                 f"tilt_stop must be > 0 or None and tilt_hold >= 0, got {self.tilt_stop}, {self.tilt_hold}"
@@ -434,8 +449,21 @@ class ScriptedPolicy:
         vf = self._vf_result
         if vf is not None and vf.valid and self._vf_recent:
             shift = np.mean([d for _, d in self._vf_recent], axis=0)
-            return r1, compose(compose(r1, self.start["r2"]), shift)
+            r2 = compose(compose(r1, self.start["r2"]), shift)
+            source = self.options.robot2_yaw
+            if source == "own":
+                r2[2] = self._fused["r2"][2]
+            elif source == "planned":
+                r2[2] = wrap_angle(float(r1[2]) + self._planned_relative_yaw())
+            return r1, r2
         return r1, self._fused["r2"]
+
+    def _planned_relative_yaw(self) -> float:
+        """Robot 2's yaw minus robot 1's on the plan now (the start's before a plan) [rad]."""
+        if self.plan is None:
+            return float(self.start["r2"][2])
+        i = self._trajectory_index()
+        return float(self.plan.robot2[i, 2] - self.plan.robot1[i, 2])
 
     def _costmap(self) -> Any:
         """The planner's costmap from the fused grid; the pair's own footprint is free space."""

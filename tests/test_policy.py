@@ -125,3 +125,46 @@ def test_an_arrived_pair_off_the_goal_walks_the_rest_straight_and_no_further():
     assert policy.status.phase == "arrived"
     with pytest.raises(OptionsError, match="arrival"):
         ScriptedPolicyOptions(arrival_tolerance=(0.0, 0.1))
+
+
+def test_robot2_yaw_source_places_robot_2_by_the_visual_feedback_with_the_chosen_yaw():
+    from types import SimpleNamespace
+
+    from envs.sensors import compose, wrap_angle
+
+    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    obs, _ = env.reset(seed=0)
+    shift = np.array([0.01, -0.02, 0.03])
+    poses = {}
+    for source in ("planned", "visual", "own"):
+        policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(robot2_yaw=source))
+        policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
+        policy._fused = {"r1": np.array([0.1, 0.2, 0.3]), "r2": np.array([0.9, 0.3, -2.5])}
+        policy._vf_result = SimpleNamespace(valid=True)
+        policy._vf_recent = [(0.0, shift)]
+        poses[source] = policy._pair_poses()[1]
+    expected = compose(compose(np.array([0.1, 0.2, 0.3]), policy.start["r2"]), shift)
+    for r2 in poses.values():
+        np.testing.assert_allclose(r2[:2], expected[:2], atol=1e-12)  # the position: always visual
+    assert poses["visual"][2] == pytest.approx(expected[2], abs=1e-12)
+    assert poses["own"][2] == pytest.approx(-2.5, abs=1e-12)
+    # No plan yet: the start's relative yaw (the pair facing each other).
+    assert poses["planned"][2] == pytest.approx(wrap_angle(0.3 + policy.start["r2"][2]), abs=1e-12)
+    # On a plan: robot 1's fused yaw plus the plan's relative yaw at the sample due now.
+    class Plan:
+        times = np.array([0.0, 1.0, 2.0])
+        robot1 = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.1], [0.0, 0.0, 0.2]])
+        robot2 = np.array([[0.8, 0.0, np.pi], [0.8, 0.0, np.pi - 0.2], [0.8, 0.0, np.pi - 0.4]])
+
+        def __len__(self):
+            return 3
+
+    policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(robot2_yaw="planned"))
+    policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
+    policy._fused = {"r1": np.array([0.1, 0.2, 0.3]), "r2": np.array([0.9, 0.3, -2.5])}
+    policy._vf_result = SimpleNamespace(valid=True)
+    policy._vf_recent = [(0.0, shift)]
+    policy.plan, policy._plan_start, policy.time = Plan(), 0.0, 1.0
+    assert policy._pair_poses()[1][2] == pytest.approx(wrap_angle(0.3 + np.pi - 0.3), abs=1e-12)
+    with pytest.raises(OptionsError, match="robot2_yaw"):
+        ScriptedPolicyOptions(robot2_yaw="compass")
