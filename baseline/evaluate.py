@@ -172,6 +172,7 @@ def run_episode(
     start = time.perf_counter()
     info = infos["r1"]
     stopped_for = 0
+    repositions = 0
     try:
         while env.agents:
             obs, _, _, _, infos = env.step(policy.act(obs))
@@ -192,8 +193,11 @@ def run_episode(
                 writer.append_data(env.render_camera("overview", 480, 480))
             if bar is not None:
                 bar.update(1)
-            # Arrived and still, or stopped (no safe path) and still for 10 s: nothing more happens.
-            stopped_for = stopped_for + 1 if policy.status.phase == "stopped" else 0
+            # Arrived and still, or stopped (no safe path) and still for 10 s since it last moved
+            # to try again: nothing more happens.
+            moved = policy.status.repositions != repositions
+            repositions = policy.status.repositions
+            stopped_for = stopped_for + 1 if policy.status.phase == "stopped" and not moved else 0
             if (policy.status.phase == "arrived" or stopped_for > 1000) and _settled(trace):
                 break
     finally:

@@ -93,6 +93,18 @@ class ScriptedPolicyOptions:
         stopped_budget_scale: a fresh plan while the pair stands stopped gets this many times the
             online budget (time limit and expansions): the robots wait for it, as they wait for
             the paper's external computer.
+        backoff_moves: table moves ``(dx, dy, dyaw)`` in its own frame [m, m, rad] tried in turn
+            when a stopped pair's footprint touches an obstacle (no plan can start there); the
+            first straight sweep out of it that stays clear is walked, then it plans afresh.
+            Measured on paper_1 with an obstacle moved onto the path: without it the pair stopped
+            against the box at 44 s and stood there, no plan possible, until the episode ended.
+        scan_moves: table moves tried in turn when a stopped pair finds no path on its map: the
+            map may still hold an obstacle's old place (it moved), which the cameras would see
+            again once the pair turned towards it. None by default: in that run (after backing
+            off, no path: the box's old place, 0.3 m of a 0.5 m passage, lay 60 deg off robot 1's
+            camera axis), turns of 0.8 rad did not bring it into view and turns of 1.5 rad did not
+            fit in the room; the pair stood, stopped.
+        reposition_attempts: most such moves (back-offs and scans) per episode.
         self_margin: margin around the pair's footprint whose depth points are not mapped, and
             that is cleared from the planner's map: the pair stands there, so what the cameras see
             of the robots' own limbs is no obstacle [m].
@@ -142,6 +154,13 @@ class ScriptedPolicyOptions:
     vo_mask_margin: float = 0.10
     stop_horizon: float = 4.0
     stopped_budget_scale: float = 5.0
+    backoff_moves: tuple[tuple[float, float, float], ...] = (
+        (-0.1, 0.0, 0.0),
+        (-0.1, 0.1, 0.0),
+        (-0.1, -0.1, 0.0),
+    )
+    scan_moves: tuple[tuple[float, float, float], ...] = ()
+    reposition_attempts: int = 4
     self_margin: float = 0.12
     encoder_odometry: str = "estimator"
     payload_mass: float = 0.4
@@ -179,6 +198,11 @@ class ScriptedPolicyOptions:
                 f"arrival_corrections must be >= 0 and arrival_tolerance > 0, got "
                 f"{self.arrival_corrections}, {self.arrival_tolerance}"
             )
+        if self.reposition_attempts < 0 or any(len(m) != 3 for m in (*self.backoff_moves, *self.scan_moves)):
+            raise OptionsError(
+                "reposition_attempts must be >= 0 and backoff_moves and scan_moves (dx, dy, dyaw) "
+                f"triples, got {self.reposition_attempts}, {self.backoff_moves}, {self.scan_moves}"
+            )
         if not self.stopped_budget_scale >= 1:
             raise OptionsError(f"stopped_budget_scale must be >= 1, got {self.stopped_budget_scale}")
 
@@ -197,6 +221,8 @@ class PolicyStatus:
         visual_valid: per robot, the last visual odometry frame was valid.
         vf_valid: the last visual-feedback frame was valid.
         sync_velocity: per robot, the chest correction sent to the controller (vx, vy, wz).
+        repositions: moves a stopped pair made to plan again (``ScriptedPolicyOptions.backoff_moves``
+            and ``scan_moves``).
     """
 
     phase: str = "looking"
@@ -207,6 +233,7 @@ class PolicyStatus:
     visual_valid: dict[str, bool] = field(default_factory=dict)
     vf_valid: bool = False
     sync_velocity: dict[str, np.ndarray] = field(default_factory=dict)
+    repositions: int = 0
 
 
 class ScriptedPolicy:
@@ -579,7 +606,7 @@ class ScriptedPolicy:
         """
         from dataclasses import replace
 
-        from baseline.planning import LatticePlanner, PlanningError
+        from baseline.planning import LatticePlanner, PlanningError, StartInCollision
 
         table = self._table_estimate()
         costmap = costmap if costmap is not None else self._costmap()
@@ -592,16 +619,64 @@ class ScriptedPolicy:
         self.planner.options = replace(o, time_limit=o.time_limit * budget_scale, max_expansions=expansions)
         try:
             result = self.planner.plan(table, self.goal)
+        except StartInCollision as exc:
+            self._stop(f"no plan: {exc}")
+            self._reposition(costmap, self.options.backoff_moves)
+            return
         except PlanningError as exc:
             self._stop(f"no plan: {exc}")
             return
         self._record(result)
         if not result.found:
             self._stop(f"no path ({result.status.name})")
+            if result.status.name == "NO_PATH":
+                self._reposition(costmap, self.options.scan_moves)
             return
         self._follow(result.trajectory, 0.0, continuing=False)
         self.status.phase = "walking"
         self.status.reason = ""
+
+    def _reposition(self, costmap: Any, moves: Any) -> bool:
+        """A stopped pair that cannot plan walks the table straight to a nearby pose and tries again.
+
+        Two cases (``backoff_moves``, ``scan_moves``): the pair's footprint touches an obstacle,
+        so no plan can start there (a stop close to an obstacle that moved onto the path, or one
+        the cameras saw late); or no path exists on the map, which may still hold obstacles
+        where the cameras have not looked again (an obstacle's old place after it moved): turning
+        shows them that part of the room. The table's estimated pose is moved by each move in turn
+        (in its own frame); the first straight sweep that stays clear (but for its first samples,
+        while it leaves an obstacle) is walked, and a fresh plan follows once it is done (the pair
+        stays in the ``stopped`` phase meanwhile). At most ``reposition_attempts`` per episode.
+
+        Returns:
+            Whether a move was started.
+        """
+        from baseline.planning import first_collision
+        from baseline.planning.trajectory import direct_trajectory
+
+        if self.status.repositions >= self.options.reposition_attempts:
+            return False
+        o = self.planner_options
+        table = self._table_estimate()
+        for move in moves:
+            target = compose(table, np.asarray(move, dtype=float))
+            direct = direct_trajectory(tuple(table), tuple(target), o.footprint, o.trajectory)
+            # Collisions are allowed only on the first samples, while it leaves the obstacle.
+            j, n = 0, len(direct)
+            while j < n:
+                hit = first_collision(direct, costmap, o.footprint, j)
+                if hit is None or hit.index != j:
+                    break
+                j += 1
+            if j >= n or hit is not None:
+                continue
+            self.status.repositions += 1
+            self._follow(direct, 0.0, continuing=False)
+            delay, _ = self.walkers["r1"].handover()
+            self._hold_until = self.time + delay + float(direct.times[-1]) + 1.0
+            self.status.reason += f"; moving the table by {tuple(float(v) for v in move)}"
+            return True
+        return False
 
     def _deform(self, costmap: Any, index: int, collision_time: float) -> None:
         """Sec. 5.2: replan from a state ahead, keeping what is being executed.

@@ -168,3 +168,31 @@ def test_robot2_yaw_source_places_robot_2_by_the_visual_feedback_with_the_chosen
     assert policy._pair_poses()[1][2] == pytest.approx(wrap_angle(0.3 + np.pi - 0.3), abs=1e-12)
     with pytest.raises(OptionsError, match="robot2_yaw"):
         ScriptedPolicyOptions(robot2_yaw="compass")
+
+
+def test_a_stopped_pair_against_an_obstacle_backs_the_table_out_straight():
+    from baseline.planning import Costmap
+
+    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    obs, _ = env.reset(seed=0)
+    options = ScriptedPolicyOptions(reposition_attempts=1)
+    policy = ScriptedPolicy.for_env(env, options)
+    policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
+    policy._fused = {"r1": np.zeros(3), "r2": np.array([0.76, 0.0, np.pi])}
+    table = policy._table_estimate()
+    res = policy.planner_options.lattice.resolution
+    occ = np.zeros((160, 160), dtype=bool)  # 4 m x 4 m around the pair
+    origin = (-2.0, -2.0)
+    xs = origin[0] + (np.arange(160) + 0.5) * res
+    occ[76:84, (xs > 1.03) & (xs < 1.08)] = True  # a post against robot 2's back (planner model)
+    costmap = Costmap(occ, res, origin)
+    forward, back = (0.1, 0.0, 0.0), (-0.1, 0.0, 0.0)
+    assert policy._reposition(costmap, (forward, back))  # forward stays in the post: skipped
+    assert policy.plan.primitives == ("direct",) and policy.status.repositions == 1
+    np.testing.assert_allclose(policy.plan.table[0], table, atol=1e-9)
+    np.testing.assert_allclose(policy.plan.table[-1], table + np.array([-0.1, 0.0, 0.0]), atol=1e-9)
+    assert policy._hold_until > policy.time + float(policy.plan.times[-1])  # plans again after it
+    # The budget is spent: no more moves.
+    assert not policy._reposition(costmap, (back,))
+    with pytest.raises(OptionsError, match="reposition_attempts"):
+        ScriptedPolicyOptions(backoff_moves=((0.1, 0.0),))
