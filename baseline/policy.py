@@ -39,8 +39,8 @@ ROBOT2_YAW = ("planned", "visual", "own")
 def _compose_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``compose(a[i], b[i])`` of every row of two (N, 3) pose arrays."""
     c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
-    yaw = (a[:, 2] + b[:, 2] + np.pi) % (2.0 * np.pi) - np.pi
-    return np.stack([a[:, 0] + c * b[:, 0] - s * b[:, 1], a[:, 1] + s * b[:, 0] + c * b[:, 1], yaw], axis=1)
+    x, y = a[:, 0] + c * b[:, 0] - s * b[:, 1], a[:, 1] + s * b[:, 0] + c * b[:, 1]
+    return np.stack([x, y, wrap_angle(a[:, 2] + b[:, 2])], axis=1)
 
 
 @dataclass(frozen=True)
@@ -662,13 +662,11 @@ class ScriptedPolicy:
             target = compose(table, np.asarray(move, dtype=float))
             direct = direct_trajectory(tuple(table), tuple(target), o.footprint, o.trajectory)
             # Collisions are allowed only on the first samples, while it leaves the obstacle.
-            j, n = 0, len(direct)
-            while j < n:
-                hit = first_collision(direct, costmap, o.footprint, j)
-                if hit is None or hit.index != j:
-                    break
+            j, hit = 0, first_collision(direct, costmap, o.footprint, 0)
+            while hit is not None and hit.index == j and j + 1 < len(direct):
                 j += 1
-            if j >= n or hit is not None:
+                hit = first_collision(direct, costmap, o.footprint, j)
+            if hit is not None:
                 continue
             self.status.repositions += 1
             self._follow(direct, 0.0, continuing=False)

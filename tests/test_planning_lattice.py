@@ -52,6 +52,13 @@ def small_map(kind: str) -> Costmap:
     return Costmap(occ, 0.05, origin=(0.0, 0.0), inflation=InflationOptions(radius=0.1))
 
 
+def edited(costmap: Costmap, rows: slice, cols: slice, occupied: bool) -> Costmap:
+    """The same room with a block of cells set occupied (or free)."""
+    occ = costmap.occupied.copy()
+    occ[rows, cols] = occupied
+    return Costmap(occ, costmap.resolution, costmap.origin, costmap.inflation)
+
+
 class LatticeGraph:
     """The planner's lattice (its reference successor function) as a generic graph."""
 
@@ -511,9 +518,7 @@ def test_heuristics_kept_when_costs_only_grow():
     first = planner.plan(start, goal)
     assert first.found and not first.heuristic_reused
     # A post appears between start and goal: every cell costs the same or more.
-    occ = cm.occupied.copy()
-    occ[18:26, 27:31] = True
-    grown = Costmap(occ, cm.resolution, cm.origin, cm.inflation)
+    grown = edited(cm, slice(18, 26), slice(27, 31), True)
     planner.set_costmap(grown)
     kept = planner.plan(start, goal)
     fresh = LatticePlanner(grown, coarse_options()).plan(start, goal)
@@ -543,9 +548,7 @@ def test_heuristics_kept_over_a_few_cheaper_cells_and_retried_when_they_block():
     cm = small_map("empty")
     start, goal = (0.7, 0.6, 0.0), (2.2, 1.5, 0.0)
     fresh = LatticePlanner(cm, coarse_options()).plan(start, goal)
-    occ = cm.occupied.copy()
-    occ[18:26, 27:31] = True
-    post = Costmap(occ, cm.resolution, cm.origin, cm.inflation)
+    post = edited(cm, slice(18, 26), slice(27, 31), True)
     shrunk = int(np.count_nonzero(cm.cost < post.cost))
     # Within the tolerance: kept (the old heuristic may overestimate there), still a path.
     planner = LatticePlanner(post, coarse_options(heuristic_shrink_tolerance=shrunk))
@@ -564,9 +567,7 @@ def test_heuristics_kept_over_a_few_cheaper_cells_and_retried_when_they_block():
     wall = small_map("wall")
     planner = LatticePlanner(wall, coarse_options(heuristic_shrink_tolerance=10_000))
     assert not planner.plan(start, goal).found
-    occ = wall.occupied.copy()
-    occ[14:34, 29:31] = False
-    door = Costmap(occ, cm.resolution, cm.origin, cm.inflation)
+    door = edited(wall, slice(14, 34), slice(29, 31), False)
     planner.set_costmap(door)
     through = planner.plan(start, goal)
     best = LatticePlanner(door, coarse_options()).plan(start, goal)

@@ -476,15 +476,10 @@ class WalkingController:
         really is (up to odometry drift). The planar transform between the two torso poses moves a
         goal given in odometry into the frame in which footprints are planned.
         """
-        cmd = self.commanded_torso()
-        est = estimate.torso_planar
-        dyaw = cmd[2] - est[2]
-        c, s = np.cos(dyaw), np.sin(dyaw)
-        d = np.asarray(pose, dtype=float)[:2] - est[:2]
-        return np.array([cmd[0] + c * d[0] - s * d[1], cmd[1] + s * d[0] + c * d[1], pose[2] + dyaw])
+        return self.commands_from_odometry(np.asarray(pose, dtype=float)[None, :], estimate)[0]
 
     def commands_from_odometry(self, poses: np.ndarray, estimate: BaseEstimate) -> np.ndarray:
-        """:meth:`command_from_odometry` of every row of ``poses`` (N, 3), at once (same bits)."""
+        """:meth:`command_from_odometry` of every row of ``poses`` (N, 3), at once."""
         cmd = self.commanded_torso()
         est = estimate.torso_planar
         dyaw = cmd[2] - est[2]

@@ -242,15 +242,14 @@ class OccupancyMapper:
         inside = (col >= 0) & (col < self.shape[1]) & (row >= 0) & (row < self.shape[0])
         in_obstacle_band = (pz >= opts.obstacle_min_height) & (pz <= opts.obstacle_max_height)
         in_ground_band = pz <= opts.ground_max_height
-        candidate = inside & (in_obstacle_band | in_ground_band)
+        use = inside & (in_obstacle_band | in_ground_band)
         # The footprints are tested on the points that could be mapped only.
-        idx = np.flatnonzero(candidate)
+        idx = np.flatnonzero(use)
         hit = np.zeros(idx.shape, dtype=bool)
+        cx, cy = px[idx], py[idx]
         for fp in exclude:
-            hit |= fp.contains(px[idx], py[idx])
-        excluded = np.zeros(px.shape, dtype=bool)
-        excluded[idx[hit]] = True
-        use = candidate & ~excluded
+            hit |= fp.contains(cx, cy)
+        use[idx[hit]] = False
         obstacle = use & in_obstacle_band
         ground = use & in_ground_band
         occ_cells = np.zeros(self.shape, dtype=bool)
