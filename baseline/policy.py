@@ -26,12 +26,13 @@ import numpy as np
 from baseline.errors import OptionsError
 from baseline.kinematics import RobotKinematics, chest_in_world
 from envs import geometry as geo
-from envs.robot import camera_intrinsics
+from envs.robot import JOINT_NAMES, camera_intrinsics
 from envs.sensors import compose, inverse, joints_to_full, wrap_angle
 
 SYNC_MODES = ("none", "reflection", "reflection+visual")
 """Synchronisation modes: no correction, reflection only (the paper's earlier method), both."""
 AGENTS = ("r1", "r2")
+_HEAD_YAW = JOINT_NAMES.index("HeadYaw")
 ROBOT2_YAW = ("planned", "visual", "own")
 """Sources of robot 2's yaw while the visual feedback places it (``ScriptedPolicyOptions.robot2_yaw``)."""
 
@@ -105,6 +106,12 @@ class ScriptedPolicyOptions:
             camera axis), turns of 0.8 rad did not bring it into view and turns of 1.5 rad did not
             fit in the room; the pair stood, stopped.
         reposition_attempts: most such moves (back-offs and scans) per episode.
+        head_scan: head yaw angles [rad], from the nominal, that both robots look at in turn
+            when a stopped pair finds no path on its map and no scan move was walked: the map may
+            hold an obstacle's old place out of the cameras' view (an obstacle that moved), and
+            turning the heads shows it without moving the table. Empty: no head scan.
+        head_scan_dwell: time at each angle of ``head_scan`` (and back at the nominal) [s].
+        head_scans: most head scans per episode.
         self_margin: margin around the pair's footprint whose depth points are not mapped, and
             that is cleared from the planner's map: the pair stands there, so what the cameras see
             of the robots' own limbs is no obstacle [m].
@@ -161,6 +168,9 @@ class ScriptedPolicyOptions:
     )
     scan_moves: tuple[tuple[float, float, float], ...] = ()
     reposition_attempts: int = 4
+    head_scan: tuple[float, ...] = (1.0, -1.0)
+    head_scan_dwell: float = 1.5
+    head_scans: int = 2
     self_margin: float = 0.12
     encoder_odometry: str = "estimator"
     payload_mass: float = 0.4
@@ -203,6 +213,15 @@ class ScriptedPolicyOptions:
                 "reposition_attempts must be >= 0 and backoff_moves and scan_moves (dx, dy, dyaw) "
                 f"triples, got {self.reposition_attempts}, {self.backoff_moves}, {self.scan_moves}"
             )
+        if (
+            self.head_scans < 0
+            or not self.head_scan_dwell > 0
+            or any(not abs(float(a)) <= 2.0 for a in self.head_scan)
+        ):
+            raise OptionsError(
+                "head_scans must be >= 0, head_scan_dwell > 0 and head_scan angles within +-2 rad, "
+                f"got {self.head_scans}, {self.head_scan_dwell}, {self.head_scan}"
+            )
         if not self.stopped_budget_scale >= 1:
             raise OptionsError(f"stopped_budget_scale must be >= 1, got {self.stopped_budget_scale}")
 
@@ -223,6 +242,7 @@ class PolicyStatus:
         sync_velocity: per robot, the chest correction sent to the controller (vx, vy, wz).
         repositions: moves a stopped pair made to plan again (``ScriptedPolicyOptions.backoff_moves``
             and ``scan_moves``).
+        head_scans: head scans a stopped pair made (``ScriptedPolicyOptions.head_scan``).
     """
 
     phase: str = "looking"
@@ -234,6 +254,7 @@ class PolicyStatus:
     vf_valid: bool = False
     sync_velocity: dict[str, np.ndarray] = field(default_factory=dict)
     repositions: int = 0
+    head_scans: int = 0
 
 
 class ScriptedPolicy:
@@ -306,6 +327,7 @@ class ScriptedPolicy:
         self.planner = None
         self._last_check = 0.0
         self._hold_until = -math.inf
+        self._scan_start: float | None = None
         self._frames_seen = 0
         self._corrections = 0
         nominal = np.array([2 * geo.PELVIS_TO_TABLE_CENTRE, 0.0, math.pi])
@@ -317,6 +339,7 @@ class ScriptedPolicy:
         self.walkers = {a: WalkingController(loaded, walking) for a in AGENTS}
         for a in AGENTS:
             self.walkers[a].reset(observations[a])
+        self._head_nominal = {a: float(self.walkers[a].posture[_HEAD_YAW]) for a in AGENTS}
         self.vo = {a: VisualOdometry(self.K, o.visual_odometry) for a in AGENTS}
         # The innovation gate: a visual frame that disagrees with the encoders' motion since the
         # last frame by more than 15 mm or 30 mrad is dropped (a wrong PnP solution), so that the
@@ -402,6 +425,7 @@ class ScriptedPolicy:
         self._check_tilt(observations)
         self._plan_or_replan()
         sync = self._synchronise(chest)
+        self._aim_heads()
         actions = {}
         for a in AGENTS:
             rs, rv = sync[a]
@@ -629,8 +653,8 @@ class ScriptedPolicy:
         self._record(result)
         if not result.found:
             self._stop(f"no path ({result.status.name})")
-            if result.status.name == "NO_PATH":
-                self._reposition(costmap, self.options.scan_moves)
+            if result.status.name == "NO_PATH" and not self._reposition(costmap, self.options.scan_moves):
+                self._scan_heads()
             return
         self._follow(result.trajectory, 0.0, continuing=False)
         self.status.phase = "walking"
@@ -675,6 +699,37 @@ class ScriptedPolicy:
             self.status.reason += f"; moving the table by {tuple(float(v) for v in move)}"
             return True
         return False
+
+    def _scan_heads(self) -> bool:
+        """A stopped pair with no path turns both heads through ``head_scan`` and plans again.
+
+        The stand is held meanwhile (``_hold_until``); :meth:`_aim_heads` sets the heads' yaw in
+        the controllers' posture references, and the mapper and odometry take the camera from
+        the encoders as always. At most ``head_scans`` per episode.
+
+        Returns:
+            Whether a scan was started.
+        """
+        o = self.options
+        if not o.head_scan or self.status.head_scans >= o.head_scans or self._scan_start is not None:
+            return False
+        self.status.head_scans += 1
+        self._scan_start = self.time
+        self._hold_until = self.time + o.head_scan_dwell * (len(o.head_scan) + 1)
+        self.status.reason += "; turning the heads"
+        return True
+
+    def _aim_heads(self) -> None:
+        """During a head scan, the heads' yaw reference of this tick (then back to the nominal)."""
+        if self._scan_start is None:
+            return
+        o = self.options
+        k = int((self.time - self._scan_start) / o.head_scan_dwell)
+        yaw = float(o.head_scan[k]) if k < len(o.head_scan) else 0.0
+        for a in AGENTS:
+            self.walkers[a].posture[_HEAD_YAW] = self._head_nominal[a] + yaw
+        if k > len(o.head_scan):
+            self._scan_start = None
 
     def _deform(self, costmap: Any, index: int, collision_time: float) -> None:
         """Sec. 5.2: replan from a state ahead, keeping what is being executed.

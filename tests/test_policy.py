@@ -196,3 +196,38 @@ def test_a_stopped_pair_against_an_obstacle_backs_the_table_out_straight():
     assert not policy._reposition(costmap, (back,))
     with pytest.raises(OptionsError, match="reposition_attempts"):
         ScriptedPolicyOptions(backoff_moves=((0.1, 0.0),))
+
+
+def test_a_stopped_pair_with_no_path_turns_its_heads_through_the_scan_and_back():
+    from types import SimpleNamespace
+
+    from envs.robot import ACTUATED_JOINT_NAMES
+
+    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    obs, _ = env.reset(seed=0)
+    options = ScriptedPolicyOptions(head_scan=(0.8, -0.8), head_scan_dwell=1.0, head_scans=1, scan_moves=())
+    policy = ScriptedPolicy.for_env(env, options)
+    policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
+    no_path = SimpleNamespace(found=False, status=SimpleNamespace(name="NO_PATH"))
+    policy.planner = SimpleNamespace(plan=lambda *_: no_path, set_costmap=lambda _: None, options=None)
+    policy._plan_fresh()
+    assert policy.status.phase == "stopped" and policy.status.head_scans == 1
+    assert "turning the heads" in policy.status.reason
+    assert policy._hold_until == pytest.approx(policy.time + 3.0)  # two angles and back, 1 s each
+    yaw = ACTUATED_JOINT_NAMES.index("HeadYaw")
+    nominal = float(obs["r1"]["joint_pos"][yaw])
+    seen = {a: [] for a in env.agents}
+    for _ in range(320):
+        obs, *_ = env.step(policy.act(obs))
+        for a in env.agents:
+            seen[a].append(float(obs[a]["joint_pos"][yaw]) - nominal)
+    for a in env.agents:
+        head = np.array(seen[a])
+        assert head[90] == pytest.approx(0.8, abs=0.05) and head[190] == pytest.approx(-0.8, abs=0.05)
+        assert abs(head[-1]) < 0.05  # back at the nominal after the scan
+    assert policy._scan_start is None
+    # The budget is spent: the next no-path stop stands without a scan.
+    policy._plan_fresh()
+    assert policy.status.head_scans == 1 and not policy._scan_heads()
+    with pytest.raises(OptionsError, match="head_scan"):
+        ScriptedPolicyOptions(head_scan=(3.0,))
