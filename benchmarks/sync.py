@@ -1,17 +1,25 @@
 """Table 4 in simulation: the pair's synchronisation error against ground truth, per sync mode.
 
     python -m benchmarks.sync [--json PATH] [--map straight] [--seconds 60] [--seeds 0]
+        [--modes none,reflection,reflection+visual] [--jobs 1]
 
-The same walk (the scripted pipeline on one map and seed) is run with no synchronisation, with
+The same walks (the scripted pipeline on each map and seed) are run with no synchronisation, with
 reflection only (the paper's earlier method) and with reflection plus visual feedback; the error is
 robot 2's torso pose in robot 1's frame minus the nominal, from the env's ground-truth infos,
 sampled every 10 ms ("raw", the gait's lateral sway included) and averaged over 1 s windows (one
-gait cycle of two 0.5 s steps, "gait-avg": the sway removed, what the synchronisation controls).
-``--map`` defaults to ``configs/maps/straight.yaml`` (a 1 m straight carry);
-any env map works.
+gait cycle of two 0.5 s steps, "gait-avg": the sway removed, what the synchronisation controls),
+pooled over the episodes of a mode. ``--map`` takes one map or a comma-separated list and defaults
+to ``configs/maps/straight.yaml`` (a 1 m straight carry); any env map works, and
+``--map paper`` runs ``paper_1`` ... ``paper_5`` (the paper's own experiments).
+
+The yaw mean's standard error (``yaw SE``) is the gait-averaged windows' standard deviation over
+the square root of their number: the windows are treated as independent, so it is a lower bound
+where the error drifts slowly.
 """
 
 from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -36,40 +44,82 @@ def _window_average(err: np.ndarray, window: int) -> np.ndarray:
     return err[: n * window].reshape(n, window, 3).mean(axis=1) if n else err[:0]
 
 
+MODES = ("none", "reflection", "reflection+visual")
+"""Synchronisation modes of ``--modes`` (``baseline.policy.SYNC_MODES``)."""
+
+
+def _episode(job: tuple[str, int, str, float]) -> tuple[np.ndarray, dict]:
+    """One walk: its sync error trace (N, 3) and its summary."""
+    target, seed, mode, seconds = job
+    m = run_episode(target, seed, "none", mode, seconds, progress=False)
+    err = np.array(m.trace["sync"]).reshape(-1, 3)
+    yaw_mean = float(err[:, 2].mean()) if len(err) else float("nan")
+    return err, {"map": target, "seed": seed, "termination": m.termination, "phase": m.phase,
+                 "success": m.success, "time_s": m.time_s, "path_length_m": m.path_length_m,
+                 "fell": m.fell, "yaw_mean": yaw_mean}  # fmt: skip
+
+
+HEADER = ["mode", "source", "X mean [m]", "X std", "Y mean [m]", "Y std", "yaw mean [rad]", "yaw std",
+          "yaw SE", "end"]  # fmt: skip
+
+
+def _maps(arg: str) -> list[str]:
+    if arg == "paper":
+        return [f"paper_{i}" for i in range(1, 6)]
+    return [m for m in arg.split(",") if m]
+
+
 def main() -> None:
     p = parser(__doc__.splitlines()[0])
-    p.add_argument("--map", default="configs/maps/straight.yaml")
-    p.add_argument("--seconds", type=float, default=60.0)
+    p.add_argument("--map", default="configs/maps/straight.yaml", help="map(s), comma-separated, or 'paper'")
+    p.add_argument("--seconds", type=float, default=60.0, help="simulated time limit per walk [s]")
     p.add_argument("--seeds", default="0")
+    p.add_argument("--modes", default=",".join(MODES), help=f"comma-separated, of {MODES}")
+    p.add_argument("--jobs", type=int, default=1, help="walks run at once, one process each")
     args = p.parse_args()
-    target = args.map
+    maps = _maps(args.map)
     seeds = [int(s) for s in args.seeds.split(",")]
+    modes = [m for m in args.modes.split(",") if m]
+    unknown = sorted(set(modes) - set(MODES))
+    if unknown or not maps:
+        p.error(f"unknown mode(s) {unknown}; choices: {list(MODES)}" if unknown else "no map given")
+    jobs = [(target, seed, mode, args.seconds) for mode in modes for target in maps for seed in seeds]
+    if args.jobs > 1:
+        with ProcessPoolExecutor(args.jobs) as pool:
+            done = list(pool.map(_episode, jobs))
+    else:
+        done = [_episode(j) for j in jobs]
     results = {}
     rows = []
-    for mode in ("none", "reflection", "reflection+visual"):
-        errors = []
-        summary = []
-        for seed in seeds:
-            m = run_episode(target, seed, "none", mode, args.seconds, progress=False)
-            errors.append(np.array(m.trace["sync"]))
-            summary.append({"termination": m.termination, "phase": m.phase, "time_s": m.time_s,
-                            "path_length_m": m.path_length_m, "fell": m.fell})  # fmt: skip
-        err = np.concatenate(errors) if errors else np.zeros((0, 3))
-        avg = np.concatenate([_window_average(e, 100) for e in errors]) if errors else np.zeros((0, 3))
-        results[mode] = {"raw": _stats(err), "gait_avg": _stats(avg), "episodes": summary}
+    episode_rows = []
+    per_mode = len(maps) * len(seeds)
+    for k, mode in enumerate(modes):
+        walks = done[k * per_mode : (k + 1) * per_mode]
+        errors = [e for e, _ in walks]
+        summary = [s for _, s in walks]
+        err = np.concatenate(errors)
+        avg = np.concatenate([_window_average(e, 100) for e in errors])
+        yaw_se = float(avg[:, 2].std() / np.sqrt(len(avg))) if len(avg) else float("nan")
+        results[mode] = {"raw": _stats(err), "gait_avg": _stats(avg), "yaw_mean_se": yaw_se,
+                         "episodes": summary}  # fmt: skip
+        ends = ",".join(sorted({s["termination"] or s["phase"] for s in summary}))
         paper = PAPER.get(mode)
         for source, e in (("sim raw", err), ("sim gait-avg", avg)):
             st = _stats(e)
             rows.append([mode, source, st["x_mean"], st["x_std"], st["y_mean"], st["y_std"], st["yaw_mean"],
-                         st["yaw_std"], summary[0]["termination"]])  # fmt: skip
+                         st["yaw_std"], yaw_se, ends])  # fmt: skip
         if paper:
-            rows.append([mode, "paper", *paper["x"], *paper["y"], *paper["yaw"], ""])
+            rows.append([mode, "paper", *paper["x"], *paper["y"], *paper["yaw"], "", ""])
+        episode_rows += [[mode, s["map"], s["seed"], s["termination"] or s["phase"], s["time_s"],
+                          s["yaw_mean"]] for s in summary]  # fmt: skip
+    if len(episode_rows) > len(modes):
+        print_table("Walks", ["mode", "map", "seed", "end", "time [s]", "yaw mean [rad]"], episode_rows)
     print_table(
-        f"Sync error (robot 2 in robot 1's frame minus nominal), map {args.map}, seeds {seeds}",
-        ["mode", "source", "X mean [m]", "X std", "Y mean [m]", "Y std", "yaw mean [rad]", "yaw std", "end"],
+        f"Sync error (robot 2 in robot 1's frame minus nominal), maps {maps}, seeds {seeds}",
+        HEADER,
         rows,
     )
-    write_json(args.json, {"map": args.map, "seeds": seeds, "modes": results, "paper": PAPER})
+    write_json(args.json, {"maps": maps, "seeds": seeds, "modes": results, "paper": PAPER})
 
 
 if __name__ == "__main__":
