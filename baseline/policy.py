@@ -851,20 +851,22 @@ class ScriptedPolicy:
             self.walkers[a].set_trajectory(np.array([0.0, 2.0]), np.stack([holds[a], holds[a]]))
 
     def _synchronise(self, chest: dict[str, Any]) -> dict[str, tuple]:
-        from baseline.sync.reflection import HandPoses
+        from baseline.sync.reflection import HandPoses, object_from_hands
 
         mode = self.options.sync
         out: dict[str, tuple] = {a: (None, None) for a in AGENTS}
         if mode == "none" or self.status.phase != "walking":
             return out
+        # The table in each chest frame from that robot's hands (Eq. 8), once per robot.
         hands = {a: HandPoses(chest[a].left_hand, chest[a].right_hand) for a in AGENTS}
+        table_in = {a: object_from_hands(hands[a], self.reflection[a].grasp_i) for a in AGENTS}
         vf = self._vf_result
         self._visual = {a: None for a in AGENTS}
         if vf is not None and vf.valid and mode == "reflection+visual":
             self._visual = {"r1": np.array(vf.velocity_observer), "r2": np.array(vf.velocity_observed)}
         visual = self._visual
         for a, b in (("r1", "r2"), ("r2", "r1")):
-            r = self.reflection[a].update(hands[a], hands[b], self._fused[a], self._fused[b])
+            r = self.reflection[a].update_objects(table_in[a], table_in[b], self._fused[a], self._fused[b])
             out[a] = (np.array(r.velocity), visual[a])
             self.status.sync_velocity[a] = out[a][0]
         return out
