@@ -117,6 +117,12 @@ class ScriptedPolicyOptions:
             delivered at 173 s.
         head_scan_dwell: time at each angle of ``head_scan`` (and back at the nominal) [s].
         head_scans: most head scans per episode.
+        initial_head_scan: before the first plan, turn the heads through ``head_scan`` once (not
+            counted in ``head_scans``): the cameras look along the pair's axis, so obstacles beside
+            the table are otherwise mapped late or never. Measured without it: generated:1036's
+            table hit a box beside it at 16 s (no map cell under the true table: the box was never
+            seen), 1044's at 68 s and 1032's at 101 s; with it 1036 and 1044 are delivered and 1032
+            falls at 114 s.
         self_margin: margin around the pair's footprint whose depth points are not mapped, and
             that is cleared from the planner's map: the pair stands there, so what the cameras see
             of the robots' own limbs is no obstacle [m].
@@ -176,6 +182,7 @@ class ScriptedPolicyOptions:
     head_scan: tuple[float, ...] = (1.2, -1.2)
     head_scan_dwell: float = 1.5
     head_scans: int = 2
+    initial_head_scan: bool = True
     self_margin: float = 0.12
     encoder_odometry: str = "estimator"
     payload_mass: float = 0.4
@@ -333,6 +340,7 @@ class ScriptedPolicy:
         self._last_check = 0.0
         self._hold_until = -math.inf
         self._scan_start: float | None = None
+        self._scanned_at_start = False
         self._frames_seen = 0
         self._corrections = 0
         nominal = np.array([2 * geo.PELVIS_TO_TABLE_CENTRE, 0.0, math.pi])
@@ -562,8 +570,13 @@ class ScriptedPolicy:
             self._correct_arrival()
             return
         if phase == "looking":
-            if self._frames_seen >= self.options.look_frames:
-                self._plan_fresh()
+            if self._frames_seen < self.options.look_frames or self.time < self._hold_until:
+                return
+            if self.options.initial_head_scan and not self._scanned_at_start:
+                self._scanned_at_start = True
+                self._start_head_scan()
+                return
+            self._plan_fresh()
             return
         if self.time - self._last_check < self.options.replan_period:
             return
@@ -719,10 +732,15 @@ class ScriptedPolicy:
         if not o.head_scan or self.status.head_scans >= o.head_scans or self._scan_start is not None:
             return False
         self.status.head_scans += 1
-        self._scan_start = self.time
-        self._hold_until = self.time + o.head_scan_dwell * (len(o.head_scan) + 1)
+        self._start_head_scan()
         self.status.reason += "; turning the heads"
         return True
+
+    def _start_head_scan(self) -> None:
+        """Starts turning the heads through ``head_scan`` now and holds the stand until it ends."""
+        o = self.options
+        self._scan_start = self.time
+        self._hold_until = self.time + o.head_scan_dwell * (len(o.head_scan) + 1)
 
     def _aim_heads(self) -> None:
         """During a head scan, the heads' yaw reference of this tick (then back to the nominal)."""

@@ -21,7 +21,7 @@ def test_policy_delivers_the_table_on_a_short_straight_map():
 def test_policy_uses_observations_only_and_returns_valid_actions():
     env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
-    policy = ScriptedPolicy.for_env(env)
+    policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(initial_head_scan=False))
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
     for _ in range(30):
         actions = policy.act(obs)
@@ -231,3 +231,20 @@ def test_a_stopped_pair_with_no_path_turns_its_heads_through_the_scan_and_back()
     assert policy.status.head_scans == 1 and not policy._scan_heads()
     with pytest.raises(OptionsError, match="head_scan"):
         ScriptedPolicyOptions(head_scan=(3.0,))
+
+
+def test_the_initial_head_scan_maps_before_the_first_plan():
+    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    obs, _ = env.reset(seed=0)
+    options = ScriptedPolicyOptions(head_scan=(0.6,), head_scan_dwell=0.5, initial_head_scan=True)
+    policy = ScriptedPolicy.for_env(env, options)
+    policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
+    phases = []
+    for _ in range(150):
+        obs, *_ = env.step(policy.act(obs))
+        phases.append((policy.time, policy.status.phase, policy.status.plans))
+    first_plan = next(t for t, _, plans in phases if plans == 1)
+    # Three frames (0.2 s at 15 Hz), then one angle and back at 0.5 s each, then the plan.
+    assert 1.0 <= first_plan <= 1.3, first_plan
+    assert all(p == "looking" for t, p, _ in phases if t < first_plan)
+    assert policy.status.head_scans == 0  # the initial scan is not one of the stopped pair's
