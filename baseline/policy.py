@@ -4,7 +4,8 @@ Centralised as in the paper (one external computer plans, maps and runs the visu
 both robots). It composes the stages and holds no algorithm of its own:
 
     perception   visual odometry per head camera + odometry fusion (Eqs. 6-7) -> fused poses;
-                 depth -> one occupancy grid from both cameras (Sec. 3.1)
+                 depth -> one occupancy grid from both cameras (Sec. 3.1); the heads turn to
+                 either side before the first plan and when a stopped pair finds no path
     planning     lattice ARA* on that grid (never the ground-truth map); a foreseen collision or a
                  map change -> replanning from a state ahead (Sec. 5.2); no path -> stop safely
     sync         reflection (Eqs. 8-10) and visual feedback (Eqs. 11-15) -> chest velocities
