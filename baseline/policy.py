@@ -455,6 +455,10 @@ class ScriptedPolicy:
         from baseline.perception.mapping import pair_footprints, pair_pixel_mask
 
         images = fresh and "rgb" in observations["r1"]
+        # While the heads turn, the frames feed the map only: the odometry rests on the encoders of
+        # the standing robots, and the visual odometry and feedback take up again from their last
+        # frames when the heads are back (their views unchanged).
+        scanning = self._scan_start is not None
         if images:
             # The partner where the pair is now (robot 2 from the visual feedback's recent measure),
             # not only at the synchronised position: turning and bending, the partner leaves its
@@ -465,7 +469,7 @@ class ScriptedPolicy:
         for a in AGENTS:
             obs = observations[a]
             visual = None
-            if images:
+            if images and not scanning:
                 margin = self.options.vo_mask_margin
                 cam, height = chest[a].camera, chest[a].height
                 vo_mask = pair_pixel_mask(obs["depth"], self.K, cam, height, partners[a], margin)
@@ -473,7 +477,7 @@ class ScriptedPolicy:
                 self.status.visual_valid[a] = bool(visual.valid)
             fused = self.fusion[a].update(self._encoder_pose(a, obs), visual, chest[a].camera)
             self._fused[a] = np.array(fused.pose, dtype=float)
-        if images and self.visual_feedback is not None:
+        if images and not scanning and self.visual_feedback is not None:
             # A new frame replaces the last measurement; an invalid frame drops it.
             self._vf_result = self.visual_feedback.update(observations["r1"]["rgb"], chest["r1"].camera)
             self.status.vf_valid = bool(self._vf_result.valid)

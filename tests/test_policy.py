@@ -216,6 +216,9 @@ def test_a_stopped_pair_with_no_path_turns_its_heads_through_the_scan_and_back()
     assert policy._hold_until == pytest.approx(policy.time + 3.0)  # two angles and back, 1 s each
     yaw = ACTUATED_JOINT_NAMES.index("HeadYaw")
     nominal = float(obs["r1"]["joint_pos"][yaw])
+    odometry_frames = []  # times of the visual odometry's frames: none while the heads turn
+    update = policy.vo["r1"].update
+    policy.vo["r1"].update = lambda *args: (odometry_frames.append(policy.time), update(*args))[1]
     seen = {a: [] for a in env.agents}
     for _ in range(320):
         obs, *_ = env.step(policy.act(obs))
@@ -226,6 +229,7 @@ def test_a_stopped_pair_with_no_path_turns_its_heads_through_the_scan_and_back()
         assert head[90] == pytest.approx(0.8, abs=0.05) and head[190] == pytest.approx(-0.8, abs=0.05)
         assert abs(head[-1]) < 0.05  # back at the nominal after the scan
     assert policy._scan_start is None
+    assert odometry_frames and min(odometry_frames) >= 3.0 - 1e-9  # back to the odometry after it
     # The budget is spent: the next no-path stop stands without a scan.
     policy._plan_fresh()
     assert policy.status.head_scans == 1 and not policy._scan_heads()
