@@ -172,7 +172,7 @@ def run_episode(
     start = time.perf_counter()
     info = infos["r1"]
     stopped_for = 0
-    repositions = (0, 0)
+    retries = (0, 0)  # the stopped pair's moves and head scans so far
     try:
         while env.agents:
             obs, _, _, _, infos = env.step(policy.act(obs))
@@ -195,9 +195,8 @@ def run_episode(
                 bar.update(1)
             # Arrived and still, or stopped (no safe path) and still for 10 s since it last moved
             # to try again: nothing more happens.
-            moved = (policy.status.repositions, policy.status.head_scans) != repositions
-            repositions = (policy.status.repositions, policy.status.head_scans)
-            stopped_for = stopped_for + 1 if policy.status.phase == "stopped" and not moved else 0
+            tried, retries = retries, (policy.status.repositions, policy.status.head_scans)
+            stopped_for = stopped_for + 1 if policy.status.phase == "stopped" and tried == retries else 0
             if (policy.status.phase == "arrived" or stopped_for > 1000) and _settled(trace):
                 break
     finally:

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,14 @@ def parser(description: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=description)
     p.add_argument("--json", type=Path, default=None, help="write the figures to this JSON file")
     return p
+
+
+def map_jobs(function: Callable[[Any], Any], jobs: Sequence[Any], workers: int = 1) -> list[Any]:
+    """``function`` of every job, in order; ``workers`` > 1 runs them at once, one process each."""
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            return list(pool.map(function, jobs))
+    return [function(j) for j in jobs]
 
 
 def print_table(title: str, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:

@@ -14,13 +14,12 @@ the number of idle cores, or the real-time factors drop): the outcomes are the s
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict
 
 import numpy as np
 
 from baseline.evaluate import run_episode
-from benchmarks.common import parser, print_table, write_json
+from benchmarks.common import map_jobs, parser, print_table, write_json
 
 GENERATED_SEED0 = 1000
 """First seed of the generated maps (fixed, so that every run measures the same rooms)."""
@@ -57,11 +56,7 @@ def main() -> None:
         "faults": [("paper_1", f, args.max_seconds) for f in faults],
     }
     flat = [j for js in jobs.values() for j in js]
-    if args.jobs > 1:
-        with ProcessPoolExecutor(args.jobs) as pool:
-            results = list(pool.map(_episode, flat))
-    else:
-        results = [_episode(j) for j in flat]
+    results = map_jobs(_episode, flat, args.jobs)
     groups: dict[str, list] = {}
     k = 0
     for g, js in jobs.items():

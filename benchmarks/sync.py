@@ -19,12 +19,11 @@ where the error drifts slowly.
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
-
 import numpy as np
 
 from baseline.evaluate import run_episode
-from benchmarks.common import parser, print_table, write_json
+from baseline.policy import SYNC_MODES
+from benchmarks.common import map_jobs, parser, print_table, write_json
 
 PAPER = {
     "reflection": {"x": (5.14e-2, 6.51e-2), "y": (-2.44e-2, 3.21e-2), "yaw": (4.10e-4, 3.43e-2)},
@@ -42,10 +41,6 @@ def _window_average(err: np.ndarray, window: int) -> np.ndarray:
     """Means over consecutive windows of ``window`` samples (10 ms each)."""
     n = len(err) // window
     return err[: n * window].reshape(n, window, 3).mean(axis=1) if n else err[:0]
-
-
-MODES = ("none", "reflection", "reflection+visual")
-"""Synchronisation modes of ``--modes`` (``baseline.policy.SYNC_MODES``)."""
 
 
 def _episode(job: tuple[str, int, str, float]) -> tuple[np.ndarray, dict]:
@@ -74,21 +69,17 @@ def main() -> None:
     p.add_argument("--map", default="configs/maps/straight.yaml", help="map(s), comma-separated, or 'paper'")
     p.add_argument("--seconds", type=float, default=60.0, help="simulated time limit per walk [s]")
     p.add_argument("--seeds", default="0")
-    p.add_argument("--modes", default=",".join(MODES), help=f"comma-separated, of {MODES}")
+    p.add_argument("--modes", default=",".join(SYNC_MODES), help=f"comma-separated, of {SYNC_MODES}")
     p.add_argument("--jobs", type=int, default=1, help="walks run at once, one process each")
     args = p.parse_args()
     maps = _maps(args.map)
     seeds = [int(s) for s in args.seeds.split(",")]
     modes = [m for m in args.modes.split(",") if m]
-    unknown = sorted(set(modes) - set(MODES))
+    unknown = sorted(set(modes) - set(SYNC_MODES))
     if unknown or not maps:
-        p.error(f"unknown mode(s) {unknown}; choices: {list(MODES)}" if unknown else "no map given")
+        p.error(f"unknown mode(s) {unknown}; choices: {list(SYNC_MODES)}" if unknown else "no map given")
     jobs = [(target, seed, mode, args.seconds) for mode in modes for target in maps for seed in seeds]
-    if args.jobs > 1:
-        with ProcessPoolExecutor(args.jobs) as pool:
-            done = list(pool.map(_episode, jobs))
-    else:
-        done = [_episode(j) for j in jobs]
+    done = map_jobs(_episode, jobs, args.jobs)
     results = {}
     rows = []
     episode_rows = []
@@ -100,12 +91,11 @@ def main() -> None:
         err = np.concatenate(errors)
         avg = np.concatenate([_window_average(e, 100) for e in errors])
         yaw_se = float(avg[:, 2].std() / np.sqrt(len(avg))) if len(avg) else float("nan")
-        results[mode] = {"raw": _stats(err), "gait_avg": _stats(avg), "yaw_mean_se": yaw_se,
-                         "episodes": summary}  # fmt: skip
+        raw, gait_avg = _stats(err), _stats(avg)
+        results[mode] = {"raw": raw, "gait_avg": gait_avg, "yaw_mean_se": yaw_se, "episodes": summary}
         ends = ",".join(sorted({s["termination"] or s["phase"] for s in summary}))
         paper = PAPER.get(mode)
-        for source, e in (("sim raw", err), ("sim gait-avg", avg)):
-            st = _stats(e)
+        for source, st in (("sim raw", raw), ("sim gait-avg", gait_avg)):
             rows.append([mode, source, st["x_mean"], st["x_std"], st["y_mean"], st["y_std"], st["yaw_mean"],
                          st["yaw_std"], yaw_se, ends])  # fmt: skip
         if paper:

@@ -177,16 +177,16 @@ class Reflection:
 
     def update_objects(
         self,
-        object_i: np.ndarray,
-        object_j: np.ndarray,
+        ob_i: np.ndarray,
+        ob_j: np.ndarray,
         pose_i: np.ndarray | Pose2D | tuple,
         pose_j: np.ndarray | Pose2D | tuple,
     ) -> ReflectionResult:
         """:meth:`update` from the object's poses already taken from the hands (Eq. 8).
 
         Args:
-            object_i: the object in robot i's chest frame (``object_from_hands`` with ``grasp_i``).
-            object_j: the object in robot j's chest frame (with ``grasp_j``).
+            ob_i: the object in robot i's chest frame (``object_from_hands`` with ``grasp_i``).
+            ob_j: the object in robot j's chest frame (with ``grasp_j``).
             pose_i: robot i's chest pose in the world: 4 x 4, or planar ``(x, y, yaw)``.
             pose_j: robot j's chest pose in the world, same convention.
 
@@ -195,7 +195,6 @@ class Reflection:
         """
         T_i = _as_transform(pose_i, "pose_i")
         T_j = _as_transform(pose_j, "pose_j")
-        ob_i, ob_j = object_i, object_j
         reflected = T_j @ ob_j @ invert(ob_i)  # Eq. 9
         error_world = reflected @ invert(T_i)  # Eq. 10
         # The same error in robot i's frame: T_i^-1 e T_i = T_i^-1 T_pi.
