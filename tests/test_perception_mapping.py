@@ -129,3 +129,75 @@ def test_pair_pixel_mask_matches_the_footprint_mask(tex):
     got = pair_pixel_mask(depth, K, invert(chest) @ T, 0.3, partner, margin=0.05)
     want = footprint_pixel_mask(depth, K, T, pair_footprints((0, 0, 0), partner, margin=0.05))
     assert (got == want).all() and not got.all()
+
+
+def _reference_update(mapper, depth, K_, T, exclude):
+    """The mapper's update in plain NumPy over whole arrays (the formulas the compiled loop runs)."""
+    opts = mapper.options
+    v, u = np.mgrid[0 : depth.shape[0] : opts.pixel_stride, 0 : depth.shape[1] : opts.pixel_stride]
+    u, v = u.ravel(), v.ravel()
+    z = depth[v, u]
+    keep = np.isfinite(z) & (z >= opts.min_range) & (z <= opts.max_range)
+    u, v, z = u[keep], v[keep], z[keep]
+    pts = T[:3, :3] @ np.stack([(u - K_[0, 2]) / K_[0, 0] * z, (v - K_[1, 2]) / K_[1, 1] * z, z]) + T[:3, 3:4]
+    px, py, pz = pts
+    col = np.floor((px - mapper.origin[0]) / opts.resolution).astype(np.int64)
+    row = np.floor((py - mapper.origin[1]) / opts.resolution).astype(np.int64)
+    inside = (col >= 0) & (col < mapper.shape[1]) & (row >= 0) & (row < mapper.shape[0])
+    band_ob = (pz >= opts.obstacle_min_height) & (pz <= opts.obstacle_max_height)
+    band_gr = pz <= opts.ground_max_height
+    use = inside & (band_ob | band_gr)
+    hit = np.zeros(px.shape, bool)
+    for fp in exclude:
+        hit |= use & fp.contains(px, py)
+    use &= ~hit
+    occ = np.zeros(mapper.shape, bool)
+    occ[row[use & band_ob], col[use & band_ob]] = True
+    free = np.zeros(mapper.shape, bool)
+    free[row[use & band_gr], col[use & band_gr]] = True
+    free &= ~occ
+    counts = (int(use.sum()), int((use & band_ob).sum()), int((use & band_gr).sum()), int(hit.sum()))
+    return occ, free, counts
+
+
+def test_compiled_update_matches_the_numpy_formulas(tex):
+    rng = np.random.default_rng(3)
+    mapper = OccupancyMapper(SHAPE, ORIGIN, MappingOptions(resolution=RES, mode="log_odds", pixel_stride=2))
+    exclude = [Footprint(0.6, 0.1, 0.4, 0.5, 0.3), Footprint(1.1, -0.4, -0.2, 0.3, 0.6)]
+    for depth, T in _views(tex, [BOX]):
+        depth = depth.astype(np.float64)
+        depth[rng.random(depth.shape) < 0.05] = np.nan  # holes
+        hits0, free0, lo0 = mapper._hits.copy(), mapper._free.copy(), mapper._log_odds.copy()
+        occ, free, counts = _reference_update(mapper, depth, K, T, exclude)
+        out = mapper.update(depth, K, T, exclude)
+        assert (out.n_points, out.n_obstacle, out.n_ground, out.n_excluded) == counts
+        assert counts[1] > 0 and counts[2] > 0 and counts[3] > 0  # every branch exercised
+        np.testing.assert_array_equal(mapper._hits - hits0, occ.astype(int))
+        np.testing.assert_array_equal(mapper._free - free0, free.astype(int))
+        o = mapper.options
+        step = np.where(occ, o.log_odds_hit, np.where(free, o.log_odds_free, 0.0))
+        expected = np.where(occ | free, np.clip(lo0 + step, -o.log_odds_clamp, o.log_odds_clamp), lo0)
+        np.testing.assert_allclose(mapper._log_odds, expected, rtol=0, atol=1e-12)
+
+
+def test_compiled_pixel_mask_matches_the_numpy_formulas(tex):
+    from baseline.perception.mapping import footprint_pixel_mask
+
+    T = camera_pose(0.0, 0.0, 0.0, height=0.45, pitch=0.5)
+    _, depth = render_floor(tex, T, [BOX])
+    depth = depth.astype(np.float32)
+    fps = [Footprint(1.15, -0.05, 0.3, 0.5, 0.5), Footprint(0.7, 0.3, -0.1, 0.2, 0.2)]
+    mask = footprint_pixel_mask(depth, K, T, fps, min_height=0.02)
+    h, w = depth.shape
+    vv, uu = np.mgrid[0:h, 0:w]
+    z = np.where(np.isfinite(depth), depth, 0.0).astype(float)
+    pts = T[:3, :3] @ np.stack([(uu - K[0, 2]) / K[0, 0] * z, (vv - K[1, 2]) / K[1, 1] * z, z]).reshape(3, -1)
+    pts += T[:3, 3:4]
+    hidden = np.zeros(h * w, bool)
+    for fp in fps:
+        hidden |= fp.contains(pts[0], pts[1])
+    hidden &= pts[2] > 0.02
+    expected = ~hidden.reshape(h, w)
+    assert 100 < (~expected).sum() < h * w - 100  # both kinds of pixel
+    # float32 in the mask against float64 here: only pixels on a footprint's edge may differ.
+    assert np.count_nonzero(mask != expected) <= 0.002 * h * w

@@ -90,7 +90,7 @@ class ComplianceCompensation:
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacements(m, d)
         J = [pin.getFrameJacobian(m, d, f, _LOCAL) for f in self._feet]
-        share = float(np.clip(left_share, 0.0, 1.0))
+        share = min(max(float(left_share), 0.0), 1.0)
         weights = (share, 1.0 - share)
         # Base rows: tau_base = sum J_i[:, :6]^T f_i. Weighted minimum-norm split of the wrenches.
         A = np.hstack([J[0][:, :6].T, J[1][:, :6].T])

@@ -47,6 +47,9 @@ class HandStabilizer:
         v = np.empty(6)
         omega = pin.log3(frame_next.rotation @ frame.rotation.T) / dt
         lin = (frame_next.translation - frame.translation) / dt
-        v[:3] = lin + np.cross(omega, np.asarray(point) - frame.translation)
+        r = np.asarray(point) - frame.translation
+        v[0] = lin[0] + (omega[1] * r[2] - omega[2] * r[1])  # lin + omega x r
+        v[1] = lin[1] + (omega[2] * r[0] - omega[0] * r[2])
+        v[2] = lin[2] + (omega[0] * r[1] - omega[1] * r[0])
         v[3:] = omega
         return v

@@ -154,7 +154,7 @@ class FootstepPlan:
 
 def _interp_pose(times: np.ndarray, poses: np.ndarray, t: float, yaw: np.ndarray | None = None) -> np.ndarray:
     """The pose at ``t`` (clamped to the samples), yaw interpolated unwrapped (``yaw``: precomputed)."""
-    t = float(np.clip(t, times[0], times[-1]))
+    t = min(max(float(t), float(times[0])), float(times[-1]))
     if yaw is None:
         yaw = np.unwrap(poses[:, 2])
     return np.array(
@@ -208,12 +208,12 @@ class FootstepPlanner:
         sign = side_sign(side)
         dyaw = float(wrap_angle(target[2] - stance.yaw))
         # Outward turns (left foot to the left) are the easy ones for the Nao's hip yaw-pitch.
-        dyaw = float(np.clip(dyaw * sign, -o.max_turn_inward, o.max_turn)) * sign
+        dyaw = min(max(float(dyaw * sign), -o.max_turn_inward), o.max_turn) * sign
         c, s = np.cos(stance.yaw), np.sin(stance.yaw)
         dx, dy = target[0] - stance.x, target[1] - stance.y
         fwd, lat = c * dx + s * dy, -s * dx + c * dy
-        fwd = float(np.clip(fwd, -o.max_backward, o.max_forward))
-        lat = sign * float(np.clip(sign * lat, o.min_spacing, o.foot_spacing + o.max_lateral))
+        fwd = min(max(float(fwd), -o.max_backward), o.max_forward)
+        lat = sign * min(max(float(sign * lat), o.min_spacing), o.foot_spacing + o.max_lateral)
         return np.array([stance.x + c * fwd - s * lat, stance.y + s * fwd + c * lat, stance.yaw + dyaw])
 
     def plan(

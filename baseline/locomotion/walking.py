@@ -685,7 +685,7 @@ class WalkingController:
         d_roll = b.ankle_roll_gain * roll + b.ankle_roll_damping * gyro[0]
         d_hip = b.hip_roll_gain * roll
         lim = b.max_offset
-        d_pitch, d_roll, d_hip = (float(np.clip(x, -lim, lim)) for x in (d_pitch, d_roll, d_hip))
+        d_pitch, d_roll, d_hip = (min(max(float(x), -lim), lim) for x in (d_pitch, d_roll, d_hip))
         offset = np.zeros(N_JOINTS)
         sides = {"double": (LEFT, RIGHT), LEFT: (LEFT,), RIGHT: (RIGHT,)}[support]
         for side in sides:
@@ -704,7 +704,7 @@ class WalkingController:
         n2 = float(axis @ axis)
         if n2 < 1e-9:
             return 0.5
-        return float(np.clip((gait.zmp - gait.right[:2]) @ axis / n2, 0.0, 1.0))
+        return min(max(float((gait.zmp - gait.right[:2]) @ axis / n2), 0.0), 1.0)
 
     @staticmethod
     def _agrees(support: str, contact: tuple[bool, bool]) -> bool:

@@ -24,6 +24,7 @@ from typing import Literal
 
 import numpy as np
 
+from baseline.perception._kernels import hidden_pixels, integrate_depth
 from baseline.perception.errors import PerceptionConfigError, PerceptionInputError
 from baseline.perception.transforms import check_transform
 
@@ -201,7 +202,6 @@ class OccupancyMapper:
         self._hits = np.zeros(self.shape, dtype=np.int32)
         self._free = np.zeros(self.shape, dtype=np.int32)
         self._log_odds = np.zeros(self.shape, dtype=np.float64)
-        self._pixels: tuple[np.ndarray, np.ndarray] | None = None
 
     def update(
         self,
@@ -223,60 +223,34 @@ class OccupancyMapper:
             Point counts of this image.
         """
         opts = self.options
-        depth = np.asarray(depth, dtype=np.float64)
+        depth = np.ascontiguousarray(depth, dtype=np.float64)
         if depth.ndim != 2:
             raise PerceptionInputError(f"depth must be (H, W), got {depth.shape}")
         K = np.asarray(K, dtype=float)
         if K.shape != (3, 3):
             raise PerceptionInputError(f"K must be 3x3, got {K.shape}")
         T = check_transform(camera_in_world, "camera_in_world")
-        u, v = self._pixel_grid(depth.shape)
-        z = depth[v, u]
-        keep = np.isfinite(z) & (z >= opts.min_range) & (z <= opts.max_range)
-        u, v, z = u[keep], v[keep], z[keep]
-        pts_c = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z])
-        pts = T[:3, :3] @ pts_c + T[:3, 3:4]
-        px, py, pz = pts
-        col = np.floor((px - self.origin[0]) / opts.resolution).astype(np.int64)
-        row = np.floor((py - self.origin[1]) / opts.resolution).astype(np.int64)
-        inside = (col >= 0) & (col < self.shape[1]) & (row >= 0) & (row < self.shape[0])
-        in_obstacle_band = (pz >= opts.obstacle_min_height) & (pz <= opts.obstacle_max_height)
-        in_ground_band = pz <= opts.ground_max_height
-        use = inside & (in_obstacle_band | in_ground_band)
-        # The footprints are tested on the points that could be mapped only.
-        idx = np.flatnonzero(use)
-        hit = np.zeros(idx.shape, dtype=bool)
-        cx, cy = px[idx], py[idx]
-        for fp in exclude:
-            hit |= fp.contains(cx, cy)
-        use[idx[hit]] = False
-        obstacle = use & in_obstacle_band
-        ground = use & in_ground_band
-        occ_cells = np.zeros(self.shape, dtype=bool)
-        occ_cells[row[obstacle], col[obstacle]] = True
-        free_cells = np.zeros(self.shape, dtype=bool)
-        free_cells[row[ground], col[ground]] = True
-        free_cells &= ~occ_cells
-        # Only the cells this image saw change (the same arithmetic as on the whole grid).
-        occ_idx, free_idx = np.flatnonzero(occ_cells), np.flatnonzero(free_cells)
-        self._hits.flat[occ_idx] += 1
-        self._free.flat[free_idx] += 1
-        lo, clamp = self._log_odds.reshape(-1), opts.log_odds_clamp
-        lo[occ_idx] = np.clip(lo[occ_idx] + opts.log_odds_hit, -clamp, clamp)
-        lo[free_idx] = np.clip(lo[free_idx] + opts.log_odds_free, -clamp, clamp)
-        return MapUpdate(
-            n_points=int(use.sum()),
-            n_obstacle=int(obstacle.sum()),
-            n_ground=int(ground.sum()),
-            n_excluded=int(hit.sum()),
+        fps = np.array(
+            [(fp.x, fp.y, np.cos(fp.yaw), np.sin(fp.yaw), 0.5 * fp.length, 0.5 * fp.width) for fp in exclude],
+            dtype=np.float64,
+        ).reshape(-1, 6)
+        n_points, n_obstacle, n_ground, n_excluded = integrate_depth(
+            depth,
+            opts.pixel_stride,
+            np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]]),
+            np.ascontiguousarray(T[:3, :3]),
+            np.ascontiguousarray(T[:3, 3]),
+            np.array(self.origin),
+            float(opts.resolution),
+            np.array([opts.min_range, opts.max_range, opts.obstacle_min_height,
+                      opts.obstacle_max_height, opts.ground_max_height]),  # fmt: skip
+            fps,
+            self._hits,
+            self._free,
+            self._log_odds,
+            np.array([opts.log_odds_hit, opts.log_odds_free, opts.log_odds_clamp]),
         )
-
-    def _pixel_grid(self, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-        if self._pixels is None or self._pixels[0].shape != shape:
-            s = self.options.pixel_stride
-            v, u = np.mgrid[0 : shape[0] : s, 0 : shape[1] : s]
-            self._pixels = (u, v)
-        return self._pixels[0].ravel(), self._pixels[1].ravel()
+        return MapUpdate(n_points=n_points, n_obstacle=n_obstacle, n_ground=n_ground, n_excluded=n_excluded)
 
     def grid(self) -> OccupancyGrid:
         """The current grid (a copy)."""
@@ -338,20 +312,30 @@ def footprint_pixel_mask(
     h, w = depth.shape
     z = np.where(np.isfinite(depth), depth, np.float32(0.0)).reshape(-1)
     # A pixel's point is ray * z in the camera frame (rays cached): any coordinate of it along an
-    # axis ``a`` of the ground frame is ``(a . R ray) z + a . t``, one matrix-vector product.
+    # axis ``a`` of the ground frame is ``(a . R ray) z + a . t`` (one compiled pass over the pixels).
     rays = _pixel_rays(h, w, np.asarray(K, dtype=float), np.float32)
     R, t = T[:3, :3], T[:3, 3]
-
-    def along(axis: np.ndarray, offset: float) -> np.ndarray:
-        return (axis @ R).astype(np.float32) @ rays * z + np.float32(axis @ t + offset)
-
-    hidden = np.zeros(h * w, dtype=bool)
+    axes, offsets, halves = [], [], []
     for fp in footprints:
         c, s = np.cos(fp.yaw), np.sin(fp.yaw)
-        u = along(np.array([c, s, 0.0]), -(c * fp.x + s * fp.y))
-        v = along(np.array([-s, c, 0.0]), s * fp.x - c * fp.y)
-        hidden |= (np.abs(u) <= np.float32(0.5 * fp.length)) & (np.abs(v) <= np.float32(0.5 * fp.width))
-    hidden &= along(np.array([0.0, 0.0, 1.0]), 0.0) > np.float32(min_height)
+        for axis, offset, half in (
+            (np.array([c, s, 0.0]), -(c * fp.x + s * fp.y), 0.5 * fp.length),
+            (np.array([-s, c, 0.0]), s * fp.x - c * fp.y, 0.5 * fp.width),
+        ):
+            axes.append(axis @ R)
+            offsets.append(axis @ t + offset)
+            halves.append(half)
+    up = np.array([0.0, 0.0, 1.0])
+    axes.append(up @ R)
+    offsets.append(up @ t)
+    hidden = hidden_pixels(
+        np.ascontiguousarray(z),
+        rays,
+        np.array(axes, dtype=np.float32).reshape(-1, 3),
+        np.array(offsets, dtype=np.float32),
+        np.array(halves, dtype=np.float32),
+        np.float32(min_height),
+    )
     return ~hidden.reshape(h, w)
 
 

@@ -8,6 +8,7 @@ frame (x right, y up, looking along -z).
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -137,7 +138,7 @@ def adjoint2d(a: Pose2D | tuple) -> np.ndarray:
 def slerp_rotation(Ra: np.ndarray, Rb: np.ndarray, alpha: float) -> np.ndarray:
     """Rotation ``alpha`` of the way from ``Ra`` to ``Rb`` along the geodesic."""
     R_rel = Ra.T @ Rb
-    angle = np.arccos(np.clip(0.5 * (np.trace(R_rel) - 1.0), -1.0, 1.0))
+    angle = math.acos(min(max(0.5 * float(R_rel[0, 0] + R_rel[1, 1] + R_rel[2, 2] - 1.0), -1.0), 1.0))
     if angle < 1e-12:
         return Ra.copy()
     w = np.array([R_rel[2, 1] - R_rel[1, 2], R_rel[0, 2] - R_rel[2, 0], R_rel[1, 0] - R_rel[0, 1]])
@@ -165,4 +166,4 @@ def saturate_velocity(v: np.ndarray, v_max: float, w_max: float) -> ChestVelocit
     """Scale the linear part of ``(vx, vy, wz)`` to ``v_max`` [m/s], clip ``wz`` to ``w_max``."""
     speed = float(np.hypot(v[0], v[1]))
     k = min(1.0, v_max / speed) if speed > 0 else 1.0
-    return ChestVelocity(float(v[0] * k), float(v[1] * k), float(np.clip(v[2], -w_max, w_max)))
+    return ChestVelocity(float(v[0] * k), float(v[1] * k), min(max(float(v[2]), -w_max), w_max))

@@ -930,10 +930,17 @@ class _Runs:
         return np.stack([first, second], axis=-1).ravel()
 
 
+_RUN_KEY = 1 << 21
+"""Cell offsets ``(i, j)`` (|i|, |j| < 2**20) pack into ``(j + 2**20) * 2**21 + i + 2**20``."""
+
+
 def _cell_runs(cells: np.ndarray) -> np.ndarray:
-    cells = np.unique(cells, axis=0)
-    order = np.lexsort((cells[:, 0], cells[:, 1]))
-    cells = cells[order]
+    # Distinct cells sorted by row, then column: one sort of packed int64 keys (np.unique over
+    # rows sorts void views, ten times slower).
+    c = np.asarray(cells, dtype=np.int64)
+    half = _RUN_KEY // 2
+    keys = np.unique((c[:, 1] + half) * _RUN_KEY + (c[:, 0] + half))
+    cells = np.stack([keys % _RUN_KEY - half, keys // _RUN_KEY - half], axis=-1)
     brk = np.ones(len(cells), dtype=bool)
     brk[1:] = (cells[1:, 1] != cells[:-1, 1]) | (cells[1:, 0] != cells[:-1, 0] + 1)
     starts = np.flatnonzero(brk)
