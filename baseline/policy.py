@@ -90,6 +90,9 @@ class ScriptedPolicyOptions:
         arrival_tolerance: ``(distance [m], yaw [rad])`` of the estimated table pose from the goal
             beyond which an arrived pair walks the rest (straight, else a fresh plan).
         arrival_corrections: most such corrections per episode.
+        goal_shifts: when a mapped cell lies under the goal's footprint, a fresh plan aims at the
+            free pose this far from the goal [m] (each in turn, eight directions; see
+            ``_choose_plan_goal``); keep them below the env's goal tolerance (0.10 m). () never.
         stop_horizon: a failed replan stops the pair only when the foreseen collision on the
             current path is at most this far ahead in plan time [s].
         stopped_budget_scale: a fresh plan while the pair stands stopped gets this many times the
@@ -190,6 +193,7 @@ class ScriptedPolicyOptions:
     tilt_stop: float | None = None
     arrival_tolerance: tuple[float, float] = (0.04, 0.1)
     arrival_corrections: int = 2
+    goal_shifts: tuple[float, ...] = (0.025, 0.05)
     tilt_hold: float = 3.0
     planner: Any = None
     walking: Any = None
@@ -235,6 +239,8 @@ class ScriptedPolicyOptions:
                 "head_scans must be >= 0, head_scan_dwell > 0 and head_scan angles within +-2 rad, "
                 f"got {self.head_scans}, {self.head_scan_dwell}, {self.head_scan}"
             )
+        if not all(0.0 < d < 0.5 for d in self.goal_shifts):
+            raise OptionsError(f"goal_shifts must lie in (0, 0.5) m, got {self.goal_shifts}")
         if not self.stopped_budget_scale >= 1:
             raise OptionsError(f"stopped_budget_scale must be >= 1, got {self.stopped_budget_scale}")
 
@@ -256,6 +262,7 @@ class PolicyStatus:
         repositions: moves a stopped pair made to plan again (``ScriptedPolicyOptions.backoff_moves``
             and ``scan_moves``).
         head_scans: head scans a stopped pair made (``ScriptedPolicyOptions.head_scan``).
+        goal_shift: how far the planned goal lies from the task's [m] (``goal_shifts``).
     """
 
     phase: str = "looking"
@@ -268,6 +275,7 @@ class PolicyStatus:
     sync_velocity: dict[str, np.ndarray] = field(default_factory=dict)
     repositions: int = 0
     head_scans: int = 0
+    goal_shift: float = 0.0
 
 
 class ScriptedPolicy:
@@ -347,6 +355,7 @@ class ScriptedPolicy:
         nominal = np.array([2 * geo.PELVIS_TO_TABLE_CENTRE, 0.0, math.pi])
         self.start = {"r1": np.zeros(3), "r2": nominal}
         self.goal = np.asarray(observations["r1"]["goal"], dtype=float)
+        self.plan_goal = self.goal.copy()
         walking = o.walking or WalkingOptions(hand_task=False)
         # The controllers' model carries each robot's share of the known payload at its hands.
         loaded = with_hand_loads(self.kinematics["r1"].model, o.payload_mass / 4.0)
@@ -620,14 +629,14 @@ class ScriptedPolicy:
         if self._corrections >= self.options.arrival_corrections:
             return
         table = self._table_estimate()
-        dist = float(np.hypot(*(table[:2] - self.goal[:2])))
-        yaw = abs(math.remainder(float(table[2] - self.goal[2]), math.tau))
+        dist = float(np.hypot(*(table[:2] - self.plan_goal[:2])))
+        yaw = abs(math.remainder(float(table[2] - self.plan_goal[2]), math.tau))
         if dist <= self.options.arrival_tolerance[0] and yaw <= self.options.arrival_tolerance[1]:
             return
         self._corrections += 1
         self._last_check = self.time
         o = self.planner_options
-        direct = direct_trajectory(tuple(table), tuple(self.goal), o.footprint, o.trajectory)
+        direct = direct_trajectory(tuple(table), tuple(self.plan_goal), o.footprint, o.trajectory)
         if first_collision(direct, self._costmap(), o.footprint, 0) is not None:
             self._plan_fresh()
             return
@@ -664,8 +673,9 @@ class ScriptedPolicy:
         o = self.planner_options
         expansions = None if o.max_expansions is None else int(o.max_expansions * budget_scale)
         self.planner.options = replace(o, time_limit=o.time_limit * budget_scale, max_expansions=expansions)
+        self._choose_plan_goal()
         try:
-            result = self.planner.plan(table, self.goal)
+            result = self.planner.plan(table, self.plan_goal)
         except StartInCollision as exc:
             self._stop(f"no plan: {exc}")
             self._reposition(costmap, self.options.backoff_moves)
@@ -682,6 +692,40 @@ class ScriptedPolicy:
         self._follow(result.trajectory, 0.0, continuing=False)
         self.status.phase = "walking"
         self.status.reason = ""
+
+    def _choose_plan_goal(self) -> None:
+        """The goal the planner aims at: the task's, or the nearest free pose around it.
+
+        A goal beside a wall or an obstacle can have a mapped cell under its footprint (the map's
+        cells are 2.5 cm, the fused pose off by millimetres to centimetres, the planner's footprint
+        grown by its margin), and no plan can end there. Each fresh plan then takes the pose
+        ``goal_shifts`` away (in order; eight directions in the goal's frame) whose footprint is
+        free at the lowest cell cost (the direction away from the obstacle), and the task goal
+        again as soon as its footprint is free.
+        """
+        from baseline.planning import OutOfMap
+
+        def cost(pose: np.ndarray) -> float:
+            try:
+                return self.planner.footprint_cost(self.planner.lattice_state(tuple(pose)))
+            except OutOfMap:
+                return math.inf
+
+        self.plan_goal, self.status.goal_shift = self.goal, 0.0
+        if np.isfinite(cost(self.goal)):
+            return
+        c, s = math.cos(float(self.goal[2])), math.sin(float(self.goal[2]))
+        for shift in self.options.goal_shifts:
+            candidates = []
+            for k in range(8):
+                a = k * math.pi / 4
+                dx, dy = shift * math.cos(a), shift * math.sin(a)
+                pose = self.goal + np.array([c * dx - s * dy, s * dx + c * dy, 0.0])
+                candidates.append((cost(pose), k, pose))
+            best = min(candidates, key=lambda item: (item[0], item[1]))
+            if np.isfinite(best[0]):
+                self.plan_goal, self.status.goal_shift = best[2], float(shift)
+                return
 
     def _reposition(self, costmap: Any, moves: Any) -> bool:
         """A stopped pair that cannot plan walks the table straight to a nearby pose and tries again.
@@ -781,7 +825,7 @@ class ScriptedPolicy:
         close = collision_time - now <= self.options.stop_horizon
         try:
             splice = min(max(ahead, index + 1), len(self.plan) - 1)
-            replanned = self.planner.replan(self.plan, splice, self.goal, costmap)
+            replanned = self.planner.replan(self.plan, splice, self.plan_goal, costmap)
         except PlanningError as exc:
             if close:
                 self._stop(f"replanning failed: {exc}")

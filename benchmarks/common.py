@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
+import os
 import platform
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -18,11 +20,60 @@ def parser(description: str) -> argparse.ArgumentParser:
     return p
 
 
-def map_jobs(function: Callable[[Any], Any], jobs: Sequence[Any], workers: int = 1) -> list[Any]:
-    """``function`` of every job, in order; ``workers`` > 1 runs them at once, one process each."""
+def use_one_core(core: int | None = None) -> int:
+    """Confines the calling process to one CPU core, its renderer and OpenCV included.
+
+    The process is pinned to ``core`` (default: the first core it may run on); llvmpipe draws on
+    the calling thread (``LP_NUM_THREADS=0``, read when the first GL context is made, so call this
+    before making an env) and OpenCV runs single-threaded. A real-time factor measured so is the
+    one of a single core, not of threads spread over the machine's idle cores.
+
+    Args:
+        core: CPU id (one of ``os.sched_getaffinity(0)``).
+
+    Returns:
+        The core used.
+    """
+    import cv2
+
+    allowed = sorted(os.sched_getaffinity(0))
+    core = allowed[0] if core is None else int(core)
+    if core not in allowed:
+        raise ValueError(f"core {core} is not one of this process's cores {allowed}")
+    os.sched_setaffinity(0, {core})
+    os.environ["LP_NUM_THREADS"] = "0"
+    cv2.setNumThreads(1)
+    return core
+
+
+def _pin_worker(cores: Any) -> None:
+    use_one_core(cores.get())
+
+
+def map_jobs(
+    function: Callable[[Any], Any], jobs: Sequence[Any], workers: int = 1, one_core: bool = False
+) -> list[Any]:
+    """``function`` of every job, in order; ``workers`` > 1 runs them at once, one process each.
+
+    Args:
+        function: called with each job (picklable, at module level).
+        jobs: the jobs.
+        workers: processes at once (1: run here).
+        one_core: each process on a core of its own (:func:`use_one_core`; the cores are dealt
+            out in turn, so use at most as many workers as the machine has idle cores).
+    """
     if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
+        initializer, initargs = None, ()
+        if one_core:
+            cores = multiprocessing.Queue()
+            allowed = sorted(os.sched_getaffinity(0))
+            for k in range(workers):
+                cores.put(allowed[k % len(allowed)])
+            initializer, initargs = _pin_worker, (cores,)
+        with ProcessPoolExecutor(workers, initializer=initializer, initargs=initargs) as pool:
             return list(pool.map(function, jobs))
+    if one_core:
+        use_one_core()
     return [function(j) for j in jobs]
 
 

@@ -3,13 +3,14 @@
     python -m benchmarks.pipeline [--json PATH] [--generated 50] [--faults blackout,slip,moved,plain]
         [--max-seconds 300] [--skip-paper] [--jobs 1] [--generated-start 0]
 
-Runs ``baseline.evaluate.run_episode`` (the scripted pipeline, cameras on, one core) on
+Runs ``baseline.evaluate.run_episode`` (the scripted pipeline, cameras on) on
 ``paper_1`` ... ``paper_5``, on ``generated:SEED`` for the fixed seeds 1000 ... 1000 + N - 1 (or a later
 slice of them with ``--generated-start``, to split the 50 maps over runs), and on
 ``paper_1`` with each fault set; prints success, end cause, time, path length, mean velocity and the
 real-time factor (simulated over wall-clock seconds) per episode and the success rates. With
-``--jobs N`` the episodes run in N processes at once (each episode still on one core; use at most
-the number of idle cores, or the real-time factors drop): the outcomes are the same as with one.
+``--jobs N`` the episodes run in N processes at once: the outcomes are the same as with one.
+Every episode runs on one core (``benchmarks.common.use_one_core``: the process pinned to it,
+the renderer and OpenCV single-threaded), so with ``--jobs N`` use at most N idle cores.
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ def main() -> None:
         "faults": [("paper_1", f, args.max_seconds) for f in faults],
     }
     flat = [j for js in jobs.values() for j in js]
-    results = map_jobs(_episode, flat, args.jobs)
+    results = map_jobs(_episode, flat, args.jobs, one_core=True)
     groups: dict[str, list] = {}
     k = 0
     for g, js in jobs.items():

@@ -252,3 +252,47 @@ def test_the_initial_head_scan_maps_before_the_first_plan():
     assert 1.0 <= first_plan <= 1.3, first_plan
     assert all(p == "looking" for t, p, _ in phases if t < first_plan)
     assert policy.status.head_scans == 0  # the initial scan is not one of the stopped pair's
+
+
+def test_a_goal_with_a_mapped_cell_under_its_footprint_is_shifted_to_the_nearest_free_pose():
+    from baseline.planning import Costmap, LatticePlanner
+
+    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    obs, _ = env.reset(seed=0)
+    policy = ScriptedPolicy.for_env(env)
+    policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
+    policy.goal = np.array([1.0, 0.0, 0.0])
+    res = policy.planner_options.lattice.resolution
+    origin = (-2.0, -2.0)
+    ys = origin[1] + (np.arange(160) + 0.5) * res
+
+    def wall_at(y_edge: float) -> Costmap:  # a wall along x, from y_edge up (beside the goal)
+        occ = np.zeros((160, 160), dtype=bool)
+        occ[ys >= y_edge, :] = True
+        return Costmap(occ, res, origin)
+
+    # The nearest wall that touches the goal's footprint (the planner's model, margin included).
+    for y_edge in np.arange(0.6, 0.0, -res):
+        policy.planner = LatticePlanner(wall_at(y_edge), policy.planner_options)
+        state = policy.planner.lattice_state(tuple(policy.goal))
+        if not np.isfinite(policy.planner.footprint_cost(state)):
+            break
+    policy._choose_plan_goal()
+    shift = policy.plan_goal - policy.goal
+    assert policy.status.goal_shift == pytest.approx(0.025)
+    assert np.hypot(shift[0], shift[1]) == pytest.approx(0.025) and shift[1] < 0  # away from the wall
+    assert shift[2] == 0.0
+    assert np.isfinite(policy.planner.footprint_cost(policy.planner.lattice_state(tuple(policy.plan_goal))))
+    # One cell further in, 5 cm clears it; two cells in, nothing does (the plan will name the goal).
+    policy.planner = LatticePlanner(wall_at(y_edge - res), policy.planner_options)
+    policy._choose_plan_goal()
+    assert policy.status.goal_shift == pytest.approx(0.05) and policy.plan_goal[1] < 0
+    policy.planner = LatticePlanner(wall_at(y_edge - 2 * res), policy.planner_options)
+    policy._choose_plan_goal()
+    assert policy.status.goal_shift == 0.0 and np.array_equal(policy.plan_goal, policy.goal)
+    # With the wall gone, the task goal again.
+    policy.planner = LatticePlanner(wall_at(1.9), policy.planner_options)
+    policy._choose_plan_goal()
+    assert policy.status.goal_shift == 0.0 and np.array_equal(policy.plan_goal, policy.goal)
+    with pytest.raises(OptionsError, match="goal_shifts"):
+        ScriptedPolicyOptions(goal_shifts=(0.0,))
