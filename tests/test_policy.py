@@ -111,7 +111,7 @@ def test_an_arrived_pair_off_the_goal_walks_the_rest_straight_and_no_further():
     plans = policy.status.plans
     # Arrived, 8 cm and 0.05 rad short of the goal as the fused pose sees it: a straight walk there.
     policy.status.phase = "arrived"
-    policy.goal = table + np.array([0.08, 0.0, 0.05])
+    policy.goal = policy.plan_goal = table + np.array([0.08, 0.0, 0.05])  # the planned goal is the task's
     obs, *_ = env.step(policy.act(obs))
     assert policy.status.phase == "walking" and policy.plan.primitives == ("direct",)
     assert policy.status.plans == plans  # no lattice plan
@@ -209,7 +209,10 @@ def test_a_stopped_pair_with_no_path_turns_its_heads_through_the_scan_and_back()
     policy = ScriptedPolicy.for_env(env, options)
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
     no_path = SimpleNamespace(found=False, status=SimpleNamespace(name="NO_PATH"))
-    policy.planner = SimpleNamespace(plan=lambda *_: no_path, set_costmap=lambda _: None, options=None)
+    policy.planner = SimpleNamespace(
+        plan=lambda *_: no_path, set_costmap=lambda _: None, options=None,
+        lattice_state=lambda pose: pose, footprint_cost=lambda _: 1.0,  # the goal's footprint is free
+    )  # fmt: skip
     policy._plan_fresh()
     assert policy.status.phase == "stopped" and policy.status.head_scans == 1
     assert "turning the heads" in policy.status.reason

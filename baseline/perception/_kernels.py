@@ -1,8 +1,11 @@
-"""Compiled per-frame loops of the mapping (numba): the same arithmetic as the NumPy formulas.
+"""Compiled per-frame loops of the mapping (numba), bit for bit the NumPy formulas they replace.
 
 Each depth frame lifts every (strided) pixel into the world and bins it into the grid, and the
 visual odometry's mask lifts every pixel into the robot's ground frame; in NumPy both build a dozen
-full-frame temporaries (1-1.3 ms per 320 x 240 frame measured). These loops visit each pixel once.
+full-frame temporaries (0.85 and 0.5 ms per 320 x 240 frame measured). The matrix products stay in
+NumPy (BLAS sums in its own order, and the episodes are chaotic enough that one last bit changes a
+benchmark's outcome); these loops do the element-wise rest in one pass, the same IEEE operations
+in the same order.
 """
 
 from __future__ import annotations
@@ -12,12 +15,8 @@ from numba import njit
 
 
 @njit(cache=True)
-def integrate_depth(
-    depth,
-    stride,
-    intrinsics,
-    rotation,
-    translation,
+def bin_points(
+    points,
     origin,
     resolution,
     bands,
@@ -27,25 +26,18 @@ def integrate_depth(
     log_odds,
     log_odds_steps,
 ):
-    """Bins one depth image into the grid counters (:meth:`OccupancyMapper.update`).
+    """Bins one image's lifted points into the grid counters (:meth:`OccupancyMapper.update`).
 
-    A pixel ``(u, v)`` with depth ``z`` in ``[min_range, max_range]`` lifts to
-    ``p = R ((u - cx) / fx z, (v - cy) / fy z, z) + t``; inside the grid it is an obstacle point
-    when its height lies in the obstacle band, a ground point at or below the ground height, and
-    dropped when it lies in one of the footprints. A cell with an obstacle point gets one hit, a
-    cell with only ground points one free count (once per image), and the log-odds move by one
-    step, clamped.
+    A point inside the grid is an obstacle point when its height lies in the obstacle band, a
+    ground point at or below the ground height, and dropped when it lies in one of the
+    footprints. A cell with an obstacle point gets one hit, a cell with only ground points one free
+    count (once per image), and the log-odds move by one step, clamped.
 
     Args:
-        depth: (H, W) float64 planar depth [m].
-        stride: pixel stride (every ``stride``-th row and column) [px].
-        intrinsics: ``(fx, fy, cx, cy)`` [px].
-        rotation: (3, 3) camera-to-world rotation.
-        translation: (3,) camera position in the world [m].
+        points: (3, M) float64 world points [m].
         origin: ``(x0, y0)`` of the grid's lower-left corner [m].
         resolution: cell size [m].
-        bands: ``(min_range, max_range, obstacle_min_height, obstacle_max_height,
-            ground_max_height)`` [m].
+        bands: ``(obstacle_min_height, obstacle_max_height, ground_max_height)`` [m].
         footprints: (F, 6) rows ``(x, y, cos yaw, sin yaw, length / 2, width / 2)`` [m].
         hits: (ny, nx) int32 obstacle counts, updated in place.
         free: (ny, nx) int32 free counts, updated in place.
@@ -55,54 +47,44 @@ def integrate_depth(
     Returns:
         ``(n_points, n_obstacle, n_ground, n_excluded)`` point counts.
     """
-    h, w = depth.shape
     ny, nx = hits.shape
-    fx, fy, cx, cy = intrinsics[0], intrinsics[1], intrinsics[2], intrinsics[3]
-    min_range, max_range, ob_min, ob_max, ground_max = bands[0], bands[1], bands[2], bands[3], bands[4]
+    ob_min, ob_max, ground_max = bands[0], bands[1], bands[2]
     mark = np.zeros(ny * nx, dtype=np.uint8)  # 1: ground seen, 2: obstacle seen (this image)
-    touched = np.empty(((h + stride - 1) // stride) * ((w + stride - 1) // stride), dtype=np.int64)
+    touched = np.empty(points.shape[1], dtype=np.int64)
     n_touched = 0
     n_points = n_obstacle = n_ground = n_excluded = 0
-    for v in range(0, h, stride):
-        for u in range(0, w, stride):
-            z = depth[v, u]
-            if not (np.isfinite(z) and z >= min_range and z <= max_range):
-                continue
-            xc = (u - cx) / fx * z
-            yc = (v - cy) / fy * z
-            px = rotation[0, 0] * xc + rotation[0, 1] * yc + rotation[0, 2] * z + translation[0]
-            py = rotation[1, 0] * xc + rotation[1, 1] * yc + rotation[1, 2] * z + translation[1]
-            pz = rotation[2, 0] * xc + rotation[2, 1] * yc + rotation[2, 2] * z + translation[2]
-            col = np.int64(np.floor((px - origin[0]) / resolution))
-            row = np.int64(np.floor((py - origin[1]) / resolution))
-            if col < 0 or col >= nx or row < 0 or row >= ny:
-                continue
-            obstacle = pz >= ob_min and pz <= ob_max
-            ground = pz <= ground_max
-            if not (obstacle or ground):
-                continue
-            excluded = False
-            for f in range(footprints.shape[0]):
-                dx, dy = px - footprints[f, 0], py - footprints[f, 1]
-                c, s = footprints[f, 2], footprints[f, 3]
-                if abs(c * dx + s * dy) <= footprints[f, 4] and abs(-s * dx + c * dy) <= footprints[f, 5]:
-                    excluded = True
-                    break
-            if excluded:
-                n_excluded += 1
-                continue
-            n_points += 1
-            cell = row * nx + col
+    for k in range(points.shape[1]):
+        px, py, pz = points[0, k], points[1, k], points[2, k]
+        col = np.int64(np.floor((px - origin[0]) / resolution))
+        row = np.int64(np.floor((py - origin[1]) / resolution))
+        if col < 0 or col >= nx or row < 0 or row >= ny:
+            continue
+        obstacle = pz >= ob_min and pz <= ob_max
+        ground = pz <= ground_max
+        if not (obstacle or ground):
+            continue
+        excluded = False
+        for f in range(footprints.shape[0]):
+            dx, dy = px - footprints[f, 0], py - footprints[f, 1]
+            c, s = footprints[f, 2], footprints[f, 3]
+            if abs(c * dx + s * dy) <= footprints[f, 4] and abs(-s * dx + c * dy) <= footprints[f, 5]:
+                excluded = True
+                break
+        if excluded:
+            n_excluded += 1
+            continue
+        n_points += 1
+        cell = row * nx + col
+        if mark[cell] == 0:
+            touched[n_touched] = cell
+            n_touched += 1
+        if obstacle:
+            n_obstacle += 1
+            mark[cell] = 2
+        if ground:
+            n_ground += 1
             if mark[cell] == 0:
-                touched[n_touched] = cell
-                n_touched += 1
-            if obstacle:
-                n_obstacle += 1
-                mark[cell] = 2
-            if ground:
-                n_ground += 1
-                if mark[cell] == 0:
-                    mark[cell] = 1
+                mark[cell] = 1
     hit_step, free_step, clamp = log_odds_steps[0], log_odds_steps[1], log_odds_steps[2]
     hits_flat, free_flat, lo_flat = hits.reshape(-1), free.reshape(-1), log_odds.reshape(-1)
     for k in range(n_touched):
@@ -117,17 +99,17 @@ def integrate_depth(
 
 
 @njit(cache=True)
-def hidden_pixels(z, rays, axes, offsets, halves, min_height):
+def hidden_pixels(z, projections, offsets, halves, min_height):
     """Which pixels see inside one of the footprints above ``min_height`` (:func:`footprint_pixel_mask`).
 
-    A pixel's coordinate along a ground-frame axis ``a`` is ``(a . R ray) z + a . t``; ``axes``
-    holds ``a . R`` (float32) and ``offsets`` the constant terms, per footprint its two in-plane
-    axes (rows ``2 f`` and ``2 f + 1``) and, last, the vertical one.
+    A pixel's coordinate along a ground-frame axis ``a`` is ``(a . R ray) z + a . t``;
+    ``projections`` holds ``a . R ray`` per pixel (float32, from NumPy) and ``offsets`` the constant
+    terms: per footprint its two in-plane axes (rows ``2 f`` and ``2 f + 1``) and, last, the
+    vertical one.
 
     Args:
         z: (N,) float32 depth per pixel, 0 where nothing was hit [m].
-        rays: (3, N) float32 unit-depth rays.
-        axes: (2 F + 1, 3) float32 projected axes.
+        projections: (2 F + 1, N) float32 unit-depth coordinates.
         offsets: (2 F + 1,) float32 offsets [m].
         halves: (2 F,) float32 half extents along those axes [m].
         min_height: points at or below this height are floor and kept [m].
@@ -137,21 +119,18 @@ def hidden_pixels(z, rays, axes, offsets, halves, min_height):
     """
     n = z.shape[0]
     n_fp = halves.shape[0] // 2
-    up = axes.shape[0] - 1
+    up = projections.shape[0] - 1
     out = np.zeros(n, dtype=np.bool_)
     for i in range(n):
         zi = z[i]
-        r0, r1, r2 = rays[0, i], rays[1, i], rays[2, i]
-        height = (axes[up, 0] * r0 + axes[up, 1] * r1 + axes[up, 2] * r2) * zi + offsets[up]
+        height = projections[up, i] * zi + offsets[up]
         if not height > min_height:
             continue
         for f in range(n_fp):
             a, b = 2 * f, 2 * f + 1
-            along = (axes[a, 0] * r0 + axes[a, 1] * r1 + axes[a, 2] * r2) * zi + offsets[a]
-            if abs(along) > halves[a]:
-                continue
-            across = (axes[b, 0] * r0 + axes[b, 1] * r1 + axes[b, 2] * r2) * zi + offsets[b]
-            if abs(across) <= halves[b]:
+            if abs(projections[a, i] * zi + offsets[a]) <= halves[a] and (
+                abs(projections[b, i] * zi + offsets[b]) <= halves[b]
+            ):
                 out[i] = True
                 break
     return out

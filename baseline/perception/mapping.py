@@ -24,7 +24,7 @@ from typing import Literal
 
 import numpy as np
 
-from baseline.perception._kernels import hidden_pixels, integrate_depth
+from baseline.perception._kernels import bin_points, hidden_pixels
 from baseline.perception.errors import PerceptionConfigError, PerceptionInputError
 from baseline.perception.transforms import check_transform
 
@@ -202,6 +202,7 @@ class OccupancyMapper:
         self._hits = np.zeros(self.shape, dtype=np.int32)
         self._free = np.zeros(self.shape, dtype=np.int32)
         self._log_odds = np.zeros(self.shape, dtype=np.float64)
+        self._pixels: tuple[np.ndarray, np.ndarray] | None = None
 
     def update(
         self,
@@ -223,27 +224,28 @@ class OccupancyMapper:
             Point counts of this image.
         """
         opts = self.options
-        depth = np.ascontiguousarray(depth, dtype=np.float64)
+        depth = np.asarray(depth, dtype=np.float64)
         if depth.ndim != 2:
             raise PerceptionInputError(f"depth must be (H, W), got {depth.shape}")
         K = np.asarray(K, dtype=float)
         if K.shape != (3, 3):
             raise PerceptionInputError(f"K must be 3x3, got {K.shape}")
         T = check_transform(camera_in_world, "camera_in_world")
+        u, v = self._pixel_grid(depth.shape)
+        z = depth[v, u]
+        keep = np.isfinite(z) & (z >= opts.min_range) & (z <= opts.max_range)
+        u, v, z = u[keep], v[keep], z[keep]
+        pts_c = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z])
+        pts = T[:3, :3] @ pts_c + T[:3, 3:4]
         fps = np.array(
             [(fp.x, fp.y, np.cos(fp.yaw), np.sin(fp.yaw), 0.5 * fp.length, 0.5 * fp.width) for fp in exclude],
             dtype=np.float64,
         ).reshape(-1, 6)
-        n_points, n_obstacle, n_ground, n_excluded = integrate_depth(
-            depth,
-            opts.pixel_stride,
-            np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]]),
-            np.ascontiguousarray(T[:3, :3]),
-            np.ascontiguousarray(T[:3, 3]),
+        n_points, n_obstacle, n_ground, n_excluded = bin_points(
+            np.ascontiguousarray(pts),
             np.array(self.origin),
             float(opts.resolution),
-            np.array([opts.min_range, opts.max_range, opts.obstacle_min_height,
-                      opts.obstacle_max_height, opts.ground_max_height]),  # fmt: skip
+            np.array([opts.obstacle_min_height, opts.obstacle_max_height, opts.ground_max_height]),
             fps,
             self._hits,
             self._free,
@@ -251,6 +253,13 @@ class OccupancyMapper:
             np.array([opts.log_odds_hit, opts.log_odds_free, opts.log_odds_clamp]),
         )
         return MapUpdate(n_points=n_points, n_obstacle=n_obstacle, n_ground=n_ground, n_excluded=n_excluded)
+
+    def _pixel_grid(self, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        if self._pixels is None or self._pixels[0].shape != shape:
+            s = self.options.pixel_stride
+            v, u = np.mgrid[0 : shape[0] : s, 0 : shape[1] : s]
+            self._pixels = (u, v)
+        return self._pixels[0].ravel(), self._pixels[1].ravel()
 
     def grid(self) -> OccupancyGrid:
         """The current grid (a copy)."""
@@ -315,23 +324,21 @@ def footprint_pixel_mask(
     # axis ``a`` of the ground frame is ``(a . R ray) z + a . t`` (one compiled pass over the pixels).
     rays = _pixel_rays(h, w, np.asarray(K, dtype=float), np.float32)
     R, t = T[:3, :3], T[:3, 3]
-    axes, offsets, halves = [], [], []
+    projections, offsets, halves = [], [], []
+
+    def project(axis: np.ndarray, offset: float) -> None:
+        projections.append((axis @ R).astype(np.float32) @ rays)
+        offsets.append(axis @ t + offset)
+
     for fp in footprints:
         c, s = np.cos(fp.yaw), np.sin(fp.yaw)
-        for axis, offset, half in (
-            (np.array([c, s, 0.0]), -(c * fp.x + s * fp.y), 0.5 * fp.length),
-            (np.array([-s, c, 0.0]), s * fp.x - c * fp.y, 0.5 * fp.width),
-        ):
-            axes.append(axis @ R)
-            offsets.append(axis @ t + offset)
-            halves.append(half)
-    up = np.array([0.0, 0.0, 1.0])
-    axes.append(up @ R)
-    offsets.append(up @ t)
+        project(np.array([c, s, 0.0]), -(c * fp.x + s * fp.y))
+        project(np.array([-s, c, 0.0]), s * fp.x - c * fp.y)
+        halves += [0.5 * fp.length, 0.5 * fp.width]
+    project(np.array([0.0, 0.0, 1.0]), 0.0)
     hidden = hidden_pixels(
         np.ascontiguousarray(z),
-        rays,
-        np.array(axes, dtype=np.float32).reshape(-1, 3),
+        np.stack(projections),
         np.array(offsets, dtype=np.float32),
         np.array(halves, dtype=np.float32),
         np.float32(min_height),

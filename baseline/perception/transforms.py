@@ -8,7 +8,6 @@ frame (x right, y up, looking along -z).
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
@@ -138,7 +137,9 @@ def adjoint2d(a: Pose2D | tuple) -> np.ndarray:
 def slerp_rotation(Ra: np.ndarray, Rb: np.ndarray, alpha: float) -> np.ndarray:
     """Rotation ``alpha`` of the way from ``Ra`` to ``Rb`` along the geodesic."""
     R_rel = Ra.T @ Rb
-    angle = math.acos(min(max(0.5 * float(R_rel[0, 0] + R_rel[1, 1] + R_rel[2, 2] - 1.0), -1.0), 1.0))
+    # np.arccos, not math.acos: the two differ in the last bit for some arguments, and that alone
+    # turned paper_2's delivery at 72 s into a fall at 71 s (the episodes are that chaotic).
+    angle = float(np.arccos(min(max(0.5 * float(R_rel[0, 0] + R_rel[1, 1] + R_rel[2, 2] - 1.0), -1.0), 1.0)))
     if angle < 1e-12:
         return Ra.copy()
     w = np.array([R_rel[2, 1] - R_rel[1, 2], R_rel[0, 2] - R_rel[2, 0], R_rel[1, 0] - R_rel[0, 1]])
