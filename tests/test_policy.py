@@ -299,3 +299,24 @@ def test_a_goal_with_a_mapped_cell_under_its_footprint_is_shifted_to_the_nearest
     assert policy.status.goal_shift == 0.0 and np.array_equal(policy.plan_goal, policy.goal)
     with pytest.raises(OptionsError, match="goal_shifts"):
         ScriptedPolicyOptions(goal_shifts=(0.0,))
+
+
+def test_benchmark_episodes_run_on_one_core_with_single_threaded_helpers():
+    import os
+    import subprocess
+    import sys
+
+    cores = sorted(os.sched_getaffinity(0))
+    code = (
+        "import os, cv2; from benchmarks.common import use_one_core; "
+        f"c = use_one_core({cores[-1]}); "
+        "print(c, sorted(os.sched_getaffinity(0)), os.environ['LP_NUM_THREADS'], cv2.getNumThreads())"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    out = run.stdout.split()
+    assert out == [str(cores[-1]), f"[{cores[-1]}]", "0", "1"]
+    from benchmarks.common import use_one_core
+
+    with pytest.raises(ValueError, match="not one of this process's cores"):
+        use_one_core(max(cores) + 1000)
+    assert sorted(os.sched_getaffinity(0)) == cores  # the bad call changed nothing
