@@ -696,36 +696,12 @@ class ScriptedPolicy:
     def _choose_plan_goal(self) -> None:
         """The goal the planner aims at: the task's, or the nearest free pose around it.
 
-        A goal beside a wall or an obstacle can have a mapped cell under its footprint (the map's
-        cells are 2.5 cm, the fused pose off by millimetres to centimetres, the planner's footprint
-        grown by its margin), and no plan can end there. Each fresh plan then takes the pose
-        ``goal_shifts`` away (in order; eight directions in the goal's frame) whose footprint is
-        free at the lowest cell cost (the direction away from the obstacle), and the task goal
-        again as soon as its footprint is free.
+        Each fresh plan asks the planner (``LatticePlanner.free_goal_near``, ``goal_shifts``): a goal
+        with a mapped cell under its footprint is replaced by the free pose 2.5 or 5 cm from it, and
+        the task goal comes back as soon as its footprint is free.
         """
-        from baseline.planning import OutOfMap
-
-        def cost(pose: np.ndarray) -> float:
-            try:
-                return self.planner.footprint_cost(self.planner.lattice_state(tuple(pose)))
-            except OutOfMap:
-                return math.inf
-
-        self.plan_goal, self.status.goal_shift = self.goal, 0.0
-        if np.isfinite(cost(self.goal)):
-            return
-        c, s = math.cos(float(self.goal[2])), math.sin(float(self.goal[2]))
-        for shift in self.options.goal_shifts:
-            candidates = []
-            for k in range(8):
-                a = k * math.pi / 4
-                dx, dy = shift * math.cos(a), shift * math.sin(a)
-                pose = self.goal + np.array([c * dx - s * dy, s * dx + c * dy, 0.0])
-                candidates.append((cost(pose), k, pose))
-            best = min(candidates, key=lambda item: (item[0], item[1]))
-            if np.isfinite(best[0]):
-                self.plan_goal, self.status.goal_shift = best[2], float(shift)
-                return
+        shifts = self.options.goal_shifts
+        self.plan_goal, self.status.goal_shift = self.planner.free_goal_near(self.goal, shifts)
 
     def _reposition(self, costmap: Any, moves: Any) -> bool:
         """A stopped pair that cannot plan walks the table straight to a nearby pose and tries again.

@@ -180,7 +180,7 @@ def test_compiled_update_matches_the_numpy_formulas(tex):
         np.testing.assert_allclose(mapper._log_odds, expected, rtol=0, atol=1e-12)
 
 
-def test_compiled_pixel_mask_matches_the_numpy_formulas(tex):
+def test_pixel_mask_matches_the_float64_formulas(tex):
     from baseline.perception.mapping import footprint_pixel_mask
 
     T = camera_pose(0.0, 0.0, 0.0, height=0.45, pitch=0.5)

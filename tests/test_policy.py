@@ -211,7 +211,7 @@ def test_a_stopped_pair_with_no_path_turns_its_heads_through_the_scan_and_back()
     no_path = SimpleNamespace(found=False, status=SimpleNamespace(name="NO_PATH"))
     policy.planner = SimpleNamespace(
         plan=lambda *_: no_path, set_costmap=lambda _: None, options=None,
-        lattice_state=lambda pose: pose, footprint_cost=lambda _: 1.0,  # the goal's footprint is free
+        free_goal_near=lambda goal, _: (goal, 0.0),  # the goal's footprint is free
     )  # fmt: skip
     policy._plan_fresh()
     assert policy.status.phase == "stopped" and policy.status.head_scans == 1

@@ -1,10 +1,9 @@
-"""Compiled per-frame loops of the mapping (numba), bit for bit the NumPy formulas they replace.
+"""Compiled per-frame loop of the mapping (numba), bit for bit the NumPy formulas it replaces.
 
-Each depth frame lifts every (strided) pixel into the world and bins it into the grid, and the
-visual odometry's mask lifts every pixel into the robot's ground frame; in NumPy both build a dozen
-full-frame temporaries (0.85 and 0.5 ms per 320 x 240 frame measured). The matrix products stay in
-NumPy (BLAS sums in its own order, and the episodes are chaotic enough that one last bit changes a
-benchmark's outcome); these loops do the element-wise rest in one pass, the same IEEE operations
+Each depth frame's lifted points are binned into the grid; in NumPy that built a dozen temporaries
+(0.86 ms per 320 x 240 frame measured, 0.54 ms with this loop). The lifting's matrix product stays
+in NumPy (BLAS sums in its own order, and the episodes are chaotic enough that one last bit changes
+a benchmark's outcome); the loop does the element-wise rest in one pass, the same IEEE operations
 in the same order.
 """
 
@@ -96,41 +95,3 @@ def bin_points(
             free_flat[cell] += 1
             lo_flat[cell] = min(max(lo_flat[cell] + free_step, -clamp), clamp)
     return n_points, n_obstacle, n_ground, n_excluded
-
-
-@njit(cache=True)
-def hidden_pixels(z, projections, offsets, halves, min_height):
-    """Which pixels see inside one of the footprints above ``min_height`` (:func:`footprint_pixel_mask`).
-
-    A pixel's coordinate along a ground-frame axis ``a`` is ``(a . R ray) z + a . t``;
-    ``projections`` holds ``a . R ray`` per pixel (float32, from NumPy) and ``offsets`` the constant
-    terms: per footprint its two in-plane axes (rows ``2 f`` and ``2 f + 1``) and, last, the
-    vertical one.
-
-    Args:
-        z: (N,) float32 depth per pixel, 0 where nothing was hit [m].
-        projections: (2 F + 1, N) float32 unit-depth coordinates.
-        offsets: (2 F + 1,) float32 offsets [m].
-        halves: (2 F,) float32 half extents along those axes [m].
-        min_height: points at or below this height are floor and kept [m].
-
-    Returns:
-        (N,) bool, True where hidden.
-    """
-    n = z.shape[0]
-    n_fp = halves.shape[0] // 2
-    up = projections.shape[0] - 1
-    out = np.zeros(n, dtype=np.bool_)
-    for i in range(n):
-        zi = z[i]
-        height = projections[up, i] * zi + offsets[up]
-        if not height > min_height:
-            continue
-        for f in range(n_fp):
-            a, b = 2 * f, 2 * f + 1
-            if abs(projections[a, i] * zi + offsets[a]) <= halves[a] and (
-                abs(projections[b, i] * zi + offsets[b]) <= halves[b]
-            ):
-                out[i] = True
-                break
-    return out

@@ -24,7 +24,7 @@ from typing import Literal
 
 import numpy as np
 
-from baseline.perception._kernels import bin_points, hidden_pixels
+from baseline.perception._kernels import bin_points
 from baseline.perception.errors import PerceptionConfigError, PerceptionInputError
 from baseline.perception.transforms import check_transform
 
@@ -242,7 +242,7 @@ class OccupancyMapper:
             dtype=np.float64,
         ).reshape(-1, 6)
         n_points, n_obstacle, n_ground, n_excluded = bin_points(
-            np.ascontiguousarray(pts),
+            pts,
             np.array(self.origin),
             float(opts.resolution),
             np.array([opts.obstacle_min_height, opts.obstacle_max_height, opts.ground_max_height]),
@@ -324,25 +324,17 @@ def footprint_pixel_mask(
     # axis ``a`` of the ground frame is ``(a . R ray) z + a . t`` (one compiled pass over the pixels).
     rays = _pixel_rays(h, w, np.asarray(K, dtype=float), np.float32)
     R, t = T[:3, :3], T[:3, 3]
-    projections, offsets, halves = [], [], []
 
-    def project(axis: np.ndarray, offset: float) -> None:
-        projections.append((axis @ R).astype(np.float32) @ rays)
-        offsets.append(axis @ t + offset)
+    def along(axis: np.ndarray, offset: float) -> np.ndarray:
+        return (axis @ R).astype(np.float32) @ rays * z + np.float32(axis @ t + offset)
 
+    hidden = np.zeros(h * w, dtype=bool)
     for fp in footprints:
         c, s = np.cos(fp.yaw), np.sin(fp.yaw)
-        project(np.array([c, s, 0.0]), -(c * fp.x + s * fp.y))
-        project(np.array([-s, c, 0.0]), s * fp.x - c * fp.y)
-        halves += [0.5 * fp.length, 0.5 * fp.width]
-    project(np.array([0.0, 0.0, 1.0]), 0.0)
-    hidden = hidden_pixels(
-        np.ascontiguousarray(z),
-        np.stack(projections),
-        np.array(offsets, dtype=np.float32),
-        np.array(halves, dtype=np.float32),
-        np.float32(min_height),
-    )
+        u = along(np.array([c, s, 0.0]), -(c * fp.x + s * fp.y))
+        v = along(np.array([-s, c, 0.0]), s * fp.x - c * fp.y)
+        hidden |= (np.abs(u) <= np.float32(0.5 * fp.length)) & (np.abs(v) <= np.float32(0.5 * fp.width))
+    hidden &= along(np.array([0.0, 0.0, 1.0]), 0.0) > np.float32(min_height)
     return ~hidden.reshape(h, w)
 
 

@@ -447,6 +447,47 @@ class LatticePlanner:
         k = int(round(cfg[2] / lat.heading_step)) % lat.num_headings
         return DiscreteState(col, row, k, 0, 0)
 
+    def free_goal_near(self, goal: PoseLike, distances: Sequence[float]) -> tuple[np.ndarray, float]:
+        """The goal, or the nearest pose around it whose footprint is free on this costmap.
+
+        A goal beside a wall or an obstacle can have a mapped cell under its footprint (cells of a
+        few centimetres, a pose estimate off by millimetres, the footprint grown by its margin), and
+        no plan can end there. Then the poses ``distances`` away are tried in turn, each in eight
+        directions of the goal's frame (yaw unchanged); the first distance with a free pose gives
+        the one with the lowest cell cost under its footprint (the direction away from the
+        obstacle; ties to the first direction).
+
+        Args:
+            goal: table-centre goal pose ``(x [m], y [m], yaw [rad])``.
+            distances: shift distances to try, in order [m].
+
+        Returns:
+            The pose (the goal itself when its footprint is free, or when no shift frees it) and
+            its distance from the goal [m] (0 then).
+        """
+        goal = np.asarray(_pose_tuple(goal), dtype=float)
+
+        def cost(pose: np.ndarray) -> float:
+            try:
+                return self.footprint_cost(self.lattice_state(tuple(pose)))
+            except OutOfMap:
+                return math.inf
+
+        if np.isfinite(cost(goal)):
+            return goal, 0.0
+        c, s = math.cos(float(goal[2])), math.sin(float(goal[2]))
+        for shift in distances:
+            candidates = []
+            for k in range(8):
+                a = k * math.pi / 4
+                dx, dy = shift * math.cos(a), shift * math.sin(a)
+                pose = goal + np.array([c * dx - s * dy, s * dx + c * dy, 0.0])
+                candidates.append((cost(pose), k, pose))
+            best = min(candidates, key=lambda item: (item[0], item[1]))
+            if np.isfinite(best[0]):
+                return best[2], float(shift)
+        return goal, 0.0
+
     def footprint_cost(self, state: DiscreteState) -> float:
         """Largest cell cost under a state's footprint (``inf`` if it touches a lethal cell).
 
