@@ -2,14 +2,16 @@
 
     python -m baseline.evaluate --maps paper_1 --episodes 1 --out runs/eval [--video] [--json PATH]
         [--seeds 0,1] [--faults blackout,slip,moved,plain,noise] [--sync reflection+visual]
-        [--max-seconds 300]
+        [--max-seconds 300] [--policy KEY=VALUE ...]
 
 Per episode (ground truth from ``infos``, for metrics only): success (table delivered, no fall, no
 collision), collisions, falls, time, table path length, mean velocity, sync error in X, Y and yaw
 (mean and std), hand oscillation (peak-to-peak lateral motion of the hands' midpoint about the
 table's path), planner statistics. Writes ``OUT/episodes.json``, ``OUT/episodes.csv``,
 ``OUT/<episode>_map.png`` (trajectories over the map), ``OUT/<episode>_sync.png`` (sync error over
-time) and, with ``--video``, ``OUT/<episode>.mp4``; prints summary tables.
+time) and, with ``--video``, ``OUT/<episode>.mp4``; prints summary tables. ``--policy`` overrides
+plain fields of ``ScriptedPolicyOptions`` (``ScriptedPolicyOptions.with_overrides``; ``--sync``
+sets the synchronisation mode).
 """
 
 from __future__ import annotations
@@ -382,7 +384,18 @@ def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
     p.add_argument("--out", type=Path, default=Path("runs/eval"))
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument(
+        "--policy", action="append", default=[], metavar="KEY=VALUE",
+        help="override a ScriptedPolicyOptions field (repeatable), e.g. --policy mirrored_gait=true",
+    )  # fmt: skip
     args = p.parse_args(argv)
+    from baseline.errors import OptionsError
+    from baseline.policy import ScriptedPolicyOptions
+
+    try:
+        options = ScriptedPolicyOptions().with_overrides(args.policy)
+    except OptionsError as exc:
+        p.error(str(exc))
     seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else list(range(args.episodes))
     faults = args.faults.split(",")
     for f in faults:
@@ -396,7 +409,7 @@ def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
                 stem = f"{Path(map_name).stem}_s{seed}_{fault}"
                 m = run_episode(
                     map_name, seed, fault, args.sync, args.max_seconds,
-                    args.out / f"{stem}.mp4" if args.video else None, not args.no_progress,
+                    args.out / f"{stem}.mp4" if args.video else None, not args.no_progress, options,
                 )  # fmt: skip
                 plot_episode(m, args.out, map_name)
                 rows.append(m)

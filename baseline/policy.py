@@ -19,6 +19,7 @@ the robots' own model are used: no simulator state.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -81,10 +82,17 @@ class ScriptedPolicyOptions:
             brought in along the new trajectory over this plan time, not at once [s]; 0: at once.
         mirrored_gait: robot 2 starts walking with the foot opposite to robot 1's (the same side
             of the world, as they face each other), so that their lateral sways are in phase. Off
-            by default: on the straight carry (``benchmarks.sync``) it halves the raw relative Y
-            swing (std 55 -> 29 mm) but makes the relative yaw swing (std 0.007 -> 0.059 rad) and
-            the X offset (17 -> 24 mm) larger, and on the paper maps the pair fell earlier on two
-            of five maps and survived longer on one.
+            by default. Measured with it on (4becd89; ``--policy mirrored_gait=true`` on
+            ``benchmarks.pipeline`` and ``benchmarks.sync``, their seeds, one core each): the
+            five paper maps are delivered as without it (157.6, 72.4, 149.3, 168.2, 175.3 s), and
+            the 50 generated rooms too (46/50), but with no fall (without it: four falls) and the
+            four failures a collision, a stop and two arrivals just outside the goal tolerance; on
+            the straight carry (``benchmarks.sync``) the raw relative Y swing drops (std 9.4 ->
+            5.2 mm) and the X mean (1.18 -> -0.78 mm), but the raw yaw swing doubles (std 4.8 ->
+            9.8 mrad) and the yaw mean rises above the paper's (0.18 -> 0.52 mrad); and of the
+            paper_1 faults, the camera blackout and the foot slip end in collisions (72 s, 91 s),
+            the moved obstacle is still delivered, and the plain floor is delivered (the visual
+            odometry's honest failure there is lost).
         vo_mask_margin: margin around the partner's and the table's footprints hidden from the
             visual odometry [m].
         arrival_tolerance: ``(distance [m], yaw [rad])`` of the estimated table pose from the goal
@@ -243,6 +251,85 @@ class ScriptedPolicyOptions:
             raise OptionsError(f"goal_shifts must lie in (0, 0.5) m, got {self.goal_shifts}")
         if not self.stopped_budget_scale >= 1:
             raise OptionsError(f"stopped_budget_scale must be >= 1, got {self.stopped_budget_scale}")
+
+    def with_overrides(self, pairs: Sequence[str]) -> ScriptedPolicyOptions:
+        """A copy with ``KEY=VALUE`` overrides of its plain fields (the CLIs' ``--policy``).
+
+        Values are read by the field's kind: ``true``/``false`` (also ``1/0``, ``yes/no``,
+        ``on/off``) for flags, numbers, words, ``none`` where a field may be None,
+        comma-separated numbers for tuples (empty: ``()``) and ``;``-separated groups of them for
+        tuples of poses (``backoff_moves=-0.1,0,0;-0.1,0.1,0``). The nested stage options
+        (``planner``, ``walking``, ...) are set in Python.
+
+        Args:
+            pairs: ``"KEY=VALUE"`` strings; a later one wins.
+
+        Returns:
+            The new options (validated as any other).
+
+        Raises:
+            OptionsError: a pair without ``=``, an unknown or nested key (the message lists the
+                valid keys), or a value that does not read as the field's kind or is out of range.
+        """
+        from dataclasses import fields, replace
+
+        kinds = {f.name: f for f in fields(self)}
+        plain = sorted(k for k, f in kinds.items() if f.type != "Any")
+        values: dict[str, Any] = {}
+        for pair in pairs:
+            key, sep, text = str(pair).partition("=")
+            key, text = key.strip(), text.strip()
+            if not sep or not key:
+                raise OptionsError(
+                    f"policy override {pair!r} is not KEY=VALUE; valid keys: {', '.join(plain)}"
+                )
+            if key not in kinds:
+                raise OptionsError(f"unknown policy option {key!r}; valid keys: {', '.join(plain)}")
+            if key not in plain:
+                raise OptionsError(
+                    f"policy option {key!r} holds a stage's options dataclass: set it in Python "
+                    f"(ScriptedPolicyOptions({key}=...)); valid keys here: {', '.join(plain)}"
+                )
+            values[key] = _read_override(key, text, getattr(self, key), str(kinds[key].type))
+        return replace(self, **values)
+
+
+_TRUE = ("true", "1", "yes", "on")
+_FALSE = ("false", "0", "no", "off")
+
+
+def _read_override(key: str, text: str, default: Any, annotation: str) -> Any:
+    """One ``--policy`` value read as the kind of ``default`` (see ``with_overrides``)."""
+
+    def numbers(part: str) -> tuple[float, ...]:
+        return tuple(float(v) for v in part.split(",")) if part.strip() else ()
+
+    try:
+        if text.lower() == "none" and "None" in annotation:
+            return None
+        if isinstance(default, bool):
+            if text.lower() not in _TRUE + _FALSE:
+                raise ValueError(f"not one of {_TRUE + _FALSE}")
+            return text.lower() in _TRUE
+        if isinstance(default, int):
+            return int(text)
+        if isinstance(default, float) or (default is None and "float" in annotation):
+            return float(text)
+        if isinstance(default, str):
+            return text
+        if "tuple[tuple" in annotation:
+            groups = tuple(numbers(group) for group in text.split(";") if group.strip())
+            if any(len(g) != 3 for g in groups):
+                raise ValueError("each ;-separated group needs 3 numbers (x [m], y [m], yaw [rad])")
+            return groups
+        if isinstance(default, tuple):
+            values = numbers(text)
+            if "..." not in annotation and len(values) != annotation.count("float"):
+                raise ValueError(f"needs {annotation.count('float')} comma-separated numbers")
+            return values
+    except ValueError as exc:
+        raise OptionsError(f"policy option {key}={text!r}: {exc}") from None
+    raise OptionsError(f"policy option {key!r} cannot be set from text")  # pragma: no cover
 
 
 @dataclass

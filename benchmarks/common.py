@@ -20,6 +20,25 @@ def parser(description: str) -> argparse.ArgumentParser:
     return p
 
 
+def add_policy_argument(p: argparse.ArgumentParser) -> None:
+    """Adds ``--policy KEY=VALUE`` (repeatable): overrides of ``ScriptedPolicyOptions``' fields."""
+    p.add_argument(
+        "--policy", action="append", default=[], metavar="KEY=VALUE",
+        help="override a ScriptedPolicyOptions field (repeatable), e.g. --policy mirrored_gait=true",
+    )  # fmt: skip
+
+
+def policy_options(p: argparse.ArgumentParser, args: argparse.Namespace) -> Any:
+    """The ``ScriptedPolicyOptions`` of ``--policy``; a bad override exits with the parser's error."""
+    from baseline.errors import OptionsError
+    from baseline.policy import ScriptedPolicyOptions
+
+    try:
+        return ScriptedPolicyOptions().with_overrides(args.policy)
+    except OptionsError as exc:
+        p.error(str(exc))
+
+
 def use_one_core(core: int | None = None) -> int:
     """Confines the calling process to one CPU core, its renderer and OpenCV included.
 

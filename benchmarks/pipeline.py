@@ -1,13 +1,15 @@
 """The whole pipeline: success on the paper maps, on seeded generated maps, under faults; speed.
 
     python -m benchmarks.pipeline [--json PATH] [--generated 50] [--faults blackout,slip,moved,plain]
-        [--max-seconds 300] [--skip-paper] [--jobs 1] [--generated-start 0]
+        [--max-seconds 300] [--skip-paper] [--jobs 1] [--generated-start 0] [--policy KEY=VALUE ...]
 
 Runs ``baseline.evaluate.run_episode`` (the scripted pipeline, cameras on) on
 ``paper_1`` ... ``paper_5``, on ``generated:SEED`` for the fixed seeds 1000 ... 1000 + N - 1 (or a later
 slice of them with ``--generated-start``, to split the 50 maps over runs), and on
 ``paper_1`` with each fault set; prints success, end cause, time, path length, mean velocity and the
-real-time factor (simulated over wall-clock seconds) per episode and the success rates. With
+real-time factor (simulated over wall-clock seconds) per episode and the success rates.
+``--policy`` overrides fields of ``ScriptedPolicyOptions`` for every episode (the defaults
+otherwise; the JSON records them). With
 ``--jobs N`` the episodes run in N processes at once: the outcomes are the same as with one.
 Every episode runs on one core (``benchmarks.common.use_one_core``: the process pinned to it,
 the renderer and OpenCV single-threaded), so with ``--jobs N`` use at most N idle cores.
@@ -16,11 +18,12 @@ the renderer and OpenCV single-threaded), so with ``--jobs N`` use at most N idl
 from __future__ import annotations
 
 from dataclasses import asdict
+from typing import Any
 
 import numpy as np
 
 from baseline.evaluate import run_episode
-from benchmarks.common import map_jobs, parser, print_table, write_json
+from benchmarks.common import add_policy_argument, map_jobs, parser, policy_options, print_table, write_json
 
 GENERATED_SEED0 = 1000
 """First seed of the generated maps (fixed, so that every run measures the same rooms)."""
@@ -31,9 +34,9 @@ def _row(group: str, m) -> list:
             m.mean_velocity, m.final_distance_m, m.real_time_factor]  # fmt: skip
 
 
-def _episode(job: tuple[str, str, float]):
-    map_name, fault, max_seconds = job
-    m = run_episode(map_name, 0, fault, max_seconds=max_seconds, progress=False)
+def _episode(job: tuple[str, str, float, Any]):
+    map_name, fault, max_seconds, options = job
+    m = run_episode(map_name, 0, fault, options.sync, max_seconds, progress=False, policy_options=options)
     m.trace = {}  # the per-tick traces stay in the worker (plots are ``baseline.evaluate``'s)
     return m
 
@@ -46,15 +49,18 @@ def main() -> None:
     p.add_argument("--skip-paper", action="store_true")
     p.add_argument("--jobs", type=int, default=1, help="episodes run at once, one process each")
     p.add_argument("--generated-start", type=int, default=0, help="index of the first generated map")
+    add_policy_argument(p)
     args = p.parse_args()
+    options = policy_options(p, args)
     faults = [f for f in args.faults.split(",") if f]
-    jobs: dict[str, list[tuple[str, str, float]]] = {
-        "paper": [] if args.skip_paper else [(f"paper_{i}", "none", args.max_seconds) for i in range(1, 6)],
+    seconds = args.max_seconds
+    jobs: dict[str, list[tuple[str, str, float, Any]]] = {
+        "paper": [] if args.skip_paper else [(f"paper_{i}", "none", seconds, options) for i in range(1, 6)],
         "generated": [
-            (f"generated:{GENERATED_SEED0 + k}", "none", args.max_seconds)
+            (f"generated:{GENERATED_SEED0 + k}", "none", seconds, options)
             for k in range(args.generated_start, args.generated_start + args.generated)
         ],
-        "faults": [("paper_1", f, args.max_seconds) for f in faults],
+        "faults": [("paper_1", f, seconds, options) for f in faults],
     }
     flat = [j for js in jobs.values() for j in js]
     results = map_jobs(_episode, flat, args.jobs, one_core=True)
@@ -78,7 +84,10 @@ def main() -> None:
     records = {
         g: [{k: v for k, v in asdict(m).items() if k != "trace"} for m in ms] for g, ms in groups.items()
     }
-    write_json(args.json, {"summary": summary, "episodes": records, "generated_seed0": GENERATED_SEED0})
+    if args.policy:
+        print(f"policy overrides: {' '.join(args.policy)}")
+    write_json(args.json, {"summary": summary, "episodes": records, "generated_seed0": GENERATED_SEED0,
+                           "policy_overrides": args.policy})  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Table 4 in simulation: the pair's synchronisation error against ground truth, per sync mode.
 
     python -m benchmarks.sync [--json PATH] [--map straight] [--seconds 60] [--seeds 0]
-        [--modes none,reflection,reflection+visual] [--jobs 1]
+        [--modes none,reflection,reflection+visual] [--jobs 1] [--policy KEY=VALUE ...]
 
 The same walks (the scripted pipeline on each map and seed) are run with no synchronisation, with
 reflection only (the paper's earlier method) and with reflection plus visual feedback; the error is
@@ -10,7 +10,8 @@ sampled every 10 ms ("raw", the gait's lateral sway included) and averaged over 
 gait cycle of two 0.5 s steps, "gait-avg": the sway removed, what the synchronisation controls),
 pooled over the episodes of a mode. ``--map`` takes one map or a comma-separated list and defaults
 to ``configs/maps/straight.yaml`` (a 1 m straight carry); any env map works, and
-``--map paper`` runs ``paper_1`` ... ``paper_5`` (the paper's own experiments).
+``--map paper`` runs ``paper_1`` ... ``paper_5`` (the paper's own experiments). ``--policy``
+overrides fields of ``ScriptedPolicyOptions`` in every walk (each mode sets ``sync``).
 
 The yaw mean's standard error (``yaw SE``) is the gait-averaged windows' standard deviation over
 the square root of their number: the windows are treated as independent, so it is a lower bound
@@ -19,11 +20,13 @@ where the error drifts slowly.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from baseline.evaluate import run_episode
 from baseline.policy import SYNC_MODES
-from benchmarks.common import map_jobs, parser, print_table, write_json
+from benchmarks.common import add_policy_argument, map_jobs, parser, policy_options, print_table, write_json
 
 PAPER = {
     "reflection": {"x": (5.14e-2, 6.51e-2), "y": (-2.44e-2, 3.21e-2), "yaw": (4.10e-4, 3.43e-2)},
@@ -43,10 +46,10 @@ def _window_average(err: np.ndarray, window: int) -> np.ndarray:
     return err[: n * window].reshape(n, window, 3).mean(axis=1) if n else err[:0]
 
 
-def _episode(job: tuple[str, int, str, float]) -> tuple[np.ndarray, dict]:
+def _episode(job: tuple[str, int, str, float, Any]) -> tuple[np.ndarray, dict]:
     """One walk: its sync error trace (N, 3) and its summary."""
-    target, seed, mode, seconds = job
-    m = run_episode(target, seed, "none", mode, seconds, progress=False)
+    target, seed, mode, seconds, options = job
+    m = run_episode(target, seed, "none", mode, seconds, progress=False, policy_options=options)
     err = np.array(m.trace["sync"]).reshape(-1, 3)
     yaw_mean = float(err[:, 2].mean()) if len(err) else float("nan")
     return err, {"map": target, "seed": seed, "termination": m.termination, "phase": m.phase,
@@ -71,14 +74,18 @@ def main() -> None:
     p.add_argument("--seeds", default="0")
     p.add_argument("--modes", default=",".join(SYNC_MODES), help=f"comma-separated, of {SYNC_MODES}")
     p.add_argument("--jobs", type=int, default=1, help="walks run at once, one process each")
+    add_policy_argument(p)
     args = p.parse_args()
+    options = policy_options(p, args)
     maps = _maps(args.map)
     seeds = [int(s) for s in args.seeds.split(",")]
     modes = [m for m in args.modes.split(",") if m]
     unknown = sorted(set(modes) - set(SYNC_MODES))
     if unknown or not maps:
         p.error(f"unknown mode(s) {unknown}; choices: {list(SYNC_MODES)}" if unknown else "no map given")
-    jobs = [(target, seed, mode, args.seconds) for mode in modes for target in maps for seed in seeds]
+    jobs = [  # every mode walks the same maps and seeds
+        (target, seed, mode, args.seconds, options) for mode in modes for target in maps for seed in seeds
+    ]
     done = map_jobs(_episode, jobs, args.jobs)
     results = {}
     rows = []
@@ -109,7 +116,10 @@ def main() -> None:
         HEADER,
         rows,
     )
-    write_json(args.json, {"maps": maps, "seeds": seeds, "modes": results, "paper": PAPER})
+    if args.policy:
+        print(f"policy overrides: {' '.join(args.policy)}")
+    write_json(args.json, {"maps": maps, "seeds": seeds, "modes": results, "paper": PAPER,
+                           "policy_overrides": args.policy})  # fmt: skip
 
 
 if __name__ == "__main__":

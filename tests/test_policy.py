@@ -150,6 +150,7 @@ def test_robot2_yaw_source_places_robot_2_by_the_visual_feedback_with_the_chosen
     assert poses["own"][2] == pytest.approx(-2.5, abs=1e-12)
     # No plan yet: the start's relative yaw (the pair facing each other).
     assert poses["planned"][2] == pytest.approx(wrap_angle(0.3 + policy.start["r2"][2]), abs=1e-12)
+
     # On a plan: robot 1's fused yaw plus the plan's relative yaw at the sample due now.
     class Plan:
         times = np.array([0.0, 1.0, 2.0])
@@ -320,3 +321,67 @@ def test_benchmark_episodes_run_on_one_core_with_single_threaded_helpers():
     with pytest.raises(ValueError, match="not one of this process's cores"):
         use_one_core(max(cores) + 1000)
     assert sorted(os.sched_getaffinity(0)) == cores  # the bad call changed nothing
+
+
+def test_policy_overrides_read_each_field_kind_and_name_bad_ones():
+    base = ScriptedPolicyOptions()
+    o = base.with_overrides(
+        ["mirrored_gait=yes", "tilt_stop=0.15", "goal_shifts=0.02,0.04", "head_scans=1", "sync=reflection",
+         "backoff_moves=-0.1,0,0;-0.1,0.1,0.2", "scan_moves=", "tilt_stop=0.2"]
+    )  # fmt: skip
+    assert o.mirrored_gait is True and o.tilt_stop == 0.2  # a later pair wins
+    assert o.goal_shifts == (0.02, 0.04) and o.head_scans == 1 and o.sync == "reflection"
+    assert o.backoff_moves == ((-0.1, 0.0, 0.0), (-0.1, 0.1, 0.2)) and o.scan_moves == ()
+    assert base.with_overrides(["tilt_stop=none", "mirrored_gait=off"]).tilt_stop is None
+    assert base.with_overrides([]) == base and base.mirrored_gait is False  # the base is untouched
+    for pairs, words in [
+        (["nope=1"], ["unknown policy option 'nope'", "mirrored_gait", "tilt_stop"]),
+        (["mirrored_gait"], ["not KEY=VALUE"]),
+        (["walking=1"], ["stage's options dataclass", "set it in Python"]),
+        (["mirrored_gait=perhaps"], ["mirrored_gait", "'true'"]),
+        (["head_scans=1.5"], ["head_scans"]),
+        (["arrival_tolerance=0.1"], ["needs 2 comma-separated numbers"]),
+        (["backoff_moves=-0.1,0"], ["3 numbers"]),
+        (["sync=fast"], ["sync must be one of"]),  # the dataclass's own validation
+        (["goal_shifts=0.6"], ["goal_shifts"]),
+    ]:
+        with pytest.raises(OptionsError) as err:
+            base.with_overrides(pairs)
+        for w in words:
+            assert w in str(err.value), (pairs, str(err.value))
+
+
+def test_benchmark_clis_pass_policy_overrides_to_every_episode(monkeypatch, capsys):
+    import sys
+
+    import benchmarks.common
+    import benchmarks.pipeline as pipeline
+    import benchmarks.sync as sync
+
+    monkeypatch.setattr(benchmarks.common, "use_one_core", lambda core=None: 0)  # keep pytest unpinned
+    seen = []
+
+    def fake_episode(map_name, seed, fault="none", sync_mode="reflection+visual", max_seconds=300.0,
+                     video=None, progress=True, policy_options=None):  # fmt: skip
+        seen.append((map_name, sync_mode, policy_options))
+        raise RuntimeError("stop here")
+
+    for module, argv in [(pipeline, ["--skip-paper", "--generated", "1", "--faults", ""]),
+                         (sync, ["--modes", "reflection"])]:  # fmt: skip
+        monkeypatch.setattr(module, "run_episode", fake_episode)
+        monkeypatch.setattr(
+            sys, "argv", ["x", *argv, "--policy", "mirrored_gait=true", "--policy", "tilt_stop=0.2"]
+        )
+        with pytest.raises(RuntimeError, match="stop here"):
+            module.main()
+        map_name, sync_mode, options = seen[-1]
+        assert options.mirrored_gait is True and options.tilt_stop == 0.2
+        assert sync_mode == ("reflection" if module is sync else "reflection+visual")
+        monkeypatch.setattr(sys, "argv", ["x", *argv, "--policy", "nope=1"])
+        with pytest.raises(SystemExit):
+            module.main()
+        assert "unknown policy option 'nope'" in capsys.readouterr().err
+    assert len(seen) == 2
+    with pytest.raises(SystemExit):
+        main(["--policy", "walking=1", "--maps", "configs/maps/straight.yaml"])
+    assert "set it in Python" in capsys.readouterr().err
