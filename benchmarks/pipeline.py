@@ -2,6 +2,7 @@
 
     python -m benchmarks.pipeline [--json PATH] [--generated 50] [--faults blackout,slip,moved,plain]
         [--max-seconds 300] [--skip-paper] [--jobs 1] [--generated-start 0] [--policy KEY=VALUE ...]
+        [--paper-faults none] [--seeds 0]
 
 Runs ``baseline.evaluate.run_episode`` (the scripted pipeline, cameras on) on
 ``paper_1`` ... ``paper_5``, on ``generated:SEED`` for the fixed seeds 1000 ... 1000 + N - 1 (or a later
@@ -9,7 +10,10 @@ slice of them with ``--generated-start``, to split the 50 maps over runs), and o
 ``paper_1`` with each fault set; prints success, end cause, time, path length, mean velocity and the
 real-time factor (simulated over wall-clock seconds) per episode and the success rates.
 ``--policy`` overrides fields of ``ScriptedPolicyOptions`` for every episode (the defaults
-otherwise; the JSON records them). With
+otherwise; the JSON records them). ``--paper-faults`` runs the paper maps under each listed fault
+set (``noise``: encoder, image and depth noise, which the reset seed draws) and ``--seeds`` runs
+every episode once per reset seed (the seed only draws the faults' noise: without noise, seeds give
+the same episode). With
 ``--jobs N`` the episodes run in N processes at once: the outcomes are the same as with one.
 Every episode runs on one core (``benchmarks.common.use_one_core``: the process pinned to it,
 the renderer and OpenCV single-threaded), so with ``--jobs N`` use at most N idle cores.
@@ -22,21 +26,35 @@ from typing import Any
 
 import numpy as np
 
-from baseline.evaluate import run_episode
+from baseline.evaluate import FAULTS, run_episode
 from benchmarks.common import add_policy_argument, map_jobs, parser, policy_options, print_table, write_json
+
+HEADER = [
+    "group",
+    "map",
+    "faults",
+    "seed",
+    "success",
+    "end",
+    "time [s]",
+    "path [m]",
+    "v [m/s]",
+    "left [m]",
+    "RTF",
+]
 
 GENERATED_SEED0 = 1000
 """First seed of the generated maps (fixed, so that every run measures the same rooms)."""
 
 
 def _row(group: str, m) -> list:
-    return [group, m.map, m.faults, m.success, m.termination or m.phase, m.time_s, m.path_length_m,
+    return [group, m.map, m.faults, m.seed, m.success, m.termination or m.phase, m.time_s, m.path_length_m,
             m.mean_velocity, m.final_distance_m, m.real_time_factor]  # fmt: skip
 
 
-def _episode(job: tuple[str, str, float, Any]):
-    map_name, fault, max_seconds, options = job
-    m = run_episode(map_name, 0, fault, options.sync, max_seconds, progress=False, policy_options=options)
+def _episode(job: tuple[str, int, str, float, Any]):
+    map_name, seed, fault, max_seconds, options = job
+    m = run_episode(map_name, seed, fault, options.sync, max_seconds, progress=False, policy_options=options)
     m.trace = {}  # the per-tick traces stay in the worker (plots are ``baseline.evaluate``'s)
     return m
 
@@ -49,19 +67,34 @@ def main() -> None:
     p.add_argument("--skip-paper", action="store_true")
     p.add_argument("--jobs", type=int, default=1, help="episodes run at once, one process each")
     p.add_argument("--generated-start", type=int, default=0, help="index of the first generated map")
+    p.add_argument("--paper-faults", default="none", help="fault sets the paper maps run under")
+    p.add_argument("--seeds", default="0", help="comma-separated reset seeds, each episode once per seed")
     add_policy_argument(p)
     args = p.parse_args()
     options = policy_options(p, args)
     faults = [f for f in args.faults.split(",") if f]
+    paper_faults = [f for f in args.paper_faults.split(",") if f]
+    for f in faults + paper_faults:
+        if f not in FAULTS:
+            p.error(f"unknown fault set {f!r}; choices: {', '.join(sorted(FAULTS))}")
+    try:
+        seeds = [int(v) for v in args.seeds.split(",")]
+    except ValueError:
+        p.error(f"--seeds must be comma-separated integers, got {args.seeds!r}")
     seconds = args.max_seconds
-    jobs: dict[str, list[tuple[str, str, float, Any]]] = {
-        "paper": [] if args.skip_paper else [(f"paper_{i}", "none", seconds, options) for i in range(1, 6)],
-        "generated": [
-            (f"generated:{GENERATED_SEED0 + k}", "none", seconds, options)
-            for k in range(args.generated_start, args.generated_start + args.generated)
-        ],
-        "faults": [("paper_1", f, seconds, options) for f in faults],
+    paper = [] if args.skip_paper else [f"paper_{i}" for i in range(1, 6)]
+    generated = [
+        f"generated:{GENERATED_SEED0 + k}"
+        for k in range(args.generated_start, args.generated_start + args.generated)
+    ]
+    jobs: dict[str, list[tuple[str, int, str, float, Any]]] = {
+        ("paper" if f == "none" else f"paper/{f}"): [
+            (m, s, f, seconds, options) for m in paper for s in seeds
+        ]
+        for f in paper_faults
     }
+    jobs["generated"] = [(m, s, "none", seconds, options) for m in generated for s in seeds]
+    jobs["faults"] = [("paper_1", s, f, seconds, options) for f in faults for s in seeds]
     flat = [j for js in jobs.values() for j in js]
     results = map_jobs(_episode, flat, args.jobs, one_core=True)
     groups: dict[str, list] = {}
@@ -71,7 +104,7 @@ def main() -> None:
     rows = [_row(g, m) for g, ms in groups.items() for m in ms]
     print_table(
         "Scripted pipeline episodes (ground-truth metrics; cameras on, one core)",
-        ["group", "map", "faults", "success", "end", "time [s]", "path [m]", "v [m/s]", "left [m]", "RTF"],
+        HEADER,
         rows,
     )
     summary = {}

@@ -385,3 +385,36 @@ def test_benchmark_clis_pass_policy_overrides_to_every_episode(monkeypatch, caps
     with pytest.raises(SystemExit):
         main(["--policy", "walking=1", "--maps", "configs/maps/straight.yaml"])
     assert "set it in Python" in capsys.readouterr().err
+
+
+def test_pipeline_benchmark_runs_the_paper_maps_per_fault_set_and_seed(monkeypatch, tmp_path, capsys):
+    import json
+    import sys
+
+    import benchmarks.common
+    import benchmarks.pipeline as pipeline
+    from baseline.evaluate import EpisodeMetrics
+
+    monkeypatch.setattr(benchmarks.common, "use_one_core", lambda core=None: 0)  # keep pytest unpinned
+
+    def fake_episode(map_name, seed, fault="none", sync_mode="reflection+visual", max_seconds=300.0,
+                     video=None, progress=True, policy_options=None):  # fmt: skip
+        return EpisodeMetrics(map=map_name, seed=seed, faults=fault, sync=sync_mode, success=seed == 0,
+                              time_s=10.0, real_time_factor=2.0)  # fmt: skip
+
+    monkeypatch.setattr(pipeline, "run_episode", fake_episode)
+    out = tmp_path / "p.json"
+    argv = ["x", "--generated", "2", "--faults", "slip", "--paper-faults", "none,noise", "--seeds", "0,1",
+            "--json", str(out)]  # fmt: skip
+    monkeypatch.setattr(sys, "argv", argv)
+    pipeline.main()
+    data = json.loads(out.read_text())
+    assert set(data["summary"]) == {"paper", "paper/noise", "generated", "faults"}
+    for group, n in (("paper", 10), ("paper/noise", 10), ("generated", 4), ("faults", 2)):
+        eps = data["episodes"][group]
+        assert data["summary"][group]["episodes"] == n and len(eps) == n
+        assert data["summary"][group]["success_rate"] == 0.5  # seed 0 of every pair
+        assert sorted({e["seed"] for e in eps}) == [0, 1]
+    assert {e["faults"] for e in data["episodes"]["paper/noise"]} == {"noise"}
+    assert {e["faults"] for e in data["episodes"]["faults"]} == {"slip"}
+    assert "paper/noise: 5/10 delivered" in capsys.readouterr().out
