@@ -164,6 +164,10 @@ class ScriptedPolicyOptions:
             at 101 s, generated:1004's collision a fall and generated:1006 collided instead of
             delivering the table (each stop and fresh plan is itself a jolt).
         tilt_hold: after such a stop, the pair stands this long before it plans again [s].
+        depth_median_px: the mapper's median filter on each depth image (``MappingOptions``'s
+            ``depth_median_px``: 0 none, 3 or 5 pixels square), also when ``mapping`` is given.
+            Off by default (the simulated depth is exact unless the env's ``depth_noise_std``
+            fault is set); with depth noise the mapped faces thicken until the gaps close.
         mapping: occupancy mapping options (``MappingOptions``; default when None; its
             resolution is set to the planner's).
         visual_odometry: ``VisualOdometryOptions`` (default when None).
@@ -203,6 +207,7 @@ class ScriptedPolicyOptions:
     arrival_corrections: int = 2
     goal_shifts: tuple[float, ...] = (0.025, 0.05)
     tilt_hold: float = 3.0
+    depth_median_px: int = 0
     planner: Any = None
     walking: Any = None
     mapping: Any = None
@@ -251,6 +256,8 @@ class ScriptedPolicyOptions:
             raise OptionsError(f"goal_shifts must lie in (0, 0.5) m, got {self.goal_shifts}")
         if not self.stopped_budget_scale >= 1:
             raise OptionsError(f"stopped_budget_scale must be >= 1, got {self.stopped_budget_scale}")
+        if self.depth_median_px not in (0, 3, 5):
+            raise OptionsError(f"depth_median_px must be 0, 3 or 5, got {self.depth_median_px}")
 
     def with_overrides(self, pairs: Sequence[str]) -> ScriptedPolicyOptions:
         """A copy with ``KEY=VALUE`` overrides of its plain fields (the CLIs' ``--policy``).
@@ -467,8 +474,10 @@ class ScriptedPolicy:
             obstacle_min_height=0.12, ground_max_height=0.05, mode="log_odds"
         )
         res = self.planner_options.lattice.resolution
-        if mapping.resolution != res:
-            mapping = MappingOptions(**{**mapping.__dict__, "resolution": res})
+        if mapping.resolution != res or mapping.depth_median_px != o.depth_median_px:
+            mapping = MappingOptions(
+                **{**mapping.__dict__, "resolution": res, "depth_median_px": o.depth_median_px}
+            )
         centre = 0.5 * (np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0]) + self.goal[:2])
         n = int(math.ceil(o.map_size / res))
         self.mapper = OccupancyMapper((n, n), (centre[0] - 0.5 * n * res, centre[1] - 0.5 * n * res), mapping)

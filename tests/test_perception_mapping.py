@@ -201,3 +201,28 @@ def test_pixel_mask_matches_the_float64_formulas(tex):
     assert 100 < (~expected).sum() < h * w - 100  # both kinds of pixel
     # float32 in the mask against float64 here: only pixels on a footprint's edge may differ.
     assert np.count_nonzero(mask != expected) <= 0.002 * h * w
+
+
+def test_depth_median_keeps_noisy_faces_thin_and_the_floor_free(tex):
+    rng = np.random.default_rng(1)
+    views = list(_views(tex, (BOX,)))
+    truth = _cells(BOX)
+    front_col = int((BOX[0] - ORIGIN[0]) / RES)
+    occupied = {}
+    for median in (0, 5):
+        mapper = OccupancyMapper(SHAPE, ORIGIN, MappingOptions(depth_median_px=median))
+        for _ in range(20):
+            for depth, T in views:  # 2 cm of noise at 1 m, growing with the square of the depth
+                mapper.update(depth + rng.normal(0.0, 0.02, depth.shape) * depth**2, K, T)
+        occupied[median] = mapper.grid().occupied
+    filtered = occupied[5]
+    assert filtered[truth[:, front_col], front_col].mean() > 0.8  # the face is still found
+    assert not filtered[:, : front_col - 1].any()  # nothing mapped in front of it
+    assert filtered.sum() < 4 * truth.sum()  # the face, the box's top and the cells behind it
+    assert occupied[0].sum() > 5 * filtered.sum()  # unfiltered, the noisy floor rises into the band
+    clean = OccupancyMapper(SHAPE, ORIGIN, MappingOptions(depth_median_px=5))
+    for depth, T in views:  # exact depth: the filter loses nothing of the box
+        clean.update(depth, K, T)
+    assert clean.grid().occupied[truth[:, front_col], front_col].mean() > 0.8
+    with pytest.raises(PerceptionConfigError, match="depth_median_px"):
+        MappingOptions(depth_median_px=4)

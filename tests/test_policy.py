@@ -418,3 +418,24 @@ def test_pipeline_benchmark_runs_the_paper_maps_per_fault_set_and_seed(monkeypat
     assert {e["faults"] for e in data["episodes"]["paper/noise"]} == {"noise"}
     assert {e["faults"] for e in data["episodes"]["faults"]} == {"slip"}
     assert "paper/noise: 5/10 delivered" in capsys.readouterr().out
+
+
+def test_depth_median_reaches_the_mapper_and_keeps_the_noisy_start_plannable():
+    from baseline.perception.mapping import MappingOptions
+
+    with pytest.raises(OptionsError, match="depth_median_px"):
+        ScriptedPolicyOptions(depth_median_px=4)
+    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml", faults={"depth_noise_std": 0.005})
+    maps = {}
+    for median in (0, 5):
+        obs, _ = env.reset(seed=0)
+        band = MappingOptions(obstacle_min_height=0.12, ground_max_height=0.05)
+        opts = ScriptedPolicyOptions(initial_head_scan=False, depth_median_px=median, mapping=band)
+        policy = ScriptedPolicy.for_env(env, opts)
+        policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
+        assert policy.mapper.options.depth_median_px == median
+        assert policy.mapper.options.obstacle_min_height == 0.12  # the given mapping options kept
+        for _ in range(60):
+            obs, *_ = env.step(policy.act(obs))
+        maps[median] = policy.mapper.grid().occupied.sum()
+    assert maps[5] < maps[0]  # the filtered depth maps fewer phantom obstacle cells

@@ -43,6 +43,10 @@ class MappingOptions:
         pixel_stride: use one pixel in ``stride x stride``.
         mode: ``"deterministic"`` (the paper) or ``"log_odds"``.
         min_hits: frames in which a cell must be hit to become an obstacle (deterministic).
+        depth_median_px: median filter over this many pixels square (3 or 5) applied to each
+            depth image before it is lifted (0: none). Depth noise smears obstacle faces along
+            the rays: cells in front of a face collect hits and the faces thicken until gaps
+            close; the median keeps the faces' edges and cuts the noise about threefold.
         log_odds_hit: log-odds added per frame with an obstacle hit in the cell.
         log_odds_free: log-odds added per frame with only ground points in the cell (< 0).
         log_odds_clamp: bound of the log-odds magnitude.
@@ -57,6 +61,7 @@ class MappingOptions:
     pixel_stride: int = 2
     mode: Literal["deterministic", "log_odds"] = "deterministic"
     min_hits: int = 2
+    depth_median_px: int = 0
     log_odds_hit: float = 0.85
     log_odds_free: float = -0.4
     log_odds_clamp: float = 5.0
@@ -75,6 +80,8 @@ class MappingOptions:
             )
         if self.pixel_stride < 1 or self.min_hits < 1:
             raise PerceptionConfigError("pixel_stride and min_hits must be >= 1")
+        if self.depth_median_px not in (0, 3, 5):
+            raise PerceptionConfigError(f"depth_median_px must be 0, 3 or 5, got {self.depth_median_px}")
         if self.mode not in ("deterministic", "log_odds"):
             raise PerceptionConfigError(f"mode must be 'deterministic' or 'log_odds', got {self.mode!r}")
         if self.log_odds_hit <= 0 or self.log_odds_free >= 0 or self.log_odds_clamp <= 0:
@@ -227,6 +234,11 @@ class OccupancyMapper:
         depth = np.asarray(depth, dtype=np.float64)
         if depth.ndim != 2:
             raise PerceptionInputError(f"depth must be (H, W), got {depth.shape}")
+        if opts.depth_median_px:
+            import cv2
+
+            finite = np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
+            depth = cv2.medianBlur(finite, opts.depth_median_px).astype(np.float64)
         K = np.asarray(K, dtype=float)
         if K.shape != (3, 3):
             raise PerceptionInputError(f"K must be 3x3, got {K.shape}")
