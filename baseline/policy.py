@@ -164,8 +164,9 @@ class ScriptedPolicyOptions:
             at 101 s, generated:1004's collision a fall and generated:1006 collided instead of
             delivering the table (each stop and fresh plan is itself a jolt).
         tilt_hold: after such a stop, the pair stands this long before it plans again [s].
-        depth_median_px: the mapper's median filter on each depth image (``MappingOptions``'s
-            ``depth_median_px``: 0 none, 3 or 5 pixels square), also when ``mapping`` is given.
+        depth_median_px: a median filter over this many pixels square (3 or 5; 0: none) on each
+            head camera's depth image before the policy uses it (mapping, the visual odometry and
+            its mask, the visual feedback's reference; ``baseline.perception.mapping.median_depth``).
             Off by default (the simulated depth is exact unless the env's ``depth_noise_std``
             fault is set); with depth noise the mapped faces thicken until the gaps close.
         mapping: occupancy mapping options (``MappingOptions``; default when None; its
@@ -474,10 +475,8 @@ class ScriptedPolicy:
             obstacle_min_height=0.12, ground_max_height=0.05, mode="log_odds"
         )
         res = self.planner_options.lattice.resolution
-        if mapping.resolution != res or mapping.depth_median_px != o.depth_median_px:
-            mapping = MappingOptions(
-                **{**mapping.__dict__, "resolution": res, "depth_median_px": o.depth_median_px}
-            )
+        if mapping.resolution != res:
+            mapping = MappingOptions(**{**mapping.__dict__, "resolution": res})
         centre = 0.5 * (np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0]) + self.goal[:2])
         n = int(math.ceil(o.map_size / res))
         self.mapper = OccupancyMapper((n, n), (centre[0] - 0.5 * n * res, centre[1] - 0.5 * n * res), mapping)
@@ -513,7 +512,7 @@ class ScriptedPolicy:
         obs = observations["r1"]
         mask = np.asarray(calibration["r1"], dtype=bool)
         ref = MaskBuilder().build(obs["rgb"], mask.astype(np.int32), [1])
-        depth = obs["depth"]
+        depth = self._depth(obs)
         plane = ReferencePlane.fronto_parallel(float(np.median(depth[ref.mask & (depth > 0)])))
         nominal = transform_from_pose2d(self.start["r2"])
         vf = VisualFeedback(ref, self.K, plane, camera, nominal, self.options.visual_feedback, depth)
@@ -560,6 +559,7 @@ class ScriptedPolicy:
         from baseline.perception.mapping import pair_footprints, pair_pixel_mask
 
         images = fresh and "rgb" in observations["r1"]
+        depth = {a: self._depth(observations[a]) for a in AGENTS} if images else {}
         # While the heads turn, the frames feed the map only: the odometry rests on the encoders of
         # the standing robots, and the visual odometry and feedback take up again from their last
         # frames when the heads are back (their views unchanged).
@@ -577,8 +577,8 @@ class ScriptedPolicy:
             if images and not scanning:
                 margin = self.options.vo_mask_margin
                 cam, height = chest[a].camera, chest[a].height
-                vo_mask = pair_pixel_mask(obs["depth"], self.K, cam, height, partners[a], margin)
-                visual = self.vo[a].update(obs["rgb"], obs["depth"], vo_mask)
+                vo_mask = pair_pixel_mask(depth[a], self.K, cam, height, partners[a], margin)
+                visual = self.vo[a].update(obs["rgb"], depth[a], vo_mask)
                 self.status.visual_valid[a] = bool(visual.valid)
             fused = self.fusion[a].update(self._encoder_pose(a, obs), visual, chest[a].camera)
             self._fused[a] = np.array(fused.pose, dtype=float)
@@ -599,7 +599,14 @@ class ScriptedPolicy:
             obs = observations[a]
             roll, pitch = (float(v) for v in obs["torso_rp"])
             cam = chest_in_world(poses[a], roll, pitch, chest[a].height) @ chest[a].camera
-            self.mapper.update(obs["depth"], self.K, cam, exclude)
+            self.mapper.update(depth[a], self.K, cam, exclude)
+
+    def _depth(self, obs: dict[str, Any]) -> np.ndarray:
+        """The camera's depth image as the policy uses it (``depth_median_px``)."""
+        from baseline.perception.mapping import median_depth
+
+        size = self.options.depth_median_px
+        return median_depth(obs["depth"], size) if size else obs["depth"]
 
     def _encoder_pose(self, agent: str, obs: dict[str, Any]) -> np.ndarray:
         """The robot's proprioceptive odometry for the fusion.

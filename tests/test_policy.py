@@ -420,8 +420,8 @@ def test_pipeline_benchmark_runs_the_paper_maps_per_fault_set_and_seed(monkeypat
     assert "paper/noise: 5/10 delivered" in capsys.readouterr().out
 
 
-def test_depth_median_reaches_the_mapper_and_keeps_the_noisy_start_plannable():
-    from baseline.perception.mapping import MappingOptions
+def test_depth_median_filters_what_the_policy_maps_and_keeps_the_noisy_start_plannable():
+    from baseline.perception.mapping import MappingOptions, median_depth
 
     with pytest.raises(OptionsError, match="depth_median_px"):
         ScriptedPolicyOptions(depth_median_px=4)
@@ -433,9 +433,20 @@ def test_depth_median_reaches_the_mapper_and_keeps_the_noisy_start_plannable():
         opts = ScriptedPolicyOptions(initial_head_scan=False, depth_median_px=median, mapping=band)
         policy = ScriptedPolicy.for_env(env, opts)
         policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
-        assert policy.mapper.options.depth_median_px == median
         assert policy.mapper.options.obstacle_min_height == 0.12  # the given mapping options kept
+        seen: list[np.ndarray] = []
+        policy.mapper.update = lambda depth, *args, _up=policy.mapper.update, _seen=seen: (
+            _seen.append(depth) or _up(depth, *args)
+        )
+        checked = 0
         for _ in range(60):
-            obs, *_ = env.step(policy.act(obs))
+            before = len(seen)
+            actions = policy.act(obs)
+            if len(seen) > before:  # a fresh frame: robot 1's image first, as the policy uses it
+                expected = median_depth(obs["r1"]["depth"], 5) if median else obs["r1"]["depth"]
+                assert np.array_equal(seen[before], expected)
+                checked += 1
+            obs, *_ = env.step(actions)
+        assert checked >= 3
         maps[median] = policy.mapper.grid().occupied.sum()
     assert maps[5] < maps[0]  # the filtered depth maps fewer phantom obstacle cells

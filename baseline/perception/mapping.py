@@ -185,6 +185,31 @@ def pair_footprints(
     )
 
 
+def median_depth(depth: np.ndarray, size: int) -> np.ndarray:
+    """A depth image's median over ``size x size`` pixels (3 or 5), edges kept (OpenCV).
+
+    Args:
+        depth: planar depth (H, W) [m]; 0, inf or NaN where nothing was hit (all taken as 0).
+        size: the window's side [px].
+
+    Returns:
+        (H, W) float32 [m], 0 where nothing was hit.
+
+    Raises:
+        PerceptionConfigError: a window other than 3 or 5 pixels.
+        PerceptionInputError: an image that is not 2-D.
+    """
+    import cv2
+
+    if size not in (3, 5):
+        raise PerceptionConfigError(f"median size must be 3 or 5 pixels, got {size}")
+    depth = np.asarray(depth)
+    if depth.ndim != 2:
+        raise PerceptionInputError(f"depth must be (H, W), got {depth.shape}")
+    finite = np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
+    return cv2.medianBlur(finite, size)
+
+
 class OccupancyMapper:
     """Accumulates depth images of any number of cameras into one world-frame grid.
 
@@ -235,10 +260,7 @@ class OccupancyMapper:
         if depth.ndim != 2:
             raise PerceptionInputError(f"depth must be (H, W), got {depth.shape}")
         if opts.depth_median_px:
-            import cv2
-
-            finite = np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
-            depth = cv2.medianBlur(finite, opts.depth_median_px).astype(np.float64)
+            depth = median_depth(depth, opts.depth_median_px).astype(np.float64)
         K = np.asarray(K, dtype=float)
         if K.shape != (3, 3):
             raise PerceptionInputError(f"K must be 3x3, got {K.shape}")
