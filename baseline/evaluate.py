@@ -372,6 +372,7 @@ def write_results(rows: list[EpisodeMetrics], out: Path, json_path: Path | None)
 def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
     """Command line entry point."""
     from baseline.policy import SYNC_MODES
+    from benchmarks.common import add_policy_argument, policy_options
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--maps", default="paper_1", help="comma-separated maps (names, generated:SEED, files)")
@@ -384,18 +385,9 @@ def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
     p.add_argument("--out", type=Path, default=Path("runs/eval"))
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--no-progress", action="store_true")
-    p.add_argument(
-        "--policy", action="append", default=[], metavar="KEY=VALUE",
-        help="override a ScriptedPolicyOptions field (repeatable), e.g. --policy mirrored_gait=true",
-    )  # fmt: skip
+    add_policy_argument(p)
     args = p.parse_args(argv)
-    from baseline.errors import OptionsError
-    from baseline.policy import ScriptedPolicyOptions
-
-    try:
-        options = ScriptedPolicyOptions().with_overrides(args.policy)
-    except OptionsError as exc:
-        p.error(str(exc))
+    options = policy_options(p, args)
     seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else list(range(args.episodes))
     faults = args.faults.split(",")
     for f in faults:

@@ -29,19 +29,8 @@ import numpy as np
 from baseline.evaluate import FAULTS, run_episode
 from benchmarks.common import add_policy_argument, map_jobs, parser, policy_options, print_table, write_json
 
-HEADER = [
-    "group",
-    "map",
-    "faults",
-    "seed",
-    "success",
-    "end",
-    "time [s]",
-    "path [m]",
-    "v [m/s]",
-    "left [m]",
-    "RTF",
-]
+HEADER = ["group", "map", "faults", "seed", "success", "end", "time [s]", "path [m]", "v [m/s]", "left [m]",
+          "RTF"]  # fmt: skip
 
 GENERATED_SEED0 = 1000
 """First seed of the generated maps (fixed, so that every run measures the same rooms)."""

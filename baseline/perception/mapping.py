@@ -256,11 +256,11 @@ class OccupancyMapper:
             Point counts of this image.
         """
         opts = self.options
-        depth = np.asarray(depth, dtype=np.float64)
-        if depth.ndim != 2:
-            raise PerceptionInputError(f"depth must be (H, W), got {depth.shape}")
+        if np.ndim(depth) != 2:
+            raise PerceptionInputError(f"depth must be (H, W), got {np.shape(depth)}")
         if opts.depth_median_px:
-            depth = median_depth(depth, opts.depth_median_px).astype(np.float64)
+            depth = median_depth(depth, opts.depth_median_px)
+        depth = np.asarray(depth, dtype=np.float64)
         K = np.asarray(K, dtype=float)
         if K.shape != (3, 3):
             raise PerceptionInputError(f"K must be 3x3, got {K.shape}")
