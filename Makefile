@@ -8,7 +8,7 @@ export PYOPENGL_PLATFORM ?= egl
 
 .PHONY: venv demo standing test lint clean
 
-$(VENV)/.installed: pyproject.toml scripts/setup.sh
+$(VENV)/.installed: pyproject.toml scripts/setup.sh scripts/constraints.txt
 	bash scripts/setup.sh
 	touch $@
 
