@@ -15,3 +15,33 @@ def test_quickstart_runs_as_written(capsys):
     exec(compile(code, "README quickstart", "exec"), {})
     out = capsys.readouterr().out
     assert "(240, 320, 3)" in out
+
+
+def test_the_set_up_pins_every_declared_dependency_and_the_installed_versions_match():
+    # Episodes are chaotic: a new release of any numerical package changes the benchmarks' outcomes,
+    # so the set-up installs the versions the README's figures were measured with.
+    from importlib.metadata import version
+
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        tomllib = None
+    root = Path(__file__).parents[1]
+    pins = {}
+    for line in (root / "scripts" / "constraints.txt").read_text().splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line:
+            name, _, pinned = line.partition("==")
+            assert pinned, f"constraints.txt: {line!r} is not NAME==VERSION"
+            pins[re.sub(r"[-_.]+", "-", name).lower()] = pinned
+    assert "-c scripts/constraints.txt" in (root / "scripts" / "setup.sh").read_text()
+    if tomllib is not None:
+        project = tomllib.loads((root / "pyproject.toml").read_text())["project"]
+        declared = list(project["dependencies"])
+        for extra in project["optional-dependencies"].values():
+            declared += extra
+        for requirement in declared:
+            name = re.sub(r"[-_.]+", "-", re.split(r"[<>=!~ \[]", requirement, maxsplit=1)[0]).lower()
+            assert name in pins, f"{name} is declared in pyproject.toml but not pinned"
+    for name in ("mujoco", "numpy", "opencv-python-headless", "pin", "proxsuite", "numba", "scipy"):
+        assert version(name).split("+")[0] == pins[name], (name, version(name), pins[name])
