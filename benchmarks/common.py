@@ -119,11 +119,39 @@ def print_table(title: str, header: Sequence[str], rows: Sequence[Sequence[Any]]
         print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
 
 
+#: The packages whose versions change the figures (a simulated episode is chaotic).
+NUMERICAL_PACKAGES = ("mujoco", "numpy", "scipy", "opencv-python-headless", "pin", "proxsuite", "numba")
+
+
+def machine_description() -> dict[str, Any]:
+    """The machine and the numerical packages' versions, for the JSON records.
+
+    Returns:
+        ``python``, ``cpu`` (the model name from ``/proc/cpuinfo`` where there is one), ``cores``
+        and ``packages`` (name -> version, ``None`` if not installed).
+    """
+    from importlib.metadata import PackageNotFoundError, version
+
+    cpu = platform.processor()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as info:
+            cpu = next((ln.split(":", 1)[1].strip() for ln in info if ln.startswith("model name")), cpu)
+    except OSError:
+        pass
+    packages: dict[str, str | None] = {}
+    for name in NUMERICAL_PACKAGES:
+        try:
+            packages[name] = version(name)
+        except PackageNotFoundError:
+            packages[name] = None
+    return {"python": platform.python_version(), "cpu": cpu, "cores": os.cpu_count(), "packages": packages}
+
+
 def write_json(path: Path | None, figures: dict[str, Any]) -> None:
     """Writes the figures (plus the machine's description) as JSON when a path is given."""
     if path is None:
         return
-    figures = {"machine": {"python": platform.python_version(), "cpu": platform.processor()}, **figures}
+    figures = {"machine": machine_description(), **figures}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(figures, indent=2, default=float))
     print(f"\nwrote {path}")

@@ -45,3 +45,19 @@ def test_the_set_up_pins_every_declared_dependency_and_the_installed_versions_ma
             assert name in pins, f"{name} is declared in pyproject.toml but not pinned"
     for name in ("mujoco", "numpy", "opencv-python-headless", "pin", "proxsuite", "numba", "scipy"):
         assert version(name).split("+")[0] == pins[name], (name, version(name), pins[name])
+
+
+def test_benchmark_json_records_the_cpu_and_the_numerical_packages(tmp_path):
+    import json
+    from importlib.metadata import version
+
+    from benchmarks.common import NUMERICAL_PACKAGES, write_json
+
+    path = tmp_path / "figures.json"
+    write_json(path, {"x": 1.5})
+    record = json.loads(path.read_text())
+    assert record["x"] == 1.5
+    machine = record["machine"]
+    assert machine["cores"] >= 1 and isinstance(machine["cpu"], str)
+    assert set(machine["packages"]) == set(NUMERICAL_PACKAGES)
+    assert machine["packages"]["mujoco"] == version("mujoco")
