@@ -17,10 +17,17 @@ def test_quickstart_runs_as_written(capsys):
     assert "(240, 320, 3)" in out
 
 
+def _canonical(name: str) -> str:
+    """A distribution name as pip compares them (PEP 503)."""
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
 def test_the_set_up_pins_every_declared_dependency_and_the_installed_versions_match():
     # Episodes are chaotic: a new release of any numerical package changes the benchmarks' outcomes,
     # so the set-up installs the versions the README's figures were measured with.
     from importlib.metadata import version
+
+    from benchmarks.common import NUMERICAL_PACKAGES
 
     try:
         import tomllib
@@ -33,7 +40,7 @@ def test_the_set_up_pins_every_declared_dependency_and_the_installed_versions_ma
         if line:
             name, _, pinned = line.partition("==")
             assert pinned, f"constraints.txt: {line!r} is not NAME==VERSION"
-            pins[re.sub(r"[-_.]+", "-", name).lower()] = pinned
+            pins[_canonical(name)] = pinned
     assert "-c scripts/constraints.txt" in (root / "scripts" / "setup.sh").read_text()
     if tomllib is not None:
         project = tomllib.loads((root / "pyproject.toml").read_text())["project"]
@@ -41,9 +48,9 @@ def test_the_set_up_pins_every_declared_dependency_and_the_installed_versions_ma
         for extra in project["optional-dependencies"].values():
             declared += extra
         for requirement in declared:
-            name = re.sub(r"[-_.]+", "-", re.split(r"[<>=!~ \[]", requirement, maxsplit=1)[0]).lower()
+            name = _canonical(re.split(r"[<>=!~ \[]", requirement, maxsplit=1)[0])
             assert name in pins, f"{name} is declared in pyproject.toml but not pinned"
-    for name in ("mujoco", "numpy", "opencv-python-headless", "pin", "proxsuite", "numba", "scipy"):
+    for name in NUMERICAL_PACKAGES:
         assert version(name).split("+")[0] == pins[name], (name, version(name), pins[name])
 
 
