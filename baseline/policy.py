@@ -46,6 +46,85 @@ def _compose_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([x, y, wrap_angle(a[:, 2] + b[:, 2])], axis=1)
 
 
+STAGES = ("planner", "walking", "mapping", "visual_odometry", "fusion", "reflection", "visual_feedback")
+"""The fields of :class:`ScriptedPolicyOptions` that hold a stage's options dataclass."""
+
+
+def default_stage_options(stage: str) -> Any:
+    """The options a stage runs with when its ``ScriptedPolicyOptions`` field is None.
+
+    These are the pipeline's choices where they differ from the stage's own defaults:
+
+    - ``planner``: online, the first solutions matter: ARA* gets a budget of 150 000 expansions
+      per (re)plan (about 1-2 s here), not a wall-clock limit, so that an episode is the same on
+      any machine. The mapped costmap flickers at obstacle edges and clears around the pair
+      between replans (tens of cells): the goal's heuristics are kept over up to 400 cheaper
+      cells (about 1.5 s of Dijkstra a replan saved; a failed search retries on fresh ones).
+      Paths are timed at the footsteps' limits (robot 2 backs 3.5 cm a 0.5 s step: 0.07 m/s;
+      sideways 3.5 cm in two steps: 0.035 m/s; 0.3 rad/s), not the planner's default 0.05 /
+      0.025 m/s: on the five paper maps that raised the mean velocity from 0.019-0.032 to
+      0.027-0.042 m/s, all still delivered.
+    - ``walking``: ``hand_task=False`` (see ``ScriptedPolicyOptions.walking``).
+    - ``mapping``: obstacles in the maps stand 0.3 m or more; an obstacle band from 0.12 m and
+      ground up to 0.05 m keep the walking sway (a degree of camera pitch is 3.5 cm of height at
+      2 m) from turning floor into obstacles; log-odds cells. (The policy sets the resolution
+      to the planner's.)
+    - ``fusion``: a visual frame that disagrees with the encoders' motion since the last frame
+      by more than 15 mm or 30 mrad is dropped (a wrong PnP solution), so that the visual
+      odometry corrects the encoders' drift without taking over when it goes wrong. Every
+      dropped frame hands the pose to the encoders until the next one, so the gate sits above
+      the encoders' own error per frame (the feet slip). At 5 mm / 10 mrad (the earlier default)
+      robot 1's fused pose on paper_2 drifted to 15 cm by the goal, where the pair stopped, 16 cm
+      off the goal; at 15 mm / 30 mrad the same episode was delivered, with at most 1 of 75
+      frames dropped per 5 s and robot 1 within 4 cm over the first 40 s.
+    - ``visual_odometry``, ``reflection``, ``visual_feedback``: the stages' own defaults.
+
+    Args:
+        stage: one of :data:`STAGES`.
+
+    Returns:
+        A fresh options dataclass.
+
+    Raises:
+        OptionsError: an unknown stage (the message lists them).
+    """
+    if stage == "planner":
+        from baseline.planning import PlannerOptions
+        from baseline.planning.trajectory import TrajectoryOptions
+
+        return PlannerOptions(
+            time_limit=math.inf,
+            max_expansions=150_000,
+            heuristic_shrink_tolerance=400,
+            trajectory=TrajectoryOptions(v1_max=0.07, v2_max=0.07, omega_max=0.3, lateral_max=0.035),
+        )
+    if stage == "walking":
+        from baseline.locomotion.walking import WalkingOptions
+
+        return WalkingOptions(hand_task=False)
+    if stage == "mapping":
+        from baseline.perception.mapping import MappingOptions
+
+        return MappingOptions(obstacle_min_height=0.12, ground_max_height=0.05, mode="log_odds")
+    if stage == "visual_odometry":
+        from baseline.perception.visual_odometry import VisualOdometryOptions
+
+        return VisualOdometryOptions()
+    if stage == "fusion":
+        from baseline.perception.fusion import FusionOptions
+
+        return FusionOptions(max_innovation=(0.015, 0.030))
+    if stage == "reflection":
+        from baseline.sync.reflection import ReflectionOptions
+
+        return ReflectionOptions()
+    if stage == "visual_feedback":
+        from baseline.sync.visual_feedback import VisualFeedbackOptions
+
+        return VisualFeedbackOptions()
+    raise OptionsError(f"unknown policy stage {stage!r}; valid stages: {', '.join(STAGES)}")
+
+
 @dataclass(frozen=True)
 class ScriptedPolicyOptions:
     """Options of the scripted pipeline.
@@ -169,12 +248,16 @@ class ScriptedPolicyOptions:
             its mask, the visual feedback's reference; ``baseline.perception.mapping.median_depth``).
             Off by default (the simulated depth is exact unless the env's ``depth_noise_std``
             fault is set); with depth noise the mapped faces thicken until the gaps close.
-        mapping: occupancy mapping options (``MappingOptions``; default when None; its
-            resolution is set to the planner's).
+        mapping: occupancy mapping options (``MappingOptions``; when None, an obstacle band
+            from 0.12 m, ground to 0.05 m and log-odds cells; its resolution is set to the
+            planner's).
         visual_odometry: ``VisualOdometryOptions`` (default when None).
-        fusion: ``FusionOptions`` (when None, with a 5 mm / 10 mrad innovation gate).
+        fusion: ``FusionOptions`` (when None, with a 15 mm / 30 mrad innovation gate).
         reflection: ``ReflectionOptions`` (default when None).
         visual_feedback: ``VisualFeedbackOptions`` (default when None).
+
+    The stage fields' None stands for ``default_stage_options(STAGE)`` (read it with
+    ``stage(STAGE)``); ``with_overrides`` sets their fields from text (``walking.gait.zmp_inset``).
     """
 
     sync: str = "reflection+visual"
@@ -260,46 +343,119 @@ class ScriptedPolicyOptions:
         if self.depth_median_px not in (0, 3, 5):
             raise OptionsError(f"depth_median_px must be 0, 3 or 5, got {self.depth_median_px}")
 
-    def with_overrides(self, pairs: Sequence[str]) -> ScriptedPolicyOptions:
-        """A copy with ``KEY=VALUE`` overrides of its plain fields (the CLIs' ``--policy``).
-
-        Values are read by the field's kind: ``true``/``false`` (also ``1/0``, ``yes/no``,
-        ``on/off``) for flags, numbers, words, ``none`` where a field may be None,
-        comma-separated numbers for tuples (empty: ``()``) and ``;``-separated groups of them for
-        tuples of poses (``backoff_moves=-0.1,0,0;-0.1,0.1,0``). The nested stage options
-        (``planner``, ``walking``, ...) are set in Python.
+    def stage(self, name: str) -> Any:
+        """A stage's options: the field's value, or ``default_stage_options(name)`` when None.
 
         Args:
-            pairs: ``"KEY=VALUE"`` strings; a later one wins.
-
-        Returns:
-            The new options (validated as any other).
+            name: one of :data:`STAGES`.
 
         Raises:
-            OptionsError: a pair without ``=``, an unknown or nested key (the message lists the
-                valid keys), or a value that does not read as the field's kind or is out of range.
+            OptionsError: an unknown stage.
+        """
+        if name not in STAGES:
+            raise OptionsError(f"unknown policy stage {name!r}; valid stages: {', '.join(STAGES)}")
+        value = getattr(self, name)
+        return default_stage_options(name) if value is None else value
+
+    def with_overrides(self, pairs: Sequence[str]) -> ScriptedPolicyOptions:
+        """A copy with ``KEY=VALUE`` overrides (the CLIs' ``--policy``).
+
+        A plain key sets a field of these options; a dotted key sets a field of a stage's options
+        (``walking.gait.zmp_inset=0.02``, ``planner.trajectory.omega_max=0.2``), starting from
+        ``stage(...)``, so from the pipeline's own choice where the field is None; a nested
+        options field that is None (``walking.balance``) starts from its class's defaults. Values
+        are read by the field's kind: ``true``/``false`` (also ``1/0``, ``yes/no``, ``on/off``)
+        for flags, numbers, words, ``none`` where a field may be None, comma-separated numbers
+        for tuples (empty: ``()``) and ``;``-separated groups of them for tuples of poses
+        (``backoff_moves=-0.1,0,0;-0.1,0.1,0``).
+
+        Args:
+            pairs: ``"KEY=VALUE"`` strings; a later one wins (dotted keys of one stage add up).
+
+        Returns:
+            The new options (validated as any other, each changed stage by its own class).
+
+        Raises:
+            OptionsError: a pair without ``=``, an unknown key (the message lists the valid keys
+                at that level), a key that names an options dataclass instead of one of its
+                fields, or a value that does not read as the field's kind or is out of range.
         """
         from dataclasses import fields, replace
 
         kinds = {f.name: f for f in fields(self)}
-        plain = sorted(k for k, f in kinds.items() if f.type != "Any")
+        plain = sorted(k for k in kinds if k not in STAGES)
+        valid = ", ".join(plain) + "; stage fields as STAGE.FIELD with STAGE one of " + ", ".join(STAGES)
         values: dict[str, Any] = {}
         for pair in pairs:
             key, sep, text = str(pair).partition("=")
             key, text = key.strip(), text.strip()
             if not sep or not key:
-                raise OptionsError(
-                    f"policy override {pair!r} is not KEY=VALUE; valid keys: {', '.join(plain)}"
-                )
-            if key not in kinds:
-                raise OptionsError(f"unknown policy option {key!r}; valid keys: {', '.join(plain)}")
-            if key not in plain:
-                raise OptionsError(
-                    f"policy option {key!r} holds a stage's options dataclass: set it in Python "
-                    f"(ScriptedPolicyOptions({key}=...)); valid keys here: {', '.join(plain)}"
-                )
+                raise OptionsError(f"policy override {pair!r} is not KEY=VALUE; valid keys: {valid}")
+            head, _, rest = key.partition(".")
+            if head not in kinds:
+                raise OptionsError(f"unknown policy option {head!r}; valid keys: {valid}")
+            if head in STAGES:
+                if not rest:
+                    raise OptionsError(
+                        f"policy option {key!r} holds a stage's options dataclass: set one of its "
+                        f"fields ({key}.FIELD=VALUE) or set it in Python (ScriptedPolicyOptions({key}=...))"
+                    )
+                start = values[head] if head in values else self.stage(head)
+                values[head] = _override_nested(start, rest.split("."), text, key)
+                continue
+            if rest:
+                raise OptionsError(f"policy option {head!r} has no fields; valid keys: {valid}")
             values[key] = _read_override(key, text, getattr(self, key), str(kinds[key].type))
         return replace(self, **values)
+
+
+def _override_nested(options: Any, path: list[str], text: str, key: str) -> Any:
+    """A copy of a stage's options dataclass with the field at ``path`` read from ``text``."""
+    import typing
+    from dataclasses import fields, is_dataclass, replace
+
+    cls = type(options)
+    names = [f.name for f in fields(options)]
+    name = path[0]
+    if name not in names:
+        raise OptionsError(f"unknown policy option {key!r}: {cls.__name__} has fields {', '.join(names)}")
+    hint = typing.get_type_hints(cls)[name]
+    current = getattr(options, name)
+    if len(path) == 1:
+        if _dataclass_in(hint) is not None:
+            if text.lower() == "none" and type(None) in typing.get_args(hint):
+                value = None  # a stage part switched off (walking.balance=none, walking.pid=none)
+            else:
+                raise OptionsError(
+                    f"policy option {key!r} holds an options dataclass: set one of its fields "
+                    f"({key}.FIELD=VALUE){' or none' if type(None) in typing.get_args(hint) else ''}"
+                )
+        else:
+            value = _read_override(key, text, current, str(hint))
+    else:
+        if current is None:
+            nested = _dataclass_in(hint)
+            if nested is None:
+                raise OptionsError(f"policy option {key!r}: {cls.__name__}.{name} holds no options dataclass")
+            current = nested()
+        if not is_dataclass(current):
+            raise OptionsError(f"policy option {key!r}: {cls.__name__}.{name} holds no options dataclass")
+        value = _override_nested(current, path[1:], text, key)
+    try:
+        return replace(options, **{name: value})
+    except (ValueError, TypeError) as exc:
+        raise OptionsError(f"policy option {key}={text!r}: {exc}") from None
+
+
+def _dataclass_in(hint: Any) -> type | None:
+    """The options dataclass an annotation names (``X`` or ``X | None``), else None."""
+    import typing
+    from dataclasses import is_dataclass
+
+    for candidate in (hint, *typing.get_args(hint)):
+        if isinstance(candidate, type) and is_dataclass(candidate):
+            return candidate
+    return None
 
 
 _TRUE = ("true", "1", "yes", "on")
@@ -388,26 +544,11 @@ class ScriptedPolicy:
         camera_size: tuple[int, int] = (320, 240),
         control_dt: float = 0.01,
     ) -> None:
-        from baseline.planning import PlannerOptions
-        from baseline.planning.trajectory import TrajectoryOptions
 
         self.options = options or ScriptedPolicyOptions()
         self.K = camera_intrinsics(*camera_size)
         self.control_dt = control_dt
-        # Online, the first solutions matter: ARA* gets a budget of expansions per (re)plan (about
-        # 1-2 s here), not a wall-clock limit, so that an episode is the same on any machine.
-        # The mapped costmap flickers at obstacle edges and clears around the pair between replans
-        # (tens of cells): the goal's heuristics are kept over up to 400 cheaper cells (about 1.5 s
-        # of Dijkstra a replan saved; a failed search retries on fresh ones). Paths are timed at
-        # the footsteps' limits (robot 2 backs 3.5 cm a 0.5 s step: 0.07 m/s; sideways 3.5 cm in
-        # two steps: 0.035 m/s), not the planner's default 0.05 / 0.025 m/s: on the five paper maps
-        # that raised the mean velocity from 0.019-0.032 to 0.027-0.042 m/s, all still delivered.
-        self.planner_options = self.options.planner or PlannerOptions(
-            time_limit=math.inf,
-            max_expansions=150_000,
-            heuristic_shrink_tolerance=400,
-            trajectory=TrajectoryOptions(v1_max=0.07, v2_max=0.07, omega_max=0.3, lateral_max=0.035),
-        )
+        self.planner_options = self.options.stage("planner")
         self.kinematics = {a: RobotKinematics() for a in AGENTS}
         self.status = PolicyStatus()
 
@@ -430,8 +571,8 @@ class ScriptedPolicy:
                 (the paper's one-off background cut-out, Sec. 6.2); without it the visual feedback
                 is off.
         """
-        from baseline.locomotion.walking import WalkingController, WalkingOptions, with_hand_loads
-        from baseline.perception.fusion import FusionOptions, OdometryFusion
+        from baseline.locomotion.walking import WalkingController, with_hand_loads
+        from baseline.perception.fusion import OdometryFusion
         from baseline.perception.mapping import MappingOptions, OccupancyMapper
         from baseline.perception.visual_odometry import VisualOdometry
         from baseline.sync.reflection import HandPoses, Reflection, pair_grasp_offsets
@@ -451,29 +592,17 @@ class ScriptedPolicy:
         self.start = {"r1": np.zeros(3), "r2": nominal}
         self.goal = np.asarray(observations["r1"]["goal"], dtype=float)
         self.plan_goal = self.goal.copy()
-        walking = o.walking or WalkingOptions(hand_task=False)
+        walking = o.stage("walking")
         # The controllers' model carries each robot's share of the known payload at its hands.
         loaded = with_hand_loads(self.kinematics["r1"].model, o.payload_mass / 4.0)
         self.walkers = {a: WalkingController(loaded, walking) for a in AGENTS}
         for a in AGENTS:
             self.walkers[a].reset(observations[a])
         self._head_nominal = {a: float(self.walkers[a].posture[_HEAD_YAW]) for a in AGENTS}
-        self.vo = {a: VisualOdometry(self.K, o.visual_odometry) for a in AGENTS}
-        # The innovation gate: a visual frame that disagrees with the encoders' motion since the
-        # last frame by more than 15 mm or 30 mrad is dropped (a wrong PnP solution), so that the
-        # visual odometry corrects the encoders' drift without taking over when it goes wrong.
-        # Every dropped frame hands the pose to the encoders until the next one, so the gate sits
-        # above the encoders' own error per frame (the feet slip). At 5 mm / 10 mrad (the earlier
-        # default) robot 1's fused pose on paper_2 drifted to 15 cm by the goal, where the pair
-        # stopped, 16 cm off the goal; at 15 mm / 30 mrad the same episode was delivered, with at
-        # most 1 of 75 frames dropped per 5 s and robot 1 within 4 cm over the first 40 s.
-        fusion = o.fusion or FusionOptions(max_innovation=(0.015, 0.030))
+        self.vo = {a: VisualOdometry(self.K, o.stage("visual_odometry")) for a in AGENTS}
+        fusion = o.stage("fusion")
         self.fusion = {a: OdometryFusion(self.start[a], fusion) for a in AGENTS}
-        # Obstacles in the maps stand 0.3 m or more; a higher band floor keeps the walking sway
-        # (a degree of camera pitch is 3.5 cm of height at 2 m) from turning floor into obstacles.
-        mapping = o.mapping or MappingOptions(
-            obstacle_min_height=0.12, ground_max_height=0.05, mode="log_odds"
-        )
+        mapping = o.stage("mapping")
         res = self.planner_options.lattice.resolution
         if mapping.resolution != res:
             mapping = MappingOptions(**{**mapping.__dict__, "resolution": res})
@@ -490,8 +619,8 @@ class ScriptedPolicy:
         grasp_r1, grasp_r2 = pair_grasp_offsets(hands["r1"], hands["r2"], geo.PELVIS_TO_TABLE_CENTRE)
         grasp = {"r1": grasp_r1, "r2": grasp_r2}
         self.reflection = {
-            "r1": Reflection(grasp["r1"], grasp["r2"], o.reflection),
-            "r2": Reflection(grasp["r2"], grasp["r1"], o.reflection),
+            "r1": Reflection(grasp["r1"], grasp["r2"], o.stage("reflection")),
+            "r2": Reflection(grasp["r2"], grasp["r1"], o.stage("reflection")),
         }
         self.visual_feedback = None
         if calibration is not None:
@@ -515,7 +644,7 @@ class ScriptedPolicy:
         depth = self._depth(obs)
         plane = ReferencePlane.fronto_parallel(float(np.median(depth[ref.mask & (depth > 0)])))
         nominal = transform_from_pose2d(self.start["r2"])
-        vf = VisualFeedback(ref, self.K, plane, camera, nominal, self.options.visual_feedback, depth)
+        vf = VisualFeedback(ref, self.K, plane, camera, nominal, self.options.stage("visual_feedback"), depth)
         vf.calibrate(obs["rgb"])
         return vf
 

@@ -24,7 +24,8 @@ def add_policy_argument(p: argparse.ArgumentParser) -> None:
     """Adds ``--policy KEY=VALUE`` (repeatable): overrides of ``ScriptedPolicyOptions``' fields."""
     p.add_argument(
         "--policy", action="append", default=[], metavar="KEY=VALUE",
-        help="override a ScriptedPolicyOptions field (repeatable), e.g. --policy mirrored_gait=true",
+        help="override a ScriptedPolicyOptions field (repeatable), e.g. --policy mirrored_gait=true "
+        "or a stage's field, --policy walking.gait.zmp_inset=0.02",
     )  # fmt: skip
 
 

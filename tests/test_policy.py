@@ -351,6 +351,45 @@ def test_policy_overrides_read_each_field_kind_and_name_bad_ones():
             assert w in str(err.value), (pairs, str(err.value))
 
 
+def test_policy_overrides_set_stage_fields_from_the_pipelines_own_stage_defaults():
+    from baseline.policy import STAGES, default_stage_options
+
+    base = ScriptedPolicyOptions()
+    o = base.with_overrides(
+        ["walking.gait.zmp_inset=0.02", "planner.trajectory.omega_max=0.2",
+         "walking.balance.ankle_roll_damping=0.03", "walking.compliance=none",
+         "fusion.max_innovation=0.01,0.02"]
+    )  # fmt: skip
+    # Each stage starts from the pipeline's choice, not the class's default: hand_task stays off,
+    # the planner keeps its expansion budget and path timing apart from the one field set.
+    walking, planner = default_stage_options("walking"), default_stage_options("planner")
+    assert o.walking.gait.zmp_inset == 0.02 and o.walking.hand_task is walking.hand_task is False
+    assert o.walking.gait.step_height == walking.gait.step_height  # the rest of the stage kept
+    assert o.planner.trajectory.omega_max == 0.2 and o.planner.max_expansions == planner.max_expansions
+    assert o.planner.trajectory.v1_max == planner.trajectory.v1_max == 0.07
+    # A part that is off (None) starts from its class's defaults; none switches one off.
+    assert o.walking.balance.ankle_roll_damping == 0.03 and o.walking.compliance is None
+    assert walking.compliance is not None and walking.balance is None
+    assert o.fusion.max_innovation == (0.01, 0.02)
+    assert base.walking is None and base.stage("walking") == walking  # the base is untouched
+    assert all(base.stage(s) == default_stage_options(s) for s in STAGES)
+    for pairs, words in [
+        (["walking.nope=1"], ["walking.nope", "WalkingOptions has fields", "hand_task"]),
+        (["walking.gait=1"], ["holds an options dataclass", "walking.gait.FIELD=VALUE"]),
+        (["walking.gait=none"], ["holds an options dataclass"]),
+        (["tilt_stop.x=1"], ["has no fields", "STAGE.FIELD"]),
+        (["planner.trajectory.omega_max=fast"], ["planner.trajectory.omega_max", "float"]),
+        (["walking.alpha=0.2,0.2"], ["walking.alpha", "sum to 1"]),  # the stage's own validation
+        (["nope.x=1"], ["unknown policy option 'nope'"]),
+    ]:
+        with pytest.raises(OptionsError) as err:
+            base.with_overrides(pairs)
+        for w in words:
+            assert w in str(err.value), (pairs, str(err.value))
+    with pytest.raises(OptionsError, match="valid stages"):
+        base.stage("gait")
+
+
 def test_benchmark_clis_pass_policy_overrides_to_every_episode(monkeypatch, capsys):
     import sys
 
