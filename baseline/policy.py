@@ -36,6 +36,7 @@ SYNC_MODES = ("none", "reflection", "reflection+visual")
 AGENTS = ("r1", "r2")
 _HEAD_YAW = JOINT_NAMES.index("HeadYaw")
 ROBOT2_YAW = ("planned", "visual", "own")
+PAIR_ESTIMATES = ("robot1", "mean")
 """Sources of robot 2's yaw while the visual feedback places it (``ScriptedPolicyOptions.robot2_yaw``)."""
 
 
@@ -60,10 +61,14 @@ def default_stage_options(stage: str) -> Any:
       any machine. The mapped costmap flickers at obstacle edges and clears around the pair
       between replans (tens of cells): the goal's heuristics are kept over up to 400 cheaper
       cells (about 1.5 s of Dijkstra a replan saved; a failed search retries on fresh ones).
-      Paths are timed at the footsteps' limits (robot 2 backs 3.5 cm a 0.5 s step: 0.07 m/s;
-      sideways 3.5 cm in two steps: 0.035 m/s; 0.3 rad/s), not the planner's default 0.05 /
-      0.025 m/s: on the five paper maps that raised the mean velocity from 0.019-0.032 to
-      0.027-0.042 m/s, all still delivered.
+      Paths are timed at 0.06 m/s, 0.03 m/s sideways and 0.3 rad/s, below the footsteps' limits
+      (robot 2 backs 3.5 cm a 0.5 s step: 0.07 m/s; sideways 3.5 cm in two steps: 0.035 m/s),
+      so that the feedback on top of the plan (``retrack``'s handovers from the fused poses, the
+      synchronisation's chest velocities) has room: timed at the limits (the earlier default),
+      robot 1 walked at 0.094 m/s (0.075 forward, 0.056 sideways, over 1 s) just before
+      paper_1's fall and at 0.075 m/s before paper_5's. With the headroom and ``pair_estimate``
+      ``"mean"`` (``benchmarks.pipeline``, session 10, README): 4/5 paper maps, 49/50 rooms and
+      one fall in 59 episodes, against 3/5, 44/50 and seven falls.
     - ``walking``: ``hand_task=False`` (see ``ScriptedPolicyOptions.walking``).
     - ``mapping``: obstacles in the maps stand 0.3 m or more; an obstacle band from 0.12 m and
       ground up to 0.05 m keep the walking sway (a degree of camera pitch is 3.5 cm of height at
@@ -96,7 +101,7 @@ def default_stage_options(stage: str) -> Any:
             time_limit=math.inf,
             max_expansions=150_000,
             heuristic_shrink_tolerance=400,
-            trajectory=TrajectoryOptions(v1_max=0.07, v2_max=0.07, omega_max=0.3, lateral_max=0.035),
+            trajectory=TrajectoryOptions(v1_max=0.06, v2_max=0.06, omega_max=0.3, lateral_max=0.03),
         )
     if stage == "walking":
         from baseline.locomotion.walking import WalkingOptions
@@ -146,6 +151,14 @@ class ScriptedPolicyOptions:
         vf_window: robot 2's place comes from the mean of the valid visual-feedback displacements
             of the last ``vf_window`` seconds (one frame's measure jitters by centimetres and
             several hundredths of a radian while walking) [s].
+        pair_estimate: the pair's pose (planning, handovers, arrival): ``"robot1"`` (robot 1's
+            fused pose, robot 2 placed from it by the visual feedback) or ``"mean"`` (robot 1
+            midway between its own fused pose and the one robot 2's fusion implies through the
+            visual feedback's measured offset; robot 2 placed from that). Each robot's fusion
+            drifts on its own: on generated:1022 (an instrumented run with ``"robot1"``) robot 1's
+            fused pose was 12 cm off at the goal and robot 2's 2 cm; in the benchmark the pair
+            stopped there 16 cm off the goal, sure it had arrived. With the planner's headroom,
+            ``"robot1"`` delivered 43/50 rooms (three such arrivals) and ``"mean"`` 49/50.
         robot2_yaw: where robot 2's yaw comes from while the visual feedback places it:
             ``"visual"`` (the visual feedback's measured displacement, as its position),
             ``"planned"`` (robot 1's fused yaw plus the plan's relative yaw now) or ``"own"``
@@ -267,6 +280,7 @@ class ScriptedPolicyOptions:
     retrack: bool = True
     vf_window: float = 1.0
     robot2_yaw: str = "visual"
+    pair_estimate: str = "mean"
     correction_time: float = 5.0
     mirrored_gait: bool = False
     vo_mask_margin: float = 0.10
@@ -311,6 +325,8 @@ class ScriptedPolicyOptions:
             raise OptionsError("map_size and replan_period must be > 0 and look_frames >= 0")
         if self.vf_window < 0:
             raise OptionsError(f"vf_window must be >= 0, got {self.vf_window}")
+        if self.pair_estimate not in PAIR_ESTIMATES:
+            raise OptionsError(f"pair_estimate must be one of {PAIR_ESTIMATES}, got {self.pair_estimate!r}")
         if self.robot2_yaw not in ROBOT2_YAW:
             raise OptionsError(f"robot2_yaw must be one of {ROBOT2_YAW}, got {self.robot2_yaw!r}")
         if self.tilt_stop is not None and not self.tilt_stop > 0 or not self.tilt_hold >= 0:
@@ -407,6 +423,12 @@ class ScriptedPolicyOptions:
                 raise OptionsError(f"policy option {head!r} has no fields; valid keys: {valid}")
             values[key] = _read_override(key, text, getattr(self, key), str(kinds[key].type))
         return replace(self, **values)
+
+
+def _mean_pose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The mean of two planar poses (x, y, yaw): positions averaged, yaw on the circle."""
+    yaw = float(a[2]) + 0.5 * float(np.arctan2(np.sin(b[2] - a[2]), np.cos(b[2] - a[2])))
+    return np.array([0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), yaw])
 
 
 def _override_nested(options: Any, path: list[str], text: str, key: str) -> Any:
@@ -759,6 +781,11 @@ class ScriptedPolicy:
         vf = self._vf_result
         if vf is not None and vf.valid and self._vf_recent:
             shift = np.mean([d for _, d in self._vf_recent], axis=0)
+            if self.options.pair_estimate == "mean":
+                # Robot 2's own fused pose places robot 1 too, through the measured offset: the
+                # two robots' estimates drift apart, and their mean halves independent drifts.
+                offset = compose(self.start["r2"], shift)
+                r1 = _mean_pose(r1, compose(self._fused["r2"], inverse(offset)))
             r2 = compose(compose(r1, self.start["r2"]), shift)
             source = self.options.robot2_yaw
             if source == "own":
@@ -844,7 +871,8 @@ class ScriptedPolicy:
 
     def _table_estimate(self) -> np.ndarray:
         """The table centre's pose from robot 1's fused pose and the nominal grasp (x, y, yaw)."""
-        return compose(self._fused["r1"], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
+        r1 = self._pair_poses()[0] if self.options.pair_estimate == "mean" else self._fused["r1"]
+        return compose(r1, np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
 
     def _correct_arrival(self) -> None:
         """Arrived where the estimate says the table is off the goal: walk the rest straight.

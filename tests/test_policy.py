@@ -107,9 +107,11 @@ def test_an_arrived_pair_off_the_goal_walks_the_rest_straight_and_no_further():
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
     while policy.status.phase != "walking":
         obs, *_ = env.step(policy.act(obs))
-    table = compose(policy.status.fused_poses["r1"], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
+    table = policy._table_estimate()  # the pair's estimate (pair_estimate)
+    own = compose(policy.status.fused_poses["r1"], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
+    assert np.allclose(table[:2], own[:2], atol=0.01)  # near robot 1's own, walking straight
     plans = policy.status.plans
-    # Arrived, 8 cm and 0.05 rad short of the goal as the fused pose sees it: a straight walk there.
+    # Arrived, 8 cm and 0.05 rad short of the goal as the pair's pose sees it: a straight walk there.
     policy.status.phase = "arrived"
     policy.goal = policy.plan_goal = table + np.array([0.08, 0.0, 0.05])  # the planned goal is the task's
     obs, *_ = env.step(policy.act(obs))
@@ -169,6 +171,39 @@ def test_robot2_yaw_source_places_robot_2_by_the_visual_feedback_with_the_chosen
     assert policy._pair_poses()[1][2] == pytest.approx(wrap_angle(0.3 + np.pi - 0.3), abs=1e-12)
     with pytest.raises(OptionsError, match="robot2_yaw"):
         ScriptedPolicyOptions(robot2_yaw="compass")
+
+
+def test_the_mean_pair_estimate_places_robot_1_midway_between_its_own_and_robot_2s_fusion():
+    from types import SimpleNamespace
+
+    from envs import geometry as geo
+    from envs.sensors import compose, inverse
+
+    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    obs, _ = env.reset(seed=0)
+    shift = np.array([0.01, -0.02, 0.03])
+    r1_own = np.array([0.1, 0.2, 3.1])
+    r1_true = np.array([0.16, 0.12, -3.1])  # where robot 2's fusion says robot 1 is (yaw across +-pi)
+    estimates = {}
+    for mode in ("robot1", "mean"):
+        policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(pair_estimate=mode))
+        policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
+        offset = compose(policy.start["r2"], shift)
+        policy._fused = {"r1": r1_own.copy(), "r2": compose(r1_true, offset)}
+        policy._vf_result = SimpleNamespace(valid=True)
+        policy._vf_recent = [(0.0, shift)]
+        estimates[mode] = (policy._pair_poses(), policy._table_estimate())
+    (r1, r2), table = estimates["mean"]
+    np.testing.assert_allclose(r1[:2], [0.13, 0.16], atol=1e-12)
+    assert np.cos(r1[2] - np.pi) == pytest.approx(1.0, abs=1e-12)  # the circular mean: pi, not 0
+    # Robot 2 keeps the measured offset from the mean, and the table follows the mean.
+    np.testing.assert_allclose(compose(inverse(r1), r2), compose(policy.start["r2"], shift), atol=1e-12)
+    np.testing.assert_allclose(
+        table, compose(r1, np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0])), atol=1e-12
+    )
+    np.testing.assert_allclose(estimates["robot1"][0][0], r1_own, atol=0)  # robot 1's own, untouched
+    with pytest.raises(OptionsError, match="pair_estimate"):
+        ScriptedPolicyOptions(pair_estimate="median")
 
 
 def test_a_stopped_pair_against_an_obstacle_backs_the_table_out_straight():
@@ -366,7 +401,7 @@ def test_policy_overrides_set_stage_fields_from_the_pipelines_own_stage_defaults
     assert o.walking.gait.zmp_inset == 0.02 and o.walking.hand_task is walking.hand_task is False
     assert o.walking.gait.step_height == walking.gait.step_height  # the rest of the stage kept
     assert o.planner.trajectory.omega_max == 0.2 and o.planner.max_expansions == planner.max_expansions
-    assert o.planner.trajectory.v1_max == planner.trajectory.v1_max == 0.07
+    assert o.planner.trajectory.v1_max == planner.trajectory.v1_max == 0.06
     # A part that is off (None) starts from its class's defaults; none switches one off.
     assert o.walking.balance.ankle_roll_damping == 0.03 and o.walking.compliance is None
     assert walking.compliance is not None and walking.balance is None
