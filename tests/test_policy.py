@@ -139,7 +139,7 @@ def test_robot2_yaw_source_places_robot_2_by_the_visual_feedback_with_the_chosen
     shift = np.array([0.01, -0.02, 0.03])
     poses = {}
     for source in ("planned", "visual", "own"):
-        policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(robot2_yaw=source))
+        policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(robot2_yaw=source, pair_estimate="robot1"))
         policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
         policy._fused = {"r1": np.array([0.1, 0.2, 0.3]), "r2": np.array([0.9, 0.3, -2.5])}
         policy._vf_result = SimpleNamespace(valid=True)
@@ -162,7 +162,7 @@ def test_robot2_yaw_source_places_robot_2_by_the_visual_feedback_with_the_chosen
         def __len__(self):
             return 3
 
-    policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(robot2_yaw="planned"))
+    policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(robot2_yaw="planned", pair_estimate="robot1"))
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
     policy._fused = {"r1": np.array([0.1, 0.2, 0.3]), "r2": np.array([0.9, 0.3, -2.5])}
     policy._vf_result = SimpleNamespace(valid=True)
