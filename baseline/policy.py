@@ -68,7 +68,8 @@ def default_stage_options(stage: str) -> Any:
       robot 1 walked at 0.094 m/s (0.075 forward, 0.056 sideways, over 1 s) just before
       paper_1's fall and at 0.075 m/s before paper_5's. With the headroom and ``pair_estimate``
       ``"mean"`` (``benchmarks.pipeline``, session 10, README): 4/5 paper maps, 49/50 rooms and
-      one fall in 59 episodes, against 3/5, 44/50 and seven falls.
+      one fall in 59 episodes, against 3/5, 44/50 and seven falls; timed at the limits with
+      ``"mean"``, 3/5 paper maps and 2/4 faults, with two falls in those nine episodes.
     - ``walking``: ``hand_task=False`` (see ``ScriptedPolicyOptions.walking``).
     - ``mapping``: obstacles in the maps stand 0.3 m or more; an obstacle band from 0.12 m and
       ground up to 0.05 m keep the walking sway (a degree of camera pitch is 3.5 cm of height at
