@@ -871,9 +871,8 @@ class ScriptedPolicy:
         self._deform(costmap, index, hit.time)
 
     def _table_estimate(self) -> np.ndarray:
-        """The table centre's pose from robot 1's fused pose and the nominal grasp (x, y, yaw)."""
-        r1 = self._pair_poses()[0] if self.options.pair_estimate == "mean" else self._fused["r1"]
-        return compose(r1, np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
+        """The table centre's pose from robot 1's pair pose (``_pair_poses``) and the nominal grasp."""
+        return compose(self._pair_poses()[0], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
 
     def _correct_arrival(self) -> None:
         """Arrived where the estimate says the table is off the goal: walk the rest straight.
