@@ -173,6 +173,12 @@ class ScriptedPolicyOptions:
         correction_time: on a replan, the correction between the map and each controller's
             odometry accumulated since the last handover (the fused pose's visual corrections) is
             brought in along the new trajectory over this plan time, not at once [s]; 0: at once.
+        correction_carry: a handover's blend starts from the correction the previous handover's
+            blend has reached when the new trajectory takes over (True), or from that blend's
+            target (False). With False and a handover every ``replan_period`` (1 s), each
+            correction is in fact brought in within about a second, not over ``correction_time``:
+            on paper_1 and paper_4 the correction moved by 15-60 mm (p50 13-17 mm, some 100-126
+            mm on paper_1) from one handover to the next, with the yaw's sign flipping each second.
         mirrored_gait: robot 2 starts walking with the foot opposite to robot 1's (the same side
             of the world, as they face each other), so that their lateral sways are in phase. Off
             by default. Measured with it on (4becd89; ``--policy mirrored_gait=true`` on
@@ -283,6 +289,7 @@ class ScriptedPolicyOptions:
     robot2_yaw: str = "visual"
     pair_estimate: str = "mean"
     correction_time: float = 5.0
+    correction_carry: bool = False
     mirrored_gait: bool = False
     vo_mask_margin: float = 0.10
     stop_horizon: float = 4.0
@@ -652,7 +659,8 @@ class ScriptedPolicy:
         self._visual: dict[str, Any] = {a: None for a in AGENTS}
         self._vf_result: Any = None
         self._vf_recent: list[tuple[float, np.ndarray]] = []
-        self._to_odom: dict[str, np.ndarray] = {}
+        # Per robot, the last handover's map-to-odometry blend: (from, to, start time [s]).
+        self._to_odom: dict[str, tuple[np.ndarray, np.ndarray, float]] = {}
         self._estimates = {a: None for a in AGENTS}
         self.status.fused_poses = dict(self._fused)
 
@@ -1102,6 +1110,7 @@ class ScriptedPolicy:
         first = already + (delay if spliced and continuing else 0.0)
         keep = times >= min(first, float(times[-1])) - 1e-9
         self._plan_start = self.time + delay - float(times[keep][0])
+        start = self.time + delay
         best = dict(zip(AGENTS, self._pair_poses(), strict=True))
         lead = None
         for a, poses in (("r1", trajectory.robot1), ("r2", trajectory.robot2)):
@@ -1111,10 +1120,11 @@ class ScriptedPolicy:
             else:
                 to_odom = compose(est.torso_planar, inverse(best[a]))
                 blend = self.options.correction_time
-                old = self._to_odom.get(a)
-                if continuing and spliced and old is not None and blend > 0:
+                held = self._to_odom.get(a)
+                if continuing and spliced and held is not None and blend > 0:
                     # The map-to-odometry correction accumulated since the last handover is
                     # brought in along the trajectory over ``correction_time``, not at once.
+                    old = self._correction_due(held, start, blend)
                     w = np.clip((times[keep] - times[keep][0]) / blend, 0.0, 1.0)
                     d = to_odom - old
                     # atan2, not wrap_angle: the last bit differs, and episodes are chaotic enough
@@ -1122,14 +1132,32 @@ class ScriptedPolicy:
                     d[2] = float(np.arctan2(np.sin(d[2]), np.cos(d[2])))
                     maps = old[None, :] + w[:, None] * d[None, :]
                 else:
+                    old = to_odom
                     maps = np.repeat(to_odom[None, :], int(keep.sum()), axis=0)
-                self._to_odom[a] = to_odom
+                self._to_odom[a] = (old, to_odom, start)
                 local = walker.commands_from_odometry(_compose_rows(maps, poses[keep]), est)
             walker.set_trajectory(times[keep] - times[keep][0], local, lead=lead)
             if self.options.mirrored_gait and walker.lead is not None:
                 # Facing each other, robot 2 leads with the foot on robot 1's lead side of the
                 # world: both shift their weight the same way, and the pair sways as one.
                 lead = "right" if walker.lead == "left" else "left"
+
+    def _correction_due(
+        self, held: tuple[np.ndarray, np.ndarray, float], at: float, blend: float
+    ) -> np.ndarray:
+        """The map-to-odometry correction a handover's blend has reached at ``at`` [s].
+
+        With ``correction_carry`` off, the blend's target (the versions before it): a handover
+        every ``replan_period`` then brings each correction in within a period, whatever
+        ``correction_time`` says.
+        """
+        base, target, start = held
+        if not self.options.correction_carry:
+            return target
+        w = min(max((at - start) / blend, 0.0), 1.0)
+        d = target - base
+        d[2] = float(np.arctan2(np.sin(d[2]), np.cos(d[2])))
+        return base + w * d
 
     def _stop(self, reason: str) -> None:
         """Stand still.

@@ -206,6 +206,57 @@ def test_the_mean_pair_estimate_places_robot_1_midway_between_its_own_and_robot_
         ScriptedPolicyOptions(pair_estimate="median")
 
 
+def test_a_handover_carries_the_correction_the_previous_blend_had_reached():
+    from types import SimpleNamespace
+
+    class Walker:  # records the handed-over trajectories; its odometry is the map's
+        lead = None
+
+        def __init__(self):
+            self.handed = []
+
+        def handover(self):
+            return 0.5, True  # the kept footsteps run 0.5 s
+
+        def commands_from_odometry(self, poses, estimate):
+            return poses
+
+        def set_trajectory(self, times, poses, lead=None):
+            self.handed.append((times, poses))
+
+    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    obs, _ = env.reset(seed=0)
+    times = np.arange(0.0, 20.0, 0.1)
+    plan = SimpleNamespace(times=times, robot1=np.zeros((times.size, 3)), robot2=np.zeros((times.size, 3)))
+    first = {}
+    fused = SimpleNamespace(pose=np.zeros(3))  # the pair's best pose (both robots at the map's origin)
+    for carry in (True, False):
+        options = ScriptedPolicyOptions(correction_carry=carry, correction_time=5.0)
+        policy = ScriptedPolicy.for_env(env, options)
+        policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
+        policy.walkers = {a: Walker() for a in ("r1", "r2")}
+        policy._estimates = {a: SimpleNamespace(torso_planar=np.zeros(3)) for a in ("r1", "r2")}
+        fused.pose = np.zeros(3)
+        policy._pair_poses = lambda: (fused.pose.copy(), fused.pose.copy())
+        policy.time = 0.0
+        policy._follow(plan, 0.0, continuing=False)
+        for t, shift in ((1.0, 0.03), (2.0, 0.06)):  # the fused pose moves 3 cm per handover
+            policy.time = t
+            fused.pose = np.array([-shift, 0.0, 0.0])  # odometry = map + shift
+            policy._follow(plan, t)
+        (t1, p1), (t2, p2) = policy.walkers["r1"].handed[1:]
+        # The second handover takes over 1 s into the first one's blend (both start 0.5 s ahead).
+        due = p1[np.searchsorted(t1, 1.0 - 1e-9)]
+        first[carry] = (p2[0], due)
+        # Along each handed trajectory the correction grows at (target - start) / 5 s at most.
+        assert np.max(np.abs(np.diff(p2[:, 0]))) <= (0.06 - p2[0, 0]) * 0.1 / 5.0 + 1e-12
+    start, due = first[True]
+    np.testing.assert_allclose(start, due, atol=1e-12)  # carried: no jump at the handover
+    np.testing.assert_allclose(due, [0.03 / 5.0, 0.0, 0.0], atol=1e-12)  # 1 s of a 5 s blend of 3 cm
+    start, due = first[False]
+    np.testing.assert_allclose(start - due, [0.03 * 4.0 / 5.0, 0.0, 0.0], atol=1e-12)  # the old jump
+
+
 def test_a_stopped_pair_against_an_obstacle_backs_the_table_out_straight():
     from baseline.planning import Costmap
 
