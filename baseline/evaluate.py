@@ -173,8 +173,7 @@ def run_episode(
     bar = _Progress(max_cycles, f"{map_name} seed {seed} {fault}") if progress else None
     start = time.perf_counter()
     info = infos["r1"]
-    stopped_for = 0
-    retries = (0, 0)  # the stopped pair's moves and head scans so far
+    end = _EpisodeEnd()
     try:
         while env.agents:
             obs, _, _, _, infos = env.step(policy.act(obs))
@@ -195,11 +194,7 @@ def run_episode(
                 writer.append_data(env.render_camera("overview", 480, 480))
             if bar is not None:
                 bar.update(1)
-            # Arrived and still, or stopped (no safe path) and still for 10 s since it last moved
-            # to try again: nothing more happens.
-            tried, retries = retries, (policy.status.repositions, policy.status.head_scans)
-            stopped_for = stopped_for + 1 if policy.status.phase == "stopped" and tried == retries else 0
-            if (policy.status.phase == "arrived" or stopped_for > 1000) and _settled(trace):
+            if end.update(policy.status, trace):
                 break
     finally:
         if writer is not None:
@@ -214,6 +209,37 @@ def run_episode(
     metrics.trace = trace
     env.close()
     return metrics
+
+
+class _EpisodeEnd:
+    """When an episode is over: nothing more happens.
+
+    The pair arrived (by its own estimate) and stood still for 2 s, or stopped (no safe path) and
+    still for 10 s since it last moved to try again.
+
+    Arrived counts from the first tick the policy has seen itself arrived: the walkers finish their
+    trajectory on one tick and the policy checks the arrival (``_correct_arrival``: off the goal,
+    it walks the rest) on the next. Ending on the first tick, as the versions before 2026-12-20
+    did, cut that check off whenever the table had already been still for 2 s: on paper_4 (its
+    seed 0, ``correction_carry=true``) the pair ended 11.9 cm off the goal, 6.9 cm by its estimate
+    with no correction made.
+    """
+
+    def __init__(self, arrived_ticks: int = 200, stopped_ticks: int = 1000) -> None:
+        self.arrived_ticks = arrived_ticks
+        self.stopped_ticks = stopped_ticks
+        self._arrived_for = 0
+        self._stopped_for = 0
+        self._retries = (0, 0)  # the stopped pair's moves and head scans so far
+
+    def update(self, status: Any, trace: dict[str, list]) -> bool:
+        """Counts one tick of the policy's ``status``; True when the episode is over."""
+        tried, self._retries = self._retries, (status.repositions, status.head_scans)
+        self._arrived_for = self._arrived_for + 1 if status.phase == "arrived" else 0
+        stopped = status.phase == "stopped" and tried == self._retries
+        self._stopped_for = self._stopped_for + 1 if stopped else 0
+        over = self._arrived_for > self.arrived_ticks or self._stopped_for > self.stopped_ticks
+        return over and _settled(trace)
 
 
 def _settled(trace: dict[str, list]) -> bool:

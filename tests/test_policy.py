@@ -575,3 +575,30 @@ def test_depth_median_filters_what_the_policy_maps_and_keeps_the_noisy_start_pla
         assert checked >= 3
         maps[median] = policy.mapper.grid().occupied.sum()
     assert maps[5] < maps[0]  # the filtered depth maps fewer phantom obstacle cells
+
+
+def test_an_episode_ends_only_after_the_policy_has_checked_its_arrival():
+    from types import SimpleNamespace
+
+    from baseline.evaluate import _EpisodeEnd
+
+    still = {"table": [np.zeros(3)] * 300}  # the table has not moved for 3 s
+    status = SimpleNamespace(phase="walking", repositions=0, head_scans=0)
+    end = _EpisodeEnd()
+    assert not end.update(status, still)
+    status.phase = "arrived"  # the walkers finished on this tick; the policy checks it on the next
+    assert not end.update(status, still)
+    status.phase = "walking"  # off the goal by its estimate: it walks the rest
+    assert not end.update(status, still)
+    status.phase = "arrived"
+    assert not any(end.update(status, still) for _ in range(200))
+    assert end.update(status, still)  # arrived and still for 2 s
+    moving = {"table": [np.full(3, 0.001 * i) for i in range(300)]}
+    assert not _EpisodeEnd(arrived_ticks=0).update(status, moving)
+    # Stopped with no safe path: over after 10 s with no new move or head scan.
+    status.phase = "stopped"
+    end = _EpisodeEnd()
+    assert not any(end.update(status, still) for _ in range(1000))
+    status.repositions = 1  # it moved to try again on this tick: the count starts over after it
+    assert not any(end.update(status, still) for _ in range(1001))
+    assert end.update(status, still)
