@@ -177,8 +177,9 @@ class ScriptedPolicyOptions:
             blend has reached when the new trajectory takes over (True), or from that blend's
             target (False). With False and a handover every ``replan_period`` (1 s), each
             correction is in fact brought in within about a second, not over ``correction_time``:
-            on paper_1 and paper_4 the correction moved by 15-60 mm (p50 13-17 mm, some 100-126
-            mm on paper_1) from one handover to the next, with the yaw's sign flipping each second.
+            on paper_1 and paper_4 the correction moved by 13-17 mm (median) and up to 60 mm (126
+            mm on paper_1) from one handover to the next, its yaw's sign flipping each second on
+            paper_4.
         mirrored_gait: robot 2 starts walking with the foot opposite to robot 1's (the same side
             of the world, as they face each other), so that their lateral sways are in phase. Off
             by default. Measured with it on (4becd89; ``--policy mirrored_gait=true`` on
@@ -431,6 +432,17 @@ class ScriptedPolicyOptions:
                 raise OptionsError(f"policy option {head!r} has no fields; valid keys: {valid}")
             values[key] = _read_override(key, text, getattr(self, key), str(kinds[key].type))
         return replace(self, **values)
+
+
+def _pose_step(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``b - a`` for planar poses, the yaw wrapped to [-pi, pi].
+
+    atan2, not ``wrap_angle``: the last bit differs, and episodes are chaotic enough that the
+    benchmarks' recorded outcomes would change.
+    """
+    d = b - a
+    d[2] = float(np.arctan2(np.sin(d[2]), np.cos(d[2])))
+    return d
 
 
 def _mean_pose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -1126,10 +1138,7 @@ class ScriptedPolicy:
                     # brought in along the trajectory over ``correction_time``, not at once.
                     old = self._correction_due(held, start, blend)
                     w = np.clip((times[keep] - times[keep][0]) / blend, 0.0, 1.0)
-                    d = to_odom - old
-                    # atan2, not wrap_angle: the last bit differs, and episodes are chaotic enough
-                    # that the benchmarks' recorded outcomes would change.
-                    d[2] = float(np.arctan2(np.sin(d[2]), np.cos(d[2])))
+                    d = _pose_step(old, to_odom)
                     maps = old[None, :] + w[:, None] * d[None, :]
                 else:
                     old = to_odom
@@ -1155,9 +1164,7 @@ class ScriptedPolicy:
         if not self.options.correction_carry:
             return target
         w = min(max((at - start) / blend, 0.0), 1.0)
-        d = target - base
-        d[2] = float(np.arctan2(np.sin(d[2]), np.cos(d[2])))
-        return base + w * d
+        return base + w * _pose_step(base, target)
 
     def _stop(self, reason: str) -> None:
         """Stand still.
