@@ -60,6 +60,10 @@ class EpisodeMetrics:
         path_length_m: table-centre path length, over a 1 s moving average (sway excluded) [m].
         mean_velocity: path length over the episode's time [m/s].
         final_distance_m: table-centre distance to the goal at the end [m].
+        estimate_error_m: at the end, the distance between the table centre where the policy
+            believes it is (``ScriptedPolicy.table_estimate``) and where it is, in the map frame
+            [m]; ``estimate_error_yaw`` the same for the yaw [rad]. An arrived pair that believes
+            it is on the goal ends ``final_distance_m`` off by about this much.
         sync_x_mean: mean X sync error [m]; ``sync_x_std`` its std, likewise Y [m] and yaw [rad].
         hand_oscillation_mm: peak-to-peak lateral deviation of the table centre from its
             smoothed path while walking [mm].
@@ -85,6 +89,8 @@ class EpisodeMetrics:
     path_length_m: float = 0.0
     mean_velocity: float = 0.0
     final_distance_m: float = math.nan
+    estimate_error_m: float = math.nan
+    estimate_error_yaw: float = math.nan
     sync_x_mean: float = math.nan
     sync_x_std: float = math.nan
     sync_y_mean: float = math.nan
@@ -153,6 +159,7 @@ def run_episode(
     opts = ScriptedPolicyOptions(**{**opts.__dict__, "sync": sync})
     policy = ScriptedPolicy.for_env(env, opts)
     obs, infos = env.reset(seed=seed)
+    obs_goal = np.asarray(obs["r1"]["goal"], dtype=float)  # the goal in the map frame
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
     metrics = EpisodeMetrics(map=str(map_name), seed=seed, faults=fault, sync=sync)
     trace: dict[str, list] = {
@@ -206,6 +213,11 @@ def run_episode(
     metrics.phase = policy.status.phase
     metrics.reason = policy.status.reason
     _summarise(metrics, trace, info, policy)
+    if trace["table"]:
+        world = np.array([spec.goal.x, spec.goal.y, spec.goal.theta])
+        truth = _in_map_frame(trace["table"][-1], world, obs_goal)
+        error = _pose_error(policy.table_estimate(), truth)
+        metrics.estimate_error_m, metrics.estimate_error_yaw = float(np.hypot(*error[:2])), float(error[2])
     metrics.trace = trace
     env.close()
     return metrics
@@ -240,6 +252,23 @@ class _EpisodeEnd:
         self._stopped_for = self._stopped_for + 1 if stopped else 0
         over = self._arrived_for > self.arrived_ticks or self._stopped_for > self.stopped_ticks
         return over and _settled(trace)
+
+
+def _in_map_frame(pose: np.ndarray, goal_world: np.ndarray, goal_map: np.ndarray) -> np.ndarray:
+    """A world pose in the policy's map frame, which puts the goal at ``goal_map`` [m, m, rad]."""
+    yaw = float(goal_world[2] - goal_map[2])  # the map frame's yaw in the world
+    c, s = math.cos(yaw), math.sin(yaw)
+    origin = goal_world[:2] - np.array([c * goal_map[0] - s * goal_map[1], s * goal_map[0] + c * goal_map[1]])
+    d = np.asarray(pose[:2], dtype=float) - origin
+    yaw_in_map = math.remainder(float(pose[2]) - yaw, math.tau)
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], yaw_in_map])
+
+
+def _pose_error(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """``estimate - truth`` with the yaw wrapped to [-pi, pi] [m, m, rad]."""
+    e = np.asarray(estimate, dtype=float) - np.asarray(truth, dtype=float)
+    e[2] = math.remainder(float(e[2]), math.tau)
+    return e
 
 
 def _settled(trace: dict[str, list]) -> bool:

@@ -890,8 +890,11 @@ class ScriptedPolicy:
             return
         self._deform(costmap, index, hit.time)
 
-    def _table_estimate(self) -> np.ndarray:
-        """The table centre's pose from robot 1's pair pose (``_pair_poses``) and the nominal grasp."""
+    def table_estimate(self) -> np.ndarray:
+        """Where the pair believes the table centre is: ``(x, y, yaw)`` in the map frame [m, m, rad].
+
+        From robot 1's pair pose (``_pair_poses``) and the nominal grasp.
+        """
         return compose(self._pair_poses()[0], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
 
     def _correct_arrival(self) -> None:
@@ -908,7 +911,7 @@ class ScriptedPolicy:
 
         if self._corrections >= self.options.arrival_corrections:
             return
-        table = self._table_estimate()
+        table = self.table_estimate()
         dist = float(np.hypot(*(table[:2] - self.plan_goal[:2])))
         yaw = abs(math.remainder(float(table[2] - self.plan_goal[2]), math.tau))
         if dist <= self.options.arrival_tolerance[0] and yaw <= self.options.arrival_tolerance[1]:
@@ -944,7 +947,7 @@ class ScriptedPolicy:
 
         from baseline.planning import LatticePlanner, PlanningError, StartInCollision
 
-        table = self._table_estimate()
+        table = self.table_estimate()
         costmap = costmap if costmap is not None else self._costmap()
         if self.planner is None:
             self.planner = LatticePlanner(costmap, self.planner_options)
@@ -1004,7 +1007,7 @@ class ScriptedPolicy:
         if self.status.repositions >= self.options.reposition_attempts:
             return False
         o = self.planner_options
-        table = self._table_estimate()
+        table = self.table_estimate()
         for move in moves:
             target = compose(table, np.asarray(move, dtype=float))
             direct = direct_trajectory(tuple(table), tuple(target), o.footprint, o.trajectory)

@@ -30,7 +30,7 @@ from baseline.evaluate import FAULTS, run_episode
 from benchmarks.common import add_policy_argument, map_jobs, parser, policy_options, print_table, write_json
 
 HEADER = ["group", "map", "faults", "seed", "success", "end", "time [s]", "path [m]", "v [m/s]", "left [m]",
-          "RTF"]  # fmt: skip
+          "est err [m]", "RTF"]  # fmt: skip
 
 GENERATED_SEED0 = 1000
 """First seed of the generated maps (fixed, so that every run measures the same rooms)."""
@@ -38,7 +38,7 @@ GENERATED_SEED0 = 1000
 
 def _row(group: str, m) -> list:
     return [group, m.map, m.faults, m.seed, m.success, m.termination or m.phase, m.time_s, m.path_length_m,
-            m.mean_velocity, m.final_distance_m, m.real_time_factor]  # fmt: skip
+            m.mean_velocity, m.final_distance_m, m.estimate_error_m, m.real_time_factor]  # fmt: skip
 
 
 def _episode(job: tuple[str, int, str, float, Any]):

@@ -15,6 +15,7 @@ def test_policy_delivers_the_table_on_a_short_straight_map():
     assert m.termination == "goal_reached", (m.termination, m.phase, m.reason)
     assert m.success and not m.fell and m.collisions == 0
     assert m.final_distance_m < 0.1
+    assert m.estimate_error_m < 0.05 and abs(m.estimate_error_yaw) < 0.05  # the pair knows where it is
     assert m.plans >= 1 and m.max_hand_drift_mm < 20
 
 
@@ -107,7 +108,7 @@ def test_an_arrived_pair_off_the_goal_walks_the_rest_straight_and_no_further():
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
     while policy.status.phase != "walking":
         obs, *_ = env.step(policy.act(obs))
-    table = policy._table_estimate()  # the pair's estimate (pair_estimate)
+    table = policy.table_estimate()  # the pair's estimate (pair_estimate)
     own = compose(policy.status.fused_poses["r1"], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
     assert np.allclose(table[:2], own[:2], atol=0.01)  # near robot 1's own, walking straight
     plans = policy.status.plans
@@ -192,7 +193,7 @@ def test_the_mean_pair_estimate_places_robot_1_midway_between_its_own_and_robot_
         policy._fused = {"r1": r1_own.copy(), "r2": compose(r1_true, offset)}
         policy._vf_result = SimpleNamespace(valid=True)
         policy._vf_recent = [(0.0, shift)]
-        estimates[mode] = (policy._pair_poses(), policy._table_estimate())
+        estimates[mode] = (policy._pair_poses(), policy.table_estimate())
     (r1, r2), table = estimates["mean"]
     np.testing.assert_allclose(r1[:2], [0.13, 0.16], atol=1e-12)
     assert np.cos(r1[2] - np.pi) == pytest.approx(1.0, abs=1e-12)  # the circular mean: pi, not 0
@@ -266,7 +267,7 @@ def test_a_stopped_pair_against_an_obstacle_backs_the_table_out_straight():
     policy = ScriptedPolicy.for_env(env, options)
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
     policy._fused = {"r1": np.zeros(3), "r2": np.array([0.76, 0.0, np.pi])}
-    table = policy._table_estimate()
+    table = policy.table_estimate()
     res = policy.planner_options.lattice.resolution
     occ = np.zeros((160, 160), dtype=bool)  # 4 m x 4 m around the pair
     origin = (-2.0, -2.0)
@@ -602,3 +603,15 @@ def test_an_episode_ends_only_after_the_policy_has_checked_its_arrival():
     status.repositions = 1  # it moved to try again on this tick: the count starts over after it
     assert not any(end.update(status, still) for _ in range(1001))
     assert end.update(status, still)
+
+
+def test_the_estimate_error_compares_the_policys_belief_with_the_truth_in_the_map_frame():
+    from baseline.evaluate import _in_map_frame, _pose_error
+
+    goal_world, goal_map = np.array([2.0, 1.0, 0.5]), np.array([1.0, -0.5, -0.3])
+    np.testing.assert_allclose(_in_map_frame(goal_world, goal_world, goal_map), goal_map, atol=1e-12)
+    # 10 cm along the world's x is 10 cm along the direction the map frame's yaw (0.8 rad) sees it
+    moved = _in_map_frame(goal_world + [0.1, 0.0, 0.0], goal_world, goal_map)
+    np.testing.assert_allclose(moved[:2] - goal_map[:2], [0.1 * np.cos(0.8), -0.1 * np.sin(0.8)], atol=1e-12)
+    error = _pose_error(np.array([0.0, 0.0, 3.1]), np.array([0.03, -0.04, -3.1]))
+    np.testing.assert_allclose(error, [-0.03, 0.04, 6.2 - 2 * np.pi], atol=1e-12)

@@ -41,6 +41,11 @@ class VisualOdometryOptions:
         keyframe_inliers: take a new keyframe when the inliers drop below this.
         max_step_translation: largest camera translation between two frames [m].
         max_step_rotation: largest camera rotation between two frames [rad].
+        keep_landmarks: a new keyframe keeps the PnP inliers still tracked with the 3-D points
+            they were first lifted to (frame-to-map, as RTAB-Map's default odometry), and detects
+            new corners only away from them; off: every keyframe lifts all its points again from
+            its own depth and estimated pose, so each keyframe's pose error is frozen into the
+            next (frame-to-keyframe).
     """
 
     max_features: int = 500
@@ -56,6 +61,7 @@ class VisualOdometryOptions:
     keyframe_inliers: int = 50
     max_step_translation: float = 0.08
     max_step_rotation: float = 0.25
+    keep_landmarks: bool = False
 
     def __post_init__(self) -> None:
         if not 0.0 < self.min_depth < self.max_depth:
@@ -157,33 +163,47 @@ class VisualOdometry:
         return self._result(True, n, n, True, "")
 
     def _new_keyframe(
-        self, grey: np.ndarray, depth: np.ndarray, mask: np.ndarray | None, pose: np.ndarray
+        self,
+        grey: np.ndarray,
+        depth: np.ndarray,
+        mask: np.ndarray | None,
+        pose: np.ndarray,
+        kept: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> int:
-        """Detect corners with valid depth; make them the keyframe. Returns their number."""
+        """Detect corners with valid depth; make them the keyframe. Returns their number.
+
+        ``kept`` = (pixels (N, 2), points (N, 3) in the new keyframe's frame [m]): landmarks
+        carried over; new corners are detected only ``min_distance_px`` away from them.
+        """
         opts = self.options
         valid = (depth > opts.min_depth) & (depth < opts.max_depth) & np.isfinite(depth)
         if mask is not None:
             valid &= np.asarray(mask, dtype=bool)
-        corners = cv2.goodFeaturesToTrack(
-            grey,
-            maxCorners=opts.max_features,
-            qualityLevel=opts.quality_level,
-            minDistance=opts.min_distance_px,
-            mask=valid.astype(np.uint8) * 255,
-        )
-        if corners is None:
-            self._kf_points, self._pts = np.zeros((0, 3)), np.zeros((0, 2), np.float32)
-            return 0
-        pts = corners.reshape(-1, 2)
+        detect = valid.astype(np.uint8) * 255
+        kept_pts, kept_xyz = kept if kept is not None else (np.zeros((0, 2)), np.zeros((0, 3)))
+        radius = max(int(round(opts.min_distance_px)), 1)
+        for u, v in np.round(kept_pts).astype(int):
+            cv2.circle(detect, (int(u), int(v)), radius, 0, -1)
+        wanted = opts.max_features - len(kept_pts)
+        corners = None
+        if wanted > 0:
+            corners = cv2.goodFeaturesToTrack(
+                grey,
+                maxCorners=wanted,
+                qualityLevel=opts.quality_level,
+                minDistance=opts.min_distance_px,
+                mask=detect,
+            )
+        pts = np.zeros((0, 2)) if corners is None else corners.reshape(-1, 2)
         z = _sample_depth(depth, pts)
         good = np.isfinite(z) & (z > opts.min_depth) & (z < opts.max_depth)
         pts, z = pts[good], z[good]
         rays = np.column_stack([pts, np.ones(len(pts))]) @ self._K_inv.T
-        self._kf_points = rays * z[:, None]
-        self._pts = pts.astype(np.float32)
+        self._kf_points = np.concatenate([kept_xyz, rays * z[:, None]])
+        self._pts = np.concatenate([kept_pts, pts]).astype(np.float32)
         self._kf_pose = pose.copy()
         self._prev = grey
-        return len(pts)
+        return len(self._pts)
 
     def _track(self, grey: np.ndarray, depth: np.ndarray, mask: np.ndarray | None) -> VisualOdometryResult:
         opts = self.options
@@ -227,7 +247,12 @@ class VisualOdometry:
         keep = np.zeros(len(ok), dtype=bool)
         keep[idx] = True
         if n_inl < opts.keyframe_inliers:
-            n = self._new_keyframe(grey, depth, mask, pose)
+            kept = None
+            if opts.keep_landmarks:  # the inliers' 3-D points, moved into the new keyframe
+                to_new = invert(pose) @ self._kf_pose
+                xyz = self._kf_points[keep] @ to_new[:3, :3].T + to_new[:3, 3]
+                kept = (nxt[keep].astype(float), xyz)
+            n = self._new_keyframe(grey, depth, mask, pose, kept)
             if n < opts.min_inliers:
                 return self._lose(n_tracked, n_inl, f"only {n} features with depth")
             return self._result(True, n_tracked, n_inl, True, "")
