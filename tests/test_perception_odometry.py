@@ -53,6 +53,25 @@ def test_vo_on_textured_floor_follows_the_path(textured):
     assert np.abs(res.pose[:3, :3] - truth[:3, :3]).max() < 0.02
 
 
+def test_kept_landmarks_hold_the_pose_over_a_back_and_forth_walk(textured):
+    # Four trips 12 cm forward (turning 60 mrad) and back, with a new keyframe on every frame
+    # (keyframe_inliers above what a frame tracks): re-lifting every point at each keyframe's
+    # estimated pose lets the errors add up; points kept at their first 3-D positions do not.
+    xs = np.concatenate([np.linspace(0, 0.12, 9), np.linspace(0.12, 0, 9)[1:]])
+    path = [(x, 0.0, 0.5 * x) for _ in range(4) for x in xs]
+    frames = [render_floor(textured, _camera(p)) for p in path]
+    truth = invert(_camera(path[0])) @ _camera(path[-1])
+    errors, keyframes = {}, {}
+    for keep in (False, True):
+        vo = VisualOdometry(K, VisualOdometryOptions(keyframe_inliers=450, keep_landmarks=keep))
+        results = [vo.update(*f) for f in frames]
+        assert all(r.valid for r in results)
+        keyframes[keep] = sum(r.keyframe for r in results)
+        errors[keep] = np.linalg.norm(results[-1].pose[:3, 3] - truth[:3, 3])
+    assert keyframes[False] == len(frames)
+    assert errors[True] < 0.6 * errors[False] and errors[True] < 0.0025, errors
+
+
 def test_vo_fails_honestly_on_plain_floor_and_fast_motion(textured):
     plain = floor_texture(np.random.default_rng(1), plain=True)
     vo = VisualOdometry(K)
