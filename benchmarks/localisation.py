@@ -1,6 +1,7 @@
 """Localisation of the pair during a whole scripted-pipeline episode, against ground truth.
 
     python -m benchmarks.localisation [--json PATH] [--map paper_5] [--seconds 40] [--every 5]
+        [--policy KEY=VALUE ...]
 
 Every ``--every`` seconds of one episode (the scripted pipeline, cameras on, seed 0) it prints, per
 robot: the fused pose's error in the map frame (robot 1's start torso), and over the window the leg
@@ -15,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from benchmarks.common import parser, print_table, write_json
+from benchmarks.common import add_policy_argument, parser, policy_options, print_table, write_json
 
 AGENTS = ("r1", "r2")
 
@@ -72,11 +73,12 @@ def _window(policy, infos, to_map, last, valid, slip) -> list[dict[str, float | 
         truth = np.asarray(infos[a]["torso_pose"], dtype=float)
         leg = np.asarray(policy.walkers[a].last_estimate.torso_planar, dtype=float)
         err = np.asarray(policy.status.fused_poses[a], dtype=float) - compose(to_map, truth)
-        fwd = lat = float("nan")
+        fwd = lat = leg_yaw = float("nan")
         if a in last:
             d_leg = compose(inverse(last[a][0]), leg)
             d_true = compose(inverse(last[a][1]), truth)
             fwd, lat = (1000.0 * float(d_leg[i] - d_true[i]) for i in (0, 1))
+            leg_yaw = 1000.0 * _wrap(float(d_leg[2] - d_true[2]))
         last[a] = (leg, truth)
         frames = valid[a]
         rows.append(
@@ -88,6 +90,7 @@ def _window(policy, infos, to_map, last, valid, slip) -> list[dict[str, float | 
                 "fused_yaw_mrad": 1000.0 * _wrap(float(err[2])),
                 "leg_forward_mm": fwd,
                 "leg_lateral_mm": lat,
+                "leg_yaw_mrad": leg_yaw,
                 "vo_valid_pct": 100.0 * float(np.mean(frames)) if frames else float("nan"),
                 "stance_slip_mm": slip.take(a),
             }
@@ -96,19 +99,21 @@ def _window(policy, infos, to_map, last, valid, slip) -> list[dict[str, float | 
     return rows
 
 
-def run(map_name: str, seconds: float, every: float) -> list[dict[str, float | str]]:
+def run(map_name: str, seconds: float, every: float, options=None) -> list[dict[str, float | str]]:
     """One episode; a row per window and robot.
 
     Args:
         map_name: a map for ``cotransport_v0``.
         seconds: simulated time limit [s].
         every: window length [s].
+        options: the policy's ``ScriptedPolicyOptions`` (None: the defaults).
 
     Returns:
         Rows with ``time`` [s], ``robot``, ``phase``, ``fused_xy_mm``, ``fused_yaw_mrad``,
         ``leg_forward_mm`` (leg odometry minus truth along the heading, this window),
-        ``leg_lateral_mm``, ``vo_valid_pct`` and ``stance_slip_mm`` (the stance feet's ground-truth
-        slide along the heading during single supports, this window).
+        ``leg_lateral_mm``, ``leg_yaw_mrad`` (the same for the yaw [mrad]), ``vo_valid_pct`` and
+        ``stance_slip_mm`` (the stance feet's ground-truth slide along the heading during single
+        supports, this window).
     """
     from baseline.policy import ScriptedPolicy
     from envs import cotransport_v0
@@ -116,7 +121,7 @@ def run(map_name: str, seconds: float, every: float) -> list[dict[str, float | s
     from envs.sensors import inverse
 
     env = cotransport_v0.parallel_env(map=resolve_map(map_name), max_cycles=int(round(seconds * 100)))
-    policy = ScriptedPolicy.for_env(env)
+    policy = ScriptedPolicy.for_env(env, options)
     obs, infos = env.reset(seed=0)
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
     to_map = inverse(np.asarray(infos["r1"]["torso_pose"], dtype=float))
@@ -150,10 +155,11 @@ def main() -> None:
     p.add_argument("--map", default="paper_5")
     p.add_argument("--seconds", type=float, default=40.0)
     p.add_argument("--every", type=float, default=5.0)
+    add_policy_argument(p)
     args = p.parse_args()
-    rows = run(args.map, args.seconds, args.every)
+    rows = run(args.map, args.seconds, args.every, policy_options(p, args))
     keys = ["time", "robot", "phase", "fused_xy_mm", "fused_yaw_mrad", "leg_forward_mm", "leg_lateral_mm",
-            "vo_valid_pct", "stance_slip_mm"]  # fmt: skip
+            "leg_yaw_mrad", "vo_valid_pct", "stance_slip_mm"]  # fmt: skip
     print_table(
         f"Localisation on {args.map} (scripted pipeline, seed 0; fused error in the map frame, leg odometry "
         f"error and stance feet's slide over each {args.every:g} s window, along the robot's heading)",
@@ -165,12 +171,15 @@ def main() -> None:
             "fused yaw [mrad]",
             "leg fwd [mm]",
             "leg lat [mm]",
+            "leg yaw [mrad]",
             "VO valid %",
             "stance slip [mm]",
         ],  # fmt: skip
         [[r.get(k, "") for k in keys] for r in rows],
     )
-    write_json(args.json, {"map": args.map, "seconds": args.seconds, "every": args.every, "rows": rows})
+    run_info = {"map": args.map, "seconds": args.seconds, "every": args.every}
+    run_info["policy_overrides"] = args.policy
+    write_json(args.json, {**run_info, "rows": rows})
 
 
 if __name__ == "__main__":

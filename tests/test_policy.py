@@ -94,6 +94,7 @@ def test_localisation_benchmark_compares_the_fused_pose_with_ground_truth():
     for r in robots:
         assert 0.0 <= r["fused_xy_mm"] < 50.0 and abs(r["fused_yaw_mrad"]) < 50.0
     assert np.isnan(robots[0]["leg_forward_mm"]) and np.isfinite(robots[-1]["leg_forward_mm"])
+    assert np.isnan(robots[0]["leg_yaw_mrad"]) and abs(robots[-1]["leg_yaw_mrad"]) < 50.0
     assert all(0.0 <= r["vo_valid_pct"] <= 100.0 for r in robots)
     assert all(np.isfinite(r["stance_slip_mm"]) and abs(r["stance_slip_mm"]) < 30.0 for r in robots)
 
