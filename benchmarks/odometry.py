@@ -40,7 +40,11 @@ from baseline.perception.transforms import (
     transform_from_pose2d,
     wrap_angle,
 )
-from baseline.perception.visual_odometry import VisualOdometry, VisualOdometryResult
+from baseline.perception.visual_odometry import (
+    VisualOdometry,
+    VisualOdometryOptions,
+    VisualOdometryResult,
+)
 from baseline.sync.reflection import GraspOffsets, HandPoses, Reflection
 from benchmarks.common import parser, print_table, write_json
 from benchmarks.visual_feedback import (
@@ -159,10 +163,16 @@ def vo_masks(walk: Walk) -> list[Any]:
     return masks
 
 
-def run(walk: Walk, frames: int, rng: np.random.Generator, loss_windows: bool) -> dict[str, Any]:
+def run(
+    walk: Walk,
+    frames: int,
+    rng: np.random.Generator,
+    loss_windows: bool,
+    vo_options: VisualOdometryOptions | None = None,
+) -> dict[str, Any]:
     """One kinematic walk: VO for both robots, fusion with and without loss windows."""
     masks = vo_masks(walk)
-    vos = [VisualOdometry(walk.K) for _ in range(2)]
+    vos = [VisualOdometry(walk.K, vo_options) for _ in range(2)]
     starts = [ground_truth_chest(T) for T in walk.torso0]
     enc = [EncoderDrift(starts[i], rng) for i in range(2)]
     fusions = {"fused": [OdometryFusion(starts[i]) for i in range(2)]}
@@ -238,7 +248,9 @@ def _invalid(res: VisualOdometryResult) -> VisualOdometryResult:
     return VisualOdometryResult(False, res.pose, res.segment, 0, 0, False, "forced loss")
 
 
-def run_dynamic(walk: Walk, rec: Any, loss_windows: bool = True) -> dict[str, Any]:
+def run_dynamic(
+    walk: Walk, rec: Any, loss_windows: bool = True, vo_options: VisualOdometryOptions | None = None
+) -> dict[str, Any]:
     """The walking controller's pair walk (recorded qpos) with the env's leg odometry.
 
     Both cameras are rendered from the recorded configurations; the camera's pose in the chest
@@ -248,7 +260,7 @@ def run_dynamic(walk: Walk, rec: Any, loss_windows: bool = True) -> dict[str, An
     model, data = walk.scene.model, walk.data
     n = invert(walk.torso0[0]) @ walk.torso0[1]
     fps = pair_footprints((0.0, 0.0, 0.0), pose2d_from_transform(n))
-    vos = [VisualOdometry(walk.K) for _ in range(2)]
+    vos = [VisualOdometry(walk.K, vo_options) for _ in range(2)]
     starts = [ground_truth_chest(T) for T in walk.torso0]
     names = ["fused", "fused_with_losses"] if loss_windows else ["fused"]
     fusions = {k: [OdometryFusion(starts[i]) for i in range(2)] for k in names}
@@ -362,20 +374,27 @@ def main() -> None:
         "--dynamic-walk", type=float, default=1.0,
         help="metres of the walking controller's pair walk (0: skip it)",
     )  # fmt: skip
+    p.add_argument(
+        "--keep-landmarks", choices=("true", "false"), default=None,
+        help="VisualOdometryOptions.keep_landmarks (default: the options' own default)",
+    )  # fmt: skip
     args = p.parse_args()
+    vo_options = VisualOdometryOptions()
+    if args.keep_landmarks is not None:
+        vo_options = VisualOdometryOptions(keep_landmarks=args.keep_landmarks == "true")
     t0 = time.perf_counter()
     rng = np.random.default_rng(args.seed)
     walk = build_walk("textured")
-    textured = run(walk, args.frames, rng, loss_windows=True)
+    textured = run(walk, args.frames, rng, loss_windows=True, vo_options=vo_options)
     walk.views.close()
     walk = build_walk("plain")
-    plain = run(walk, args.plain_frames, rng, loss_windows=False)
+    plain = run(walk, args.plain_frames, rng, loss_windows=False, vo_options=vo_options)
     walk.views.close()
     dynamic = None
     if args.dynamic_walk > 0:
         rec = record_pair_walk(args.dynamic_walk, 0.0, max_time=args.dynamic_walk / 0.05 + 5.0)
         walk = build_walk("textured")
-        dynamic = run_dynamic(walk, rec)
+        dynamic = run_dynamic(walk, rec, vo_options=vo_options)
         walk.views.close()
     rows = []
     for r in ("r1", "r2"):
@@ -436,6 +455,7 @@ def main() -> None:
         )
     write_json(args.json, {
         "textured": textured, "plain": plain, "dynamic_walk": dynamic, "kinematic_walk": True,
+        "keep_landmarks": vo_options.keep_landmarks,
         "encoder_model": "scale +4 %, yaw drift 0.05 rad/m, random walk (seeded)",
         "wall_s": time.perf_counter() - t0,
     })  # fmt: skip
