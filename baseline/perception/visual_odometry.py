@@ -46,6 +46,10 @@ class VisualOdometryOptions:
             new corners only away from them; off: every keyframe lifts all its points again from
             its own depth and estimated pose, so each keyframe's pose error is frozen into the
             next (frame-to-keyframe).
+        lk_backward_px: track each point back from the new frame to the previous one and drop
+            it when it comes back more than this far from where it started [px] (the
+            forward-backward check against Lucas-Kanade drift, which adds up over a long-lived
+            track); None: no check.
     """
 
     max_features: int = 500
@@ -62,6 +66,7 @@ class VisualOdometryOptions:
     max_step_translation: float = 0.08
     max_step_rotation: float = 0.25
     keep_landmarks: bool = False
+    lk_backward_px: float | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 < self.min_depth < self.max_depth:
@@ -73,6 +78,8 @@ class VisualOdometryOptions:
                 "need min_inliers >= 6 and keyframe_inliers >= min_inliers, got "
                 f"{self.min_inliers}, {self.keyframe_inliers}"
             )
+        if self.lk_backward_px is not None and not self.lk_backward_px > 0:
+            raise PerceptionConfigError(f"lk_backward_px must be None or > 0 px, got {self.lk_backward_px}")
         if self.max_step_translation <= 0 or self.max_step_rotation <= 0:
             raise PerceptionConfigError("max_step_translation and max_step_rotation must be > 0")
         if not 0.0 < self.quality_level < 1.0 or self.max_features < self.min_inliers:
@@ -213,6 +220,13 @@ class VisualOdometry:
             maxLevel=opts.lk_levels,
         )  # fmt: skip
         nxt = nxt.reshape(-1, 2)
+        if opts.lk_backward_px is not None:
+            back, status_b, _ = cv2.calcOpticalFlowPyrLK(
+                grey, self._prev, nxt.reshape(-1, 1, 2).astype(np.float32), None, winSize=win,
+                maxLevel=opts.lk_levels,
+            )  # fmt: skip
+            drift = np.linalg.norm(back.reshape(-1, 2) - self._pts, axis=1).reshape(status.shape)
+            status = status & (status_b.reshape(status.shape) == 1) & (drift <= opts.lk_backward_px)
         h, w = grey.shape
         ok = (
             (status.reshape(-1) == 1)
