@@ -365,6 +365,36 @@ def _object_in_robot(hands: HandPoses, i: int) -> np.ndarray:
     return T
 
 
+def _vo_options(p: Any, pairs: list[str]) -> VisualOdometryOptions:
+    """``VisualOdometryOptions`` with ``--vo KEY=VALUE`` overrides; a bad one exits naming the fields."""
+    import dataclasses
+
+    from baseline.perception.errors import PerceptionConfigError
+
+    fields = {f.name: f for f in dataclasses.fields(VisualOdometryOptions)}
+    values: dict[str, Any] = {}
+    for pair in pairs:
+        key, _, text = pair.partition("=")
+        if key not in fields or not text:
+            p.error(f"--vo {pair!r}: expected KEY=VALUE with KEY one of {sorted(fields)}")
+        default = fields[key].default
+        if text.lower() == "none":
+            values[key] = None
+        elif isinstance(default, bool):
+            if text.lower() not in ("true", "false"):
+                p.error(f"--vo {key} takes true or false, got {text!r}")
+            values[key] = text.lower() == "true"
+        else:
+            try:
+                values[key] = int(text) if isinstance(default, int) else float(text)
+            except ValueError:
+                p.error(f"--vo {key} takes a number, got {text!r}")
+    try:
+        return VisualOdometryOptions(**values)
+    except PerceptionConfigError as exc:
+        p.error(str(exc))
+
+
 def main() -> None:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=int((STRAIGHT + ARC_LENGTH) / SPEED * FPS))
@@ -375,13 +405,12 @@ def main() -> None:
         help="metres of the walking controller's pair walk (0: skip it)",
     )  # fmt: skip
     p.add_argument(
-        "--keep-landmarks", choices=("true", "false"), default=None,
-        help="VisualOdometryOptions.keep_landmarks (default: the options' own default)",
+        "--vo", action="append", default=[], metavar="KEY=VALUE",
+        help="override a VisualOdometryOptions field (repeatable), e.g. --vo keep_landmarks=true "
+        "--vo lk_backward_px=2",
     )  # fmt: skip
     args = p.parse_args()
-    vo_options = VisualOdometryOptions()
-    if args.keep_landmarks is not None:
-        vo_options = VisualOdometryOptions(keep_landmarks=args.keep_landmarks == "true")
+    vo_options = _vo_options(p, args.vo)
     t0 = time.perf_counter()
     rng = np.random.default_rng(args.seed)
     walk = build_walk("textured")
@@ -455,7 +484,7 @@ def main() -> None:
         )
     write_json(args.json, {
         "textured": textured, "plain": plain, "dynamic_walk": dynamic, "kinematic_walk": True,
-        "keep_landmarks": vo_options.keep_landmarks,
+        "vo_overrides": args.vo,
         "encoder_model": "scale +4 %, yaw drift 0.05 rad/m, random walk (seeded)",
         "wall_s": time.perf_counter() - t0,
     })  # fmt: skip

@@ -72,6 +72,30 @@ def test_kept_landmarks_hold_the_pose_over_a_back_and_forth_walk(textured):
     assert errors[True] < 0.6 * errors[False] and errors[True] < 0.0025, errors
 
 
+def test_the_forward_backward_check_drops_tracks_lost_in_an_occluded_patch(textured):
+    # The camera moves 1 cm while a patch of the view turns to noise: Lucas-Kanade still reports
+    # some points in the patch as tracked (PnP RANSAC rejects them later); tracked back to the
+    # previous frame they do not come home, and the check drops them before PnP.
+    img0, depth0 = render_floor(textured, _camera((0.0, 0.0, 0.0)))
+    img1, depth1 = render_floor(textured, _camera((0.01, 0.0, 0.0)))
+    img1 = img1.copy()
+    patch = img1[60:180, 80:240]
+    img1[60:180, 80:240] = np.random.default_rng(3).integers(0, 255, patch.shape, dtype=np.uint8)
+    results = {}
+    for check in (None, 1.0):
+        vo = VisualOdometry(K, VisualOdometryOptions(lk_backward_px=check))
+        vo.update(img0, depth0)
+        results[check] = vo.update(img1, depth1)
+        assert results[check].valid
+    plain, checked = results[None], results[1.0]
+    assert plain.n_inliers < plain.n_tracked  # outliers reached PnP without the check
+    assert checked.n_tracked < plain.n_tracked and checked.n_inliers == checked.n_tracked
+    truth = invert(_camera((0.0, 0.0, 0.0))) @ _camera((0.01, 0.0, 0.0))
+    assert np.linalg.norm(checked.pose[:3, 3] - truth[:3, 3]) < 0.002
+    with pytest.raises(PerceptionConfigError, match="lk_backward_px"):
+        VisualOdometryOptions(lk_backward_px=0.0)
+
+
 def test_vo_fails_honestly_on_plain_floor_and_fast_motion(textured):
     plain = floor_texture(np.random.default_rng(1), plain=True)
     vo = VisualOdometry(K)
@@ -222,3 +246,19 @@ def test_innovation_gate_drops_inconsistent_frames_and_reanchors():
         assert out.reanchored == (k in (0, 21))
     with pytest.raises(PerceptionConfigError, match="max_innovation"):
         FusionOptions(max_innovation=(0.0, 0.01))
+
+
+def test_odometry_benchmark_reads_vo_overrides_and_names_bad_ones(capsys):
+    import argparse
+
+    from benchmarks.odometry import _vo_options
+
+    p = argparse.ArgumentParser(prog="odometry")
+    opts = _vo_options(p, ["keep_landmarks=true", "lk_backward_px=2", "max_features=300"])
+    assert opts.keep_landmarks is True and opts.lk_backward_px == 2.0 and opts.max_features == 300
+    assert _vo_options(p, ["lk_backward_px=none"]).lk_backward_px is None
+    for bad, named in (("foo=1", "lk_backward_px"), ("keep_landmarks=yes", "true or false"),
+                       ("lk_backward_px=-1", "> 0 px")):  # fmt: skip
+        with pytest.raises(SystemExit):
+            _vo_options(p, [bad])
+        assert named in capsys.readouterr().err
