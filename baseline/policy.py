@@ -83,7 +83,12 @@ def default_stage_options(stage: str) -> Any:
       robot 1's fused pose on paper_2 drifted to 15 cm by the goal, where the pair stopped, 16 cm
       off the goal; at 15 mm / 30 mrad the same episode was delivered, with at most 1 of 75
       frames dropped per 5 s and robot 1 within 4 cm over the first 40 s.
-    - ``visual_odometry``, ``reflection``, ``visual_feedback``: the stages' own defaults.
+    - ``visual_odometry``: ``lk_backward_px=2.0`` (the forward-backward check at the PnP
+      threshold): in ``benchmarks.odometry`` robot 2's drift fell from 6.5 to 0.77 %/m on the
+      kinematic walk and from 8.6 to 2.6 %/m on the pair walk, robot 1's from 1.3 to 0.94 and 1.2
+      to 0.23 %/m; over the 34 pipeline episodes of session 12 (README) it delivered 32 with no
+      fall (5/5 paper maps, 2/4 faults, 25/25 rooms), against 31 and one fall without it.
+    - ``reflection``, ``visual_feedback``: the stages' own defaults.
 
     Args:
         stage: one of :data:`STAGES`.
@@ -115,7 +120,7 @@ def default_stage_options(stage: str) -> Any:
     if stage == "visual_odometry":
         from baseline.perception.visual_odometry import VisualOdometryOptions
 
-        return VisualOdometryOptions()
+        return VisualOdometryOptions(lk_backward_px=2.0)
     if stage == "fusion":
         from baseline.perception.fusion import FusionOptions
 
