@@ -256,18 +256,17 @@ class _EpisodeEnd:
 
 def _in_map_frame(pose: np.ndarray, goal_world: np.ndarray, goal_map: np.ndarray) -> np.ndarray:
     """A world pose in the policy's map frame, which puts the goal at ``goal_map`` [m, m, rad]."""
-    yaw = float(goal_world[2] - goal_map[2])  # the map frame's yaw in the world
-    c, s = math.cos(yaw), math.sin(yaw)
-    origin = goal_world[:2] - np.array([c * goal_map[0] - s * goal_map[1], s * goal_map[0] + c * goal_map[1]])
-    d = np.asarray(pose[:2], dtype=float) - origin
-    yaw_in_map = math.remainder(float(pose[2]) - yaw, math.tau)
-    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], yaw_in_map])
+    from envs.sensors import compose, inverse, relative
+
+    return relative(compose(goal_world, inverse(goal_map)), pose)
 
 
 def _pose_error(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """``estimate - truth`` with the yaw wrapped to [-pi, pi] [m, m, rad]."""
+    """``estimate - truth`` with the yaw wrapped to [-pi, pi) [m, m, rad]."""
+    from envs.sensors import wrap_angle
+
     e = np.asarray(estimate, dtype=float) - np.asarray(truth, dtype=float)
-    e[2] = math.remainder(float(e[2]), math.tau)
+    e[2] = wrap_angle(float(e[2]))
     return e
 
 

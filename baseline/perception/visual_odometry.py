@@ -222,7 +222,7 @@ class VisualOdometry:
         nxt = nxt.reshape(-1, 2)
         if opts.lk_backward_px is not None:
             back, status_b, _ = cv2.calcOpticalFlowPyrLK(
-                grey, self._prev, nxt.reshape(-1, 1, 2).astype(np.float32), None, winSize=win,
+                grey, self._prev, nxt.reshape(-1, 1, 2), None, winSize=win,
                 maxLevel=opts.lk_levels,
             )  # fmt: skip
             drift = np.linalg.norm(back.reshape(-1, 2) - self._pts, axis=1).reshape(status.shape)
