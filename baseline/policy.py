@@ -88,6 +88,10 @@ def default_stage_options(stage: str) -> Any:
       kinematic walk and from 8.6 to 2.6 %/m on the pair walk, robot 1's from 1.3 to 0.94 and 1.2
       to 0.23 %/m; over the 34 pipeline episodes of session 12 (README) it delivered 32 with no
       fall (5/5 paper maps, 2/4 faults, 25/25 rooms), against 31 and one fall without it.
+      And ``depth_weight=3.0`` (each pose refined against the current frame's depth too): on the
+      recorded frames of two whole episodes (paper_1 with the moved obstacle, generated:1022,
+      session 13), the camera's yaw against the truth stayed within 5-13 mrad for both robots
+      (max over the episode) instead of 39-140 mrad, ending 2-15 mm off instead of 37-357 mm.
     - ``reflection``, ``visual_feedback``: the stages' own defaults.
 
     Args:
@@ -120,7 +124,7 @@ def default_stage_options(stage: str) -> Any:
     if stage == "visual_odometry":
         from baseline.perception.visual_odometry import VisualOdometryOptions
 
-        return VisualOdometryOptions(lk_backward_px=2.0)
+        return VisualOdometryOptions(lk_backward_px=2.0, depth_weight=3.0)
     if stage == "fusion":
         from baseline.perception.fusion import FusionOptions
 

@@ -96,6 +96,48 @@ def test_the_forward_backward_check_drops_tracks_lost_in_an_occluded_patch(textu
         VisualOdometryOptions(lk_backward_px=0.0)
 
 
+def _wall_view(rng, n=80, noise_px=0.0):
+    """Points on a wall 2-2.4 m ahead seen from a keyframe and a frame moved 4 cm sideways
+    and turned 20 mrad: the exact planar depth of the current view, the points in the keyframe
+    and their (noisy) pixels in the current view."""
+    import cv2
+
+    T_cam_kf = make_transform(cv2.Rodrigues(np.array([0.004, 0.02, -0.003]))[0], np.array([0.04, 0.01, 0.03]))
+    normal, offset = np.array([0.2, 0.0, 1.0]), 2.2  # the wall in the current view: n . P = d
+    u, v = np.meshgrid(np.arange(320.0), np.arange(240.0))
+    rays = np.stack([u, v, np.ones_like(u)], axis=-1) @ np.linalg.inv(K).T
+    depth = (offset / (rays @ normal)).astype(np.float32)  # planar depth: P = ray * z, ray_z = 1
+    pixels = np.column_stack([rng.uniform(10, 309, n), rng.uniform(10, 229, n)])
+    z = offset / (np.column_stack([pixels, np.ones(n)]) @ np.linalg.inv(K).T @ normal)
+    current = np.column_stack([pixels, np.ones(n)]) @ np.linalg.inv(K).T * z[:, None]
+    kf_points = (current - T_cam_kf[:3, 3]) @ T_cam_kf[:3, :3]
+    return T_cam_kf, kf_points, pixels + rng.normal(0.0, noise_px, pixels.shape), depth
+
+
+def test_the_depth_refinement_recovers_the_pose_and_tells_a_turn_from_a_sideways_step():
+    import cv2
+
+    vo = VisualOdometry(K, VisualOdometryOptions(depth_weight=3.0))
+    # exact pixels and depth: converges from 5 cm and 30 mrad off to the pose itself
+    T, points, pixels, depth = _wall_view(np.random.default_rng(0))
+    start = make_transform(cv2.Rodrigues(np.array([0.0, 0.03, 0.0]))[0], np.array([0.05, 0.0, 0.0])) @ T
+    assert np.abs(vo._refine_with_depth(start, points, pixels, depth) - T).max() < 1e-6
+    # half-pixel noise: PnP alone mistakes part of the sideways step for a turn (points at one
+    # depth slide alike under both); the measured depths tell them apart
+    yaw_err = {"pnp": [], "depth": []}
+    for seed in range(12):
+        T, points, pixels, depth = _wall_view(np.random.default_rng(seed), noise_px=0.5)
+        _, rvec, tvec = cv2.solvePnP(points, pixels, K, None, flags=cv2.SOLVEPNP_ITERATIVE)
+        pnp = make_transform(cv2.Rodrigues(rvec)[0], tvec.reshape(3))
+        refined = vo._refine_with_depth(pnp, points, pixels, depth)
+        for name, est in (("pnp", pnp), ("depth", refined)):
+            err = cv2.Rodrigues(est[:3, :3] @ T[:3, :3].T)[0].reshape(3)
+            yaw_err[name].append(abs(err[1]))  # about the camera's vertical (y down)
+    assert np.mean(yaw_err["depth"]) < 0.3 * np.mean(yaw_err["pnp"])
+    with pytest.raises(PerceptionConfigError, match="depth_weight"):
+        VisualOdometryOptions(depth_weight=0.0)
+
+
 def test_vo_fails_honestly_on_plain_floor_and_fast_motion(textured):
     plain = floor_texture(np.random.default_rng(1), plain=True)
     vo = VisualOdometry(K)

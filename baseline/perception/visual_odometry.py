@@ -50,6 +50,13 @@ class VisualOdometryOptions:
             it when it comes back more than this far from where it started [px] (the
             forward-backward check against Lucas-Kanade drift, which adds up over a long-lived
             track); None: no check.
+        depth_weight: refine each pose on the PnP inliers against the current frame's depth as
+            well as their pixels (Gauss-Newton; a point's depth residual counts
+            ``depth_weight * f * (z - z_measured) / z_measured``, the pixels it would move by were
+            the depth as precise as the image; Huber beyond 1 px): narrow-field PnP confuses a
+            yaw with a sideways step (both slide the image) and drifts at the frames with few
+            inliers, where keyframes are taken; the depth tells them apart. None: PnP's own
+            reprojection refinement only.
     """
 
     max_features: int = 500
@@ -67,6 +74,7 @@ class VisualOdometryOptions:
     max_step_rotation: float = 0.25
     keep_landmarks: bool = False
     lk_backward_px: float | None = None
+    depth_weight: float | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 < self.min_depth < self.max_depth:
@@ -80,6 +88,8 @@ class VisualOdometryOptions:
             )
         if self.lk_backward_px is not None and not self.lk_backward_px > 0:
             raise PerceptionConfigError(f"lk_backward_px must be None or > 0 px, got {self.lk_backward_px}")
+        if self.depth_weight is not None and not self.depth_weight > 0:
+            raise PerceptionConfigError(f"depth_weight must be None or > 0, got {self.depth_weight}")
         if self.max_step_translation <= 0 or self.max_step_rotation <= 0:
             raise PerceptionConfigError("max_step_translation and max_step_rotation must be > 0")
         if not 0.0 < self.quality_level < 1.0 or self.max_features < self.min_inliers:
@@ -251,6 +261,8 @@ class VisualOdometry:
             self._kf_points[idx], nxt[idx].astype(np.float64), self.K, None, rvec, tvec
         )
         T_cam_kf = make_transform(cv2.Rodrigues(rvec)[0], tvec.reshape(3))
+        if opts.depth_weight is not None:
+            T_cam_kf = self._refine_with_depth(T_cam_kf, self._kf_points[idx], nxt[idx], depth)
         pose = self._kf_pose @ invert(T_cam_kf)
         step = invert(self._pose) @ pose
         angle = float(np.arccos(np.clip(0.5 * (np.trace(step[:3, :3]) - 1.0), -1.0, 1.0)))
@@ -273,6 +285,53 @@ class VisualOdometry:
         self._kf_points, self._pts = self._kf_points[keep], nxt[keep].astype(np.float32)
         self._prev = grey
         return self._result(True, n_tracked, n_inl, False, "")
+
+    def _refine_with_depth(
+        self, T: np.ndarray, points: np.ndarray, pixels: np.ndarray, depth: np.ndarray
+    ) -> np.ndarray:
+        """Gauss-Newton on pixels and measured depths (``depth_weight``); returns ``T_cam_kf``.
+
+        Args:
+            T: the keyframe in the current camera frame from PnP (4 x 4).
+            points: (N, 3) keyframe points [m].
+            pixels: (N, 2) their tracked pixels in the current frame [px].
+            depth: the current frame's planar depth (H, W) [m].
+        """
+        opts = self.options
+        z_meas = _sample_depth(depth, pixels)
+        has_z = np.isfinite(z_meas) & (z_meas > opts.min_depth) & (z_meas < opts.max_depth)
+        if has_z.sum() < opts.min_inliers:
+            return T
+        z_meas = np.where(has_z, z_meas, 1.0)
+        fx, fy, cx, cy = self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]
+        wz = opts.depth_weight * fx * has_z / z_meas  # depth residual per metre, in pixels
+        R, t = T[:3, :3].copy(), T[:3, 3].copy()
+        n = len(points)
+        J = np.zeros((n, 3, 6))
+        for _ in range(6):
+            P = points @ R.T + t
+            X, Y, Z = P[:, 0], P[:, 1], np.maximum(P[:, 2], 1e-6)
+            res = np.column_stack([fx * X / Z + cx - pixels[:, 0], fy * Y / Z + cy - pixels[:, 1],
+                                   wz * (Z - z_meas)])  # fmt: skip
+            # d(residual)/dP, then dP/d(twist) = [I, -[P]x] (left perturbation)
+            dres = np.zeros((n, 3, 3))
+            dres[:, 0, 0], dres[:, 0, 2] = fx / Z, -fx * X / Z**2
+            dres[:, 1, 1], dres[:, 1, 2] = fy / Z, -fy * Y / Z**2
+            dres[:, 2, 2] = wz
+            J[:, :, :3] = dres
+            J[:, :, 3] = dres[:, :, 2] * P[:, 1:2] - dres[:, :, 1] * P[:, 2:3]
+            J[:, :, 4] = dres[:, :, 0] * P[:, 2:3] - dres[:, :, 2] * P[:, 0:1]
+            J[:, :, 5] = dres[:, :, 1] * P[:, 0:1] - dres[:, :, 0] * P[:, 1:2]
+            w = 1.0 / np.maximum(np.abs(res), 1.0)  # Huber at 1 px
+            Jw = (J * w[:, :, None]).reshape(-1, 6)
+            H = J.reshape(-1, 6).T @ Jw
+            g = Jw.T @ res.reshape(-1)
+            step = -np.linalg.solve(H + 1e-9 * np.eye(6), g)
+            dR = cv2.Rodrigues(step[3:])[0]
+            R, t = dR @ R, dR @ t + step[:3]
+            if np.linalg.norm(step) < 1e-9:
+                break
+        return make_transform(R, t)
 
     def _lose(self, n_tracked: int, n_inliers: int, reason: str) -> VisualOdometryResult:
         self._lost = True
