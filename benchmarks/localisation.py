@@ -7,7 +7,10 @@ Every ``--every`` seconds of one episode (the scripted pipeline, cameras on, see
 robot: the fused pose's error in the map frame (robot 1's start torso), and over the window the leg
 odometry's error along the robot's own heading (the walking controller's estimate from encoders, FSRs
 and gyro, the fusion's proprioceptive input: blind to foot slip) and the share of valid visual-odometry
-frames, and the stance feet's ground-truth slide along the heading during single supports. The
+frames, the stance feet's ground-truth slide along the heading during single supports, and the visual
+odometry's own camera heading against the true camera's (``VO cam yaw``: the heading of the camera's
+optical axis, the odometry's segment aligned with the truth at its first frame; the error the
+odometry hands the fusion, before the innovation gate and the encoders). The
 episode's metrics stay with ``baseline.evaluate``; this script looks at where the fused
 pose goes wrong.
 """
@@ -64,7 +67,41 @@ def _wrap(a: float) -> float:
     return float((a + np.pi) % (2.0 * np.pi) - np.pi)
 
 
-def _window(policy, infos, to_map, last, valid, slip) -> list[dict[str, float | str]]:
+class _CameraHeading:
+    """The visual odometry's camera heading against the true camera's, per robot [mrad]."""
+
+    def __init__(self, env) -> None:
+        self.data = env.data
+        self.camera = {a: env.model.camera(f"{a}/head_camera").id for a in AGENTS}
+        self.base: dict[str, tuple[int, np.ndarray]] = {}  # segment, its frame in the world
+        self.seen: dict[str, object] = {}
+        self.error = {a: float("nan") for a in AGENTS}
+
+    def true_camera(self, agent: str) -> np.ndarray:
+        """The true OpenCV camera pose (4 x 4) in the world (MuJoCo's camera looks along -z, y up)."""
+        c = self.camera[agent]
+        T = np.eye(4)
+        T[:3, :3] = self.data.cam_xmat[c].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
+        T[:3, 3] = self.data.cam_xpos[c]
+        return T
+
+    def update(self, policy) -> None:
+        """Takes each robot's newest visual-odometry frame (called after ``act``, before ``step``)."""
+        for a in AGENTS:
+            res = policy.vo[a].last_result
+            if res is None or res is self.seen.get(a) or not res.valid:
+                self.seen[a] = res
+                continue
+            self.seen[a] = res
+            truth = self.true_camera(a)
+            if a not in self.base or self.base[a][0] != res.segment:
+                self.base[a] = (res.segment, truth @ np.linalg.inv(res.pose))
+            est = self.base[a][1] @ res.pose
+            heading = [float(np.arctan2(T[1, 2], T[0, 2])) for T in (est, truth)]
+            self.error[a] = 1000.0 * _wrap(heading[0] - heading[1])
+
+
+def _window(policy, infos, to_map, last, valid, slip, camera) -> list[dict[str, float | str]]:
     """The rows of one window (see :func:`run`); updates ``last`` and empties ``valid`` and ``slip``."""
     from envs.sensors import compose, inverse
 
@@ -93,6 +130,7 @@ def _window(policy, infos, to_map, last, valid, slip) -> list[dict[str, float | 
                 "leg_yaw_mrad": leg_yaw,
                 "vo_valid_pct": 100.0 * float(np.mean(frames)) if frames else float("nan"),
                 "stance_slip_mm": slip.take(a),
+                "vo_camera_yaw_mrad": camera.error[a],
             }
         )
         valid[a] = []
@@ -111,9 +149,10 @@ def run(map_name: str, seconds: float, every: float, options=None) -> list[dict[
     Returns:
         Rows with ``time`` [s], ``robot``, ``phase``, ``fused_xy_mm``, ``fused_yaw_mrad``,
         ``leg_forward_mm`` (leg odometry minus truth along the heading, this window),
-        ``leg_lateral_mm``, ``leg_yaw_mrad`` (the same for the yaw [mrad]), ``vo_valid_pct`` and
+        ``leg_lateral_mm``, ``leg_yaw_mrad`` (the same for the yaw [mrad]), ``vo_valid_pct``,
         ``stance_slip_mm`` (the stance feet's ground-truth slide along the heading during single
-        supports, this window).
+        supports, this window) and ``vo_camera_yaw_mrad`` (the visual odometry's camera heading
+        minus the true camera's in its segment, at the last valid frame [mrad]).
     """
     from baseline.policy import ScriptedPolicy
     from envs import cotransport_v0
@@ -130,18 +169,20 @@ def run(map_name: str, seconds: float, every: float, options=None) -> list[dict[
     valid = {a: [] for a in AGENTS}
     rows: list[dict[str, float | str]] = []
     slip = _StanceSlip(env)
+    camera = _CameraHeading(env)
     k = 0
     end = False
     while env.agents and not end:
         fresh = bool(obs["r1"].get("frame_fresh", 0))
         slip.update(policy)  # the state ``infos`` describes, with the support the controllers plan for it
         actions = policy.act(obs)  # the fused poses now estimate the state that ``infos`` describes
+        camera.update(policy)
         if fresh:
             for a in AGENTS:
                 valid[a].append(bool(policy.status.visual_valid.get(a, False)))
         k += 1
         if k % ticks == 0:
-            rows += _window(policy, infos, to_map, last, valid, slip)
+            rows += _window(policy, infos, to_map, last, valid, slip, camera)
         obs, _, terms, truncs, infos = env.step(actions)
         end = not infos or any(terms.values()) or any(truncs.values())
     if infos:
@@ -159,7 +200,7 @@ def main() -> None:
     args = p.parse_args()
     rows = run(args.map, args.seconds, args.every, policy_options(p, args))
     keys = ["time", "robot", "phase", "fused_xy_mm", "fused_yaw_mrad", "leg_forward_mm", "leg_lateral_mm",
-            "leg_yaw_mrad", "vo_valid_pct", "stance_slip_mm"]  # fmt: skip
+            "leg_yaw_mrad", "vo_valid_pct", "stance_slip_mm", "vo_camera_yaw_mrad"]  # fmt: skip
     print_table(
         f"Localisation on {args.map} (scripted pipeline, seed 0; fused error in the map frame, leg odometry "
         f"error and stance feet's slide over each {args.every:g} s window, along the robot's heading)",
@@ -174,6 +215,7 @@ def main() -> None:
             "leg yaw [mrad]",
             "VO valid %",
             "stance slip [mm]",
+            "VO cam yaw [mrad]",
         ],  # fmt: skip
         [[r.get(k, "") for k in keys] for r in rows],
     )

@@ -97,6 +97,22 @@ def test_localisation_benchmark_compares_the_fused_pose_with_ground_truth():
     assert np.isnan(robots[0]["leg_yaw_mrad"]) and abs(robots[-1]["leg_yaw_mrad"]) < 50.0
     assert all(0.0 <= r["vo_valid_pct"] <= 100.0 for r in robots)
     assert all(np.isfinite(r["stance_slip_mm"]) and abs(r["stance_slip_mm"]) < 30.0 for r in robots)
+    assert all(np.isfinite(r["vo_camera_yaw_mrad"]) and abs(r["vo_camera_yaw_mrad"]) < 10.0 for r in robots)
+
+
+def test_the_true_head_camera_looks_along_the_robots_heading_in_opencv_axes():
+    from benchmarks.localisation import _CameraHeading
+
+    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    _, infos = env.reset(seed=0)
+    camera = _CameraHeading(env)
+    for a in ("r1", "r2"):
+        T = camera.true_camera(a)
+        assert np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9) and np.linalg.det(T[:3, :3]) > 0
+        axis, down = T[:3, 2], T[:3, 1]  # OpenCV: z ahead, y down
+        yaw = float(infos[a]["torso_pose"][2])
+        assert abs(np.angle(np.exp(1j * (np.arctan2(axis[1], axis[0]) - yaw)))) < 0.1
+        assert axis[2] < 0.0 and down[2] < -0.5  # looking somewhat down, image rows going down
 
 
 def test_an_arrived_pair_off_the_goal_walks_the_rest_straight_and_no_further():

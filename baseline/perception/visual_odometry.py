@@ -144,6 +144,8 @@ class VisualOdometry:
         self._kf_points = np.zeros((0, 3))
         self._pts = np.zeros((0, 2), np.float32)
         self._prev: np.ndarray | None = None
+        self.last_result: VisualOdometryResult | None = None
+        """The result of the last :meth:`update` (None before the first)."""
 
     def update(
         self, image: np.ndarray, depth: np.ndarray, mask: np.ndarray | None = None
@@ -164,8 +166,10 @@ class VisualOdometry:
         if depth.shape != grey.shape:
             raise PerceptionInputError(f"depth {depth.shape} and image {grey.shape} sizes differ")
         if self._lost:
-            return self._start_segment(grey, depth, mask)
-        return self._track(grey, depth, mask)
+            self.last_result = self._start_segment(grey, depth, mask)
+        else:
+            self.last_result = self._track(grey, depth, mask)
+        return self.last_result
 
     def _start_segment(
         self, grey: np.ndarray, depth: np.ndarray, mask: np.ndarray | None
