@@ -188,7 +188,10 @@ class ScriptedPolicyOptions:
             correction is in fact brought in within about a second, not over ``correction_time``:
             on paper_1 and paper_4 the correction moved by 13-17 mm (median) and up to 60 mm (126
             mm on paper_1) from one handover to the next, its yaw's sign flipping each second on
-            paper_4.
+            paper_4. The default since session 13: with the visual odometry refined against the
+            depth, ``benchmarks.pipeline`` delivered 5/5 paper maps and 4/4 faults with it (3/4
+            without: the plain room arrived 15.6 cm off) and ``benchmarks.sync``'s straight carry
+            printed X 1.84 mm, Y 0.26 mm and yaw -0.29 mrad (without: X 3.45 mm, yaw -0.61 mrad).
         mirrored_gait: robot 2 starts walking with the foot opposite to robot 1's (the same side
             of the world, as they face each other), so that their lateral sways are in phase. Off
             by default. Measured with it on (4becd89; ``--policy mirrored_gait=true`` on
@@ -299,7 +302,7 @@ class ScriptedPolicyOptions:
     robot2_yaw: str = "visual"
     pair_estimate: str = "mean"
     correction_time: float = 5.0
-    correction_carry: bool = False
+    correction_carry: bool = True
     mirrored_gait: bool = False
     vo_mask_margin: float = 0.10
     stop_horizon: float = 4.0
