@@ -79,23 +79,24 @@ class _CameraHeading:
 
     def true_camera(self, agent: str) -> np.ndarray:
         """The true OpenCV camera pose (4 x 4) in the world (MuJoCo's camera looks along -z, y up)."""
+        from baseline.perception.transforms import MUJOCO_FROM_OPENCV, make_transform
+
         c = self.camera[agent]
-        T = np.eye(4)
-        T[:3, :3] = self.data.cam_xmat[c].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
-        T[:3, 3] = self.data.cam_xpos[c]
-        return T
+        return make_transform(self.data.cam_xmat[c].reshape(3, 3), self.data.cam_xpos[c]) @ MUJOCO_FROM_OPENCV
 
     def update(self, policy) -> None:
         """Takes each robot's newest visual-odometry frame (called after ``act``, before ``step``)."""
+        from baseline.perception.transforms import invert
+
         for a in AGENTS:
             res = policy.vo[a].last_result
-            if res is None or res is self.seen.get(a) or not res.valid:
-                self.seen[a] = res
-                continue
+            new = res is not None and res is not self.seen.get(a)
             self.seen[a] = res
+            if not new or not res.valid:
+                continue
             truth = self.true_camera(a)
             if a not in self.base or self.base[a][0] != res.segment:
-                self.base[a] = (res.segment, truth @ np.linalg.inv(res.pose))
+                self.base[a] = (res.segment, truth @ invert(res.pose))
             est = self.base[a][1] @ res.pose
             heading = [float(np.arctan2(T[1, 2], T[0, 2])) for T in (est, truth)]
             self.error[a] = 1000.0 * _wrap(heading[0] - heading[1])

@@ -104,12 +104,13 @@ def _wall_view(rng, n=80, noise_px=0.0):
 
     T_cam_kf = make_transform(cv2.Rodrigues(np.array([0.004, 0.02, -0.003]))[0], np.array([0.04, 0.01, 0.03]))
     normal, offset = np.array([0.2, 0.0, 1.0]), 2.2  # the wall in the current view: n . P = d
+    K_inv = np.linalg.inv(K)
     u, v = np.meshgrid(np.arange(320.0), np.arange(240.0))
-    rays = np.stack([u, v, np.ones_like(u)], axis=-1) @ np.linalg.inv(K).T
+    rays = np.stack([u, v, np.ones_like(u)], axis=-1) @ K_inv.T
     depth = (offset / (rays @ normal)).astype(np.float32)  # planar depth: P = ray * z, ray_z = 1
     pixels = np.column_stack([rng.uniform(10, 309, n), rng.uniform(10, 229, n)])
-    z = offset / (np.column_stack([pixels, np.ones(n)]) @ np.linalg.inv(K).T @ normal)
-    current = np.column_stack([pixels, np.ones(n)]) @ np.linalg.inv(K).T * z[:, None]
+    point_rays = np.column_stack([pixels, np.ones(n)]) @ K_inv.T
+    current = point_rays * (offset / (point_rays @ normal))[:, None]
     kf_points = (current - T_cam_kf[:3, 3]) @ T_cam_kf[:3, :3]
     return T_cam_kf, kf_points, pixels + rng.normal(0.0, noise_px, pixels.shape), depth
 

@@ -217,7 +217,7 @@ class VisualOdometry:
             )
         pts = np.zeros((0, 2)) if corners is None else corners.reshape(-1, 2)
         z = _sample_depth(depth, pts)
-        good = np.isfinite(z) & (z > opts.min_depth) & (z < opts.max_depth)
+        good = self._usable_depth(z)
         pts, z = pts[good], z[good]
         rays = np.column_stack([pts, np.ones(len(pts))]) @ self._K_inv.T
         self._kf_points = np.concatenate([kept_xyz, rays * z[:, None]])
@@ -303,7 +303,7 @@ class VisualOdometry:
         """
         opts = self.options
         z_meas = _sample_depth(depth, pixels)
-        has_z = np.isfinite(z_meas) & (z_meas > opts.min_depth) & (z_meas < opts.max_depth)
+        has_z = self._usable_depth(z_meas)
         if has_z.sum() < opts.min_inliers:
             return T
         z_meas = np.where(has_z, z_meas, 1.0)
@@ -312,16 +312,16 @@ class VisualOdometry:
         R, t = T[:3, :3].copy(), T[:3, 3].copy()
         n = len(points)
         J = np.zeros((n, 3, 6))
+        dres = np.zeros((n, 3, 3))  # d(residual)/dP; the depth row does not change
+        dres[:, 2, 2] = wz
         for _ in range(6):
             P = points @ R.T + t
             X, Y, Z = P[:, 0], P[:, 1], np.maximum(P[:, 2], 1e-6)
             res = np.column_stack([fx * X / Z + cx - pixels[:, 0], fy * Y / Z + cy - pixels[:, 1],
                                    wz * (Z - z_meas)])  # fmt: skip
             # d(residual)/dP, then dP/d(twist) = [I, -[P]x] (left perturbation)
-            dres = np.zeros((n, 3, 3))
             dres[:, 0, 0], dres[:, 0, 2] = fx / Z, -fx * X / Z**2
             dres[:, 1, 1], dres[:, 1, 2] = fy / Z, -fy * Y / Z**2
-            dres[:, 2, 2] = wz
             J[:, :, :3] = dres
             J[:, :, 3] = dres[:, :, 2] * P[:, 1:2] - dres[:, :, 1] * P[:, 2:3]
             J[:, :, 4] = dres[:, :, 0] * P[:, 2:3] - dres[:, :, 2] * P[:, 0:1]
@@ -336,6 +336,10 @@ class VisualOdometry:
             if np.linalg.norm(step) < 1e-9:
                 break
         return make_transform(R, t)
+
+    def _usable_depth(self, z: np.ndarray) -> np.ndarray:
+        """Where sampled depths [m] are finite and within ``min_depth`` .. ``max_depth``."""
+        return np.isfinite(z) & (z > self.options.min_depth) & (z < self.options.max_depth)
 
     def _lose(self, n_tracked: int, n_inliers: int, reason: str) -> VisualOdometryResult:
         self._lost = True
