@@ -632,3 +632,41 @@ def test_the_estimate_error_compares_the_policys_belief_with_the_truth_in_the_ma
     np.testing.assert_allclose(moved[:2] - goal_map[:2], [0.1 * np.cos(0.8), -0.1 * np.sin(0.8)], atol=1e-12)
     error = _pose_error(np.array([0.0, 0.0, 3.1]), np.array([0.03, -0.04, -3.1]))
     np.testing.assert_allclose(error, [-0.03, 0.04, 6.2 - 2 * np.pi], atol=1e-12)
+
+
+def test_stage_benchmark_splits_an_episode_into_parts_that_add_up_and_unpatches_after():
+    import mujoco
+
+    import benchmarks.stages as stages
+    from baseline.perception.visual_odometry import VisualOdometry
+
+    originals = (VisualOdometry.update, mujoco.mj_step, ScriptedPolicy.act)
+    result = stages.run("configs/maps/straight.yaml", 2.0)
+    assert (VisualOdometry.update, mujoco.mj_step, ScriptedPolicy.act) == originals  # restored
+    assert "update" in vars(VisualOdometry) and "_deform" in vars(ScriptedPolicy)
+    rows = {r["stage"].strip(): r for r in result["rows"] if r["stage"].strip() != "other"}
+    assert rows["env step"]["calls"] == 200 and rows["policy act"]["calls"] == 200  # 2 s of 10 ms ticks
+    assert rows["walking control"]["calls"] == 400 and rows["visual odometry"]["calls"] > 0
+    # A parent's children and its "other" row add up to it; the top level and the set-up to the wall.
+    out = result["rows"]
+    for i, r in enumerate(out):
+        level = (len(r["stage"]) - len(r["stage"].lstrip())) // 2
+        kids, j = [], i + 1
+        while j < len(out) and (len(out[j]["stage"]) - len(out[j]["stage"].lstrip())) // 2 > level:
+            if (len(out[j]["stage"]) - len(out[j]["stage"].lstrip())) // 2 == level + 1:
+                kids.append(out[j]["wall_s"])
+            j += 1
+        if kids:
+            assert sum(kids) == pytest.approx(r["wall_s"], rel=1e-9)
+            assert all(k >= 0.0 for k in kids)
+    top = [r["wall_s"] for r in out if not r["stage"].startswith(" ")]
+    assert sum(top) == pytest.approx(result["wall_s"], rel=1e-9)
+    assert result["sim_s"] == pytest.approx(2.0, abs=0.011)
+    assert result["real_time_factor"] == pytest.approx(result["sim_s"] / result["wall_s"])
+    r = rows["visual odometry"]
+    assert r["ms_per_sim_s"] == pytest.approx(1000.0 * r["wall_s"] / result["sim_s"])
+    assert r["rtf_without"] > result["real_time_factor"]
+    with pytest.raises(AttributeError, match="no such function"):
+        with stages.timed_stages((("x", "", "baseline.policy:ScriptedPolicy.no_such_stage"),)):
+            pass
+    assert ScriptedPolicy.act is originals[2]
