@@ -146,9 +146,10 @@ class FootstepPlan:
 
     def last_of(self, side: str, before: int) -> Footprint:
         """Most recent footprint of ``side`` among ``footprints[:before]``."""
-        for fp in reversed(self.footprints[:before]):
-            if fp.side == side:
-                return fp
+        fps = self.footprints
+        for i in reversed(range(len(fps))[:before]):  # the slice's indices, not a copy of it
+            if fps[i].side == side:
+                return fps[i]
         raise TrajectoryError(f"no {side} footprint before index {before}")
 
 

@@ -203,9 +203,12 @@ class GaitTimeline:
                 stance = plan.last_of(other_side(fps[-1].side), len(fps))
                 out[after] = (1 - a) * _zmp_on(stance, o) + a * _mid(last_l, last_r, o)
         ds = plan.double_support_ratio
-        for step in np.unique(k[~before & ~after]):
-            step = int(step)
-            rows = np.flatnonzero(k == step)
+        # The samples' times increase, so each step's samples are one run of rows.
+        middle = np.unique(k[~before & ~after])
+        starts = np.searchsorted(k, middle, side="left")
+        ends = np.searchsorted(k, middle, side="right")
+        for step, lo, hi in zip(middle.tolist(), starts.tolist(), ends.tolist(), strict=True):
+            rows = slice(lo, hi)
             index = 2 + step
             swing = fps[index].side
             zmp_stance = _zmp_on(plan.last_of(other_side(swing), index), o)
