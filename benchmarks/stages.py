@@ -5,12 +5,13 @@
 
 Runs one ``baseline.evaluate.run_episode`` (the scripted pipeline, cameras on, reset seed 0) on one
 core (``benchmarks.common.use_one_core``) with a wall-clock timer around each stage's method, and
-prints per stage: its calls, its wall-clock seconds, its share of the episode, its cost per simulated
-second, and the real-time factor the episode would have were that stage free. Nested stages
-(indented) are parts of the stage above them, timed only while it runs; "other" rows are the
-parent's time outside its timed parts. The timers add two ``perf_counter`` calls per call (about 0.2 us each, a few hundred
-thousand calls an episode), so the real-time factor is that of ``benchmarks.pipeline`` to within
-noise. The last line says what the 3x real-time goal of issue 7 leaves per simulated second.
+prints per stage: its calls, its wall-clock seconds, its share of the episode, its cost per
+simulated second, and the real-time factor the episode would have were that stage free. Nested
+stages (indented) are parts of the stage above them, timed only while it runs; "other" rows are
+the parent's time outside its timed parts. The timers add two ``perf_counter`` calls per call
+(about 0.2 us each, a few hundred thousand calls an episode), so the real-time factor is that of
+``benchmarks.pipeline`` to within noise. The last lines say what the 3x real-time goal of issue 7
+leaves per simulated second.
 """
 
 from __future__ import annotations
@@ -22,7 +23,14 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
-from benchmarks.common import add_policy_argument, parser, policy_options, print_table, use_one_core, write_json
+from benchmarks.common import (
+    add_policy_argument,
+    parser,
+    policy_options,
+    print_table,
+    use_one_core,
+    write_json,
+)
 
 # (label, parent label or "", "module:Class.method" or "module.function")
 STAGES: tuple[tuple[str, str, str], ...] = (
@@ -167,7 +175,8 @@ def stage_rows(
 
     for label in children[""]:
         visit(label)
-    rows.append(row("set-up, reset and metrics", 0, wall_s - sum(clock.seconds[k] for k in children[""]), "-"))
+    outside = wall_s - sum(clock.seconds[k] for k in children[""])
+    rows.append(row("set-up, reset and metrics", 0, outside, "-"))
     return rows
 
 
@@ -218,8 +227,9 @@ def main() -> None:
     budget = 1000.0 / 3.0
     env = next(r for r in result["rows"] if r["stage"] == "env step")["ms_per_sim_s"]
     walking = next(r for r in result["rows"] if r["stage"] == "  walking control")["ms_per_sim_s"]
+    end = "delivered" if result["success"] else result["end"]
     print(f"\n{result['sim_s']:.4g} s simulated in {result['wall_s']:.4g} s: real-time factor "
-          f"{result['real_time_factor']:.3g} ({'delivered' if result['success'] else result['end']})")  # fmt: skip
+          f"{result['real_time_factor']:.3g} ({end})")  # fmt: skip
     print(f"3x real time allows {budget:.0f} ms per simulated second; the env step takes {env:.0f}, "
           f"the walking control {walking:.0f}")  # fmt: skip
     if args.policy:
