@@ -463,6 +463,28 @@ def _mean_pose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), yaw])
 
 
+def override_options(options: Any, key: str, text: str) -> Any:
+    """A copy of an options dataclass with one field read from text, as ``--policy`` reads them.
+
+    The same reader as :meth:`ScriptedPolicyOptions.with_overrides` uses for a stage's fields, for
+    any options dataclass (the benchmarks' ``--vo`` overrides of ``VisualOdometryOptions``).
+
+    Args:
+        options: an options dataclass instance.
+        key: a field name, or a dotted path into nested options (``gait.zmp_inset``).
+        text: the value (``true``/``false`` or ``yes``/``no`` for flags, numbers, ``none`` where
+            the field may be None, comma-separated numbers for tuples).
+
+    Returns:
+        The new options, validated by their class.
+
+    Raises:
+        OptionsError: an unknown field (the message lists the class's fields), a value that does
+            not read as the field's kind, or one the class rejects.
+    """
+    return _override_nested(options, key.strip().split("."), text.strip(), key.strip())
+
+
 def _override_nested(options: Any, path: list[str], text: str, key: str) -> Any:
     """A copy of a stage's options dataclass with the field at ``path`` read from ``text``."""
     import typing
@@ -472,7 +494,7 @@ def _override_nested(options: Any, path: list[str], text: str, key: str) -> Any:
     names = [f.name for f in fields(options)]
     name = path[0]
     if name not in names:
-        raise OptionsError(f"unknown policy option {key!r}: {cls.__name__} has fields {', '.join(names)}")
+        raise OptionsError(f"unknown option {key!r}: {cls.__name__} has fields {', '.join(names)}")
     hint = typing.get_type_hints(cls)[name]
     current = getattr(options, name)
     if len(path) == 1:
@@ -481,7 +503,7 @@ def _override_nested(options: Any, path: list[str], text: str, key: str) -> Any:
                 value = None  # a stage part switched off (walking.balance=none, walking.pid=none)
             else:
                 raise OptionsError(
-                    f"policy option {key!r} holds an options dataclass: set one of its fields "
+                    f"option {key!r} holds an options dataclass: set one of its fields "
                     f"({key}.FIELD=VALUE){' or none' if type(None) in typing.get_args(hint) else ''}"
                 )
         else:
@@ -490,15 +512,15 @@ def _override_nested(options: Any, path: list[str], text: str, key: str) -> Any:
         if current is None:
             nested = _dataclass_in(hint)
             if nested is None:
-                raise OptionsError(f"policy option {key!r}: {cls.__name__}.{name} holds no options dataclass")
+                raise OptionsError(f"option {key!r}: {cls.__name__}.{name} holds no options dataclass")
             current = nested()
         if not is_dataclass(current):
-            raise OptionsError(f"policy option {key!r}: {cls.__name__}.{name} holds no options dataclass")
+            raise OptionsError(f"option {key!r}: {cls.__name__}.{name} holds no options dataclass")
         value = _override_nested(current, path[1:], text, key)
     try:
         return replace(options, **{name: value})
     except (ValueError, TypeError) as exc:
-        raise OptionsError(f"policy option {key}={text!r}: {exc}") from None
+        raise OptionsError(f"option {key}={text!r}: {exc}") from None
 
 
 def _dataclass_in(hint: Any) -> type | None:
@@ -546,8 +568,8 @@ def _read_override(key: str, text: str, default: Any, annotation: str) -> Any:
                 raise ValueError(f"needs {annotation.count('float')} comma-separated numbers")
             return values
     except ValueError as exc:
-        raise OptionsError(f"policy option {key}={text!r}: {exc}") from None
-    raise OptionsError(f"policy option {key!r} cannot be set from text")  # pragma: no cover
+        raise OptionsError(f"option {key}={text!r}: {exc}") from None
+    raise OptionsError(f"option {key!r} cannot be set from text")  # pragma: no cover
 
 
 @dataclass

@@ -21,6 +21,7 @@ are hidden from the visual odometry by a geometric mask from the nominal relativ
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -366,33 +367,24 @@ def _object_in_robot(hands: HandPoses, i: int) -> np.ndarray:
 
 
 def _vo_options(p: Any, pairs: list[str]) -> VisualOdometryOptions:
-    """``VisualOdometryOptions`` with ``--vo KEY=VALUE`` overrides; a bad one exits naming the fields."""
-    import dataclasses
+    """``VisualOdometryOptions`` with ``--vo KEY=VALUE`` overrides; a bad one exits naming the fields.
 
-    from baseline.perception.errors import PerceptionConfigError
+    Read as ``--policy`` reads a stage's fields (``baseline.policy.override_options``).
+    """
+    from baseline.errors import OptionsError
+    from baseline.policy import override_options
 
-    fields = {f.name: f for f in dataclasses.fields(VisualOdometryOptions)}
-    values: dict[str, Any] = {}
+    options = VisualOdometryOptions()
     for pair in pairs:
-        key, _, text = pair.partition("=")
-        if key not in fields or not text:
-            p.error(f"--vo {pair!r}: expected KEY=VALUE with KEY one of {sorted(fields)}")
-        default = fields[key].default
-        if text.lower() == "none":
-            values[key] = None
-        elif isinstance(default, bool):
-            if text.lower() not in ("true", "false"):
-                p.error(f"--vo {key} takes true or false, got {text!r}")
-            values[key] = text.lower() == "true"
-        else:
-            try:
-                values[key] = int(text) if isinstance(default, int) else float(text)
-            except ValueError:
-                p.error(f"--vo {key} takes a number, got {text!r}")
-    try:
-        return VisualOdometryOptions(**values)
-    except PerceptionConfigError as exc:
-        p.error(str(exc))
+        key, sep, text = pair.partition("=")
+        if not sep or not key.strip():
+            fields = ", ".join(f.name for f in dataclasses.fields(VisualOdometryOptions))
+            p.error(f"--vo {pair!r}: expected KEY=VALUE with KEY one of {fields}")
+        try:
+            options = override_options(options, key, text)
+        except OptionsError as exc:
+            p.error(f"--vo {pair!r}: {exc}")
+    return options
 
 
 def main() -> None:

@@ -300,8 +300,12 @@ def test_odometry_benchmark_reads_vo_overrides_and_names_bad_ones(capsys):
     opts = _vo_options(p, ["keep_landmarks=true", "lk_backward_px=2", "max_features=300"])
     assert opts.keep_landmarks is True and opts.lk_backward_px == 2.0 and opts.max_features == 300
     assert _vo_options(p, ["lk_backward_px=none"]).lk_backward_px is None
-    for bad, named in (("foo=1", "lk_backward_px"), ("keep_landmarks=yes", "true or false"),
-                       ("lk_backward_px=-1", "> 0 px")):  # fmt: skip
+    # Read as --policy reads a stage's fields (yes/no for flags too), overrides adding up.
+    opts = _vo_options(p, ["keep_landmarks=yes", "depth_weight=3", "keep_landmarks=off"])
+    assert opts.keep_landmarks is False and opts.depth_weight == 3.0
+    for bad, named in (("foo=1", "lk_backward_px"), ("keep_landmarks=maybe", "yes"),
+                       ("lk_backward_px=-1", "> 0 px"), ("max_features=lots", "max_features"),
+                       ("depth_weight", "KEY=VALUE")):  # fmt: skip
         with pytest.raises(SystemExit):
             _vo_options(p, [bad])
         assert named in capsys.readouterr().err
