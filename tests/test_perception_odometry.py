@@ -309,3 +309,34 @@ def test_odometry_benchmark_reads_vo_overrides_and_names_bad_ones(capsys):
         with pytest.raises(SystemExit):
             _vo_options(p, [bad])
         assert named in capsys.readouterr().err
+
+
+def test_vo_replay_reproduces_the_online_odometry_and_round_trips_its_recording(tmp_path):
+    from baseline.errors import OptionsError
+    from benchmarks import vo_replay
+
+    recordings, K = vo_replay.record("configs/maps/straight.yaml", 5.0)
+    r1 = recordings["r1"]
+    n = len(r1.grey)
+    assert n >= 5 and r1.depth.shape == r1.grey.shape == r1.mask.shape and r1.truth.shape == (n, 4, 4)
+    assert np.all(np.diff(r1.time) > 0) and r1.mask.any() and not r1.mask.all()  # the partner masked
+    path = tmp_path / "frames.npz"
+    vo_replay.save(path, recordings, K, {"map": "straight", "seconds": 3.0})
+    again, K2, meta = vo_replay.load(path)
+    assert "straight" in meta and np.array_equal(K2, K)
+    for a in ("r1", "r2"):
+        for field in ("grey", "depth", "mask", "truth", "time", "online", "online_valid"):
+            assert np.array_equal(getattr(again[a], field), getattr(recordings[a], field)), (a, field)
+    default = vo_replay.replay(again["r1"], K, vo_replay.variant_options(""))
+    assert np.array_equal(default["poses"], r1.online) and np.array_equal(default["valid"], r1.online_valid)
+    assert default["valid_pct"] == 100.0 and default["segments"] == 1
+    assert 0.0 <= default["heading_max_mrad"] < 5.0 and 0.0 <= default["position_max_mm"] < 10.0
+    # Without the depth refinement the poses differ (open loop, the same frames).
+    plain = vo_replay.replay(again["r1"], K, vo_replay.variant_options("depth_weight=none"))
+    assert not np.array_equal(plain["poses"], default["poses"]) and plain["frames"] == n
+    # A variant where every frame is lost (more inliers than corners).
+    lost = vo_replay.replay(again["r1"], K, vo_replay.variant_options("max_features=40,min_inliers=40"))
+    assert lost["frames"] == n and lost["valid_pct"] < 100.0
+    for bad, named in (("nope=1", "max_features"), ("depth_weight", "KEY=VALUE"), ("min_inliers=2", "6")):
+        with pytest.raises(OptionsError, match=named):
+            vo_replay.variant_options(bad)
