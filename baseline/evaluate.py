@@ -127,6 +127,7 @@ def run_episode(
     video: Path | None = None,
     progress: bool = True,
     policy_options: Any = None,
+    env_options: dict[str, Any] | None = None,
 ) -> EpisodeMetrics:
     """Runs one episode of the scripted pipeline and measures it.
 
@@ -139,6 +140,8 @@ def run_episode(
         video: MP4 path for the overview camera, or None.
         progress: show a progress bar on stderr.
         policy_options: ``ScriptedPolicyOptions`` (its ``sync`` is replaced by ``sync``).
+        env_options: further ``cotransport_v0`` options (``{"camera_rate_hz": 7.5}``); the map,
+            the faults and the episode length come from the other arguments.
 
     Returns:
         The episode's metrics (with per-tick traces for plots).
@@ -154,7 +157,11 @@ def run_episode(
     if fault == "moved":
         faults = {"moved_obstacles": _moved_fault(spec)}
     max_cycles = int(round(max_seconds / 0.01))
-    env = cotransport_v0.parallel_env(map=spec, faults=faults, max_cycles=max_cycles)
+    extra = dict(env_options or {})
+    taken = sorted({"map", "faults", "max_cycles"} & set(extra))
+    if taken:
+        raise ValueError(f"env_options {taken}: set by run_episode's map_name, fault and max_seconds")
+    env = cotransport_v0.parallel_env(map=spec, faults=faults, max_cycles=max_cycles, **extra)
     opts = policy_options or ScriptedPolicyOptions()
     opts = ScriptedPolicyOptions(**{**opts.__dict__, "sync": sync})
     policy = ScriptedPolicy.for_env(env, opts)

@@ -29,6 +29,40 @@ def add_policy_argument(p: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
+def add_env_argument(p: argparse.ArgumentParser) -> None:
+    """Adds ``--env KEY=VALUE`` (repeatable): ``cotransport_v0`` options for every episode."""
+    p.add_argument(
+        "--env", action="append", default=[], metavar="KEY=VALUE",
+        help="a cotransport_v0 option for every episode (repeatable, values read as YAML), "
+        "e.g. --env camera_rate_hz=7.5",
+    )  # fmt: skip
+
+
+def env_options(p: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Any]:
+    """The ``--env`` options as a dict; a malformed, unknown or invalid one exits naming it."""
+    import yaml
+
+    from envs.config import CotransportOptions
+    from envs.errors import ConfigError
+
+    values: dict[str, Any] = {}
+    for pair in args.env:
+        key, sep, text = pair.partition("=")
+        if not sep or not key.strip():
+            p.error(f"--env {pair!r} is not KEY=VALUE")
+        if key.strip() in ("map", "faults", "max_cycles"):
+            p.error(f"--env {key.strip()}: set by the benchmark (its maps, faults and time limit)")
+        try:
+            values[key.strip()] = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            p.error(f"--env {pair!r}: {exc}")
+    try:
+        CotransportOptions.from_dict(values)
+    except ConfigError as exc:
+        p.error(f"--env: {exc}")
+    return values
+
+
 def policy_options(p: argparse.ArgumentParser, args: argparse.Namespace) -> Any:
     """The ``ScriptedPolicyOptions`` of ``--policy``; a bad override exits with the parser's error."""
     from baseline.errors import OptionsError

@@ -2,7 +2,7 @@
 
     python -m benchmarks.pipeline [--json PATH] [--generated 50] [--faults blackout,slip,moved,plain]
         [--max-seconds 300] [--skip-paper] [--jobs 1] [--generated-start 0] [--policy KEY=VALUE ...]
-        [--paper-faults none] [--seeds 0]
+        [--paper-faults none] [--seeds 0] [--env KEY=VALUE ...]
 
 Runs ``baseline.evaluate.run_episode`` (the scripted pipeline, cameras on) on
 ``paper_1`` ... ``paper_5``, on ``generated:SEED`` for the fixed seeds 1000 ... 1000 + N - 1 (or a later
@@ -13,7 +13,8 @@ real-time factor (simulated over wall-clock seconds) per episode and the success
 otherwise; the JSON records them). ``--paper-faults`` runs the paper maps under each listed fault
 set (``noise``: encoder, image and depth noise, which the reset seed draws) and ``--seeds`` runs
 every episode once per reset seed (the seed only draws the faults' noise: without noise, seeds give
-the same episode). With
+the same episode). ``--env`` sets ``cotransport_v0`` options for every episode (a camera rate,
+a latency). With
 ``--jobs N`` the episodes run in N processes at once: the outcomes are the same as with one.
 Every episode runs on one core (``benchmarks.common.use_one_core``: the process pinned to it,
 the renderer and OpenCV single-threaded), so with ``--jobs N`` use at most N idle cores.
@@ -27,7 +28,16 @@ from typing import Any
 import numpy as np
 
 from baseline.evaluate import FAULTS, run_episode
-from benchmarks.common import add_policy_argument, map_jobs, parser, policy_options, print_table, write_json
+from benchmarks.common import (
+    add_env_argument,
+    add_policy_argument,
+    env_options,
+    map_jobs,
+    parser,
+    policy_options,
+    print_table,
+    write_json,
+)
 
 HEADER = ["group", "map", "faults", "seed", "success", "end", "time [s]", "path [m]", "v [m/s]", "left [m]",
           "est err [m]", "RTF"]  # fmt: skip
@@ -41,9 +51,10 @@ def _row(group: str, m) -> list:
             m.mean_velocity, m.final_distance_m, m.estimate_error_m, m.real_time_factor]  # fmt: skip
 
 
-def _episode(job: tuple[str, int, str, float, Any]):
-    map_name, seed, fault, max_seconds, options = job
-    m = run_episode(map_name, seed, fault, options.sync, max_seconds, progress=False, policy_options=options)
+def _episode(job: tuple[str, int, str, float, Any, dict[str, Any]]):
+    map_name, seed, fault, max_seconds, options, env = job
+    m = run_episode(map_name, seed, fault, options.sync, max_seconds, progress=False, policy_options=options,
+                    env_options=env)  # fmt: skip
     m.trace = {}  # the per-tick traces stay in the worker (plots are ``baseline.evaluate``'s)
     return m
 
@@ -59,8 +70,10 @@ def main() -> None:
     p.add_argument("--paper-faults", default="none", help="fault sets the paper maps run under")
     p.add_argument("--seeds", default="0", help="comma-separated reset seeds, each episode once per seed")
     add_policy_argument(p)
+    add_env_argument(p)
     args = p.parse_args()
     options = policy_options(p, args)
+    env = env_options(p, args)
     faults = [f for f in args.faults.split(",") if f]
     paper_faults = [f for f in args.paper_faults.split(",") if f]
     for f in faults + paper_faults:
@@ -76,14 +89,14 @@ def main() -> None:
         f"generated:{GENERATED_SEED0 + k}"
         for k in range(args.generated_start, args.generated_start + args.generated)
     ]
-    jobs: dict[str, list[tuple[str, int, str, float, Any]]] = {
+    jobs: dict[str, list[tuple[str, int, str, float, Any, dict[str, Any]]]] = {
         ("paper" if f == "none" else f"paper/{f}"): [
-            (m, s, f, seconds, options) for m in paper for s in seeds
+            (m, s, f, seconds, options, env) for m in paper for s in seeds
         ]
         for f in paper_faults
     }
-    jobs["generated"] = [(m, s, "none", seconds, options) for m in generated for s in seeds]
-    jobs["faults"] = [("paper_1", s, f, seconds, options) for f in faults for s in seeds]
+    jobs["generated"] = [(m, s, "none", seconds, options, env) for m in generated for s in seeds]
+    jobs["faults"] = [("paper_1", s, f, seconds, options, env) for f in faults for s in seeds]
     flat = [j for js in jobs.values() for j in js]
     results = map_jobs(_episode, flat, args.jobs, one_core=True)
     groups: dict[str, list] = {}
@@ -108,8 +121,10 @@ def main() -> None:
     }
     if args.policy:
         print(f"policy overrides: {' '.join(args.policy)}")
+    if args.env:
+        print(f"env overrides: {' '.join(args.env)}")
     write_json(args.json, {"summary": summary, "episodes": records, "generated_seed0": GENERATED_SEED0,
-                           "policy_overrides": args.policy})  # fmt: skip
+                           "policy_overrides": args.policy, "env_overrides": env})  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Where a pipeline episode's wall-clock time goes: the stages of the env and the scripted policy.
 
     python -m benchmarks.stages [--json PATH] [--map paper_1] [--max-seconds 300]
-        [--policy KEY=VALUE ...]
+        [--policy KEY=VALUE ...] [--env KEY=VALUE ...]
 
 Runs one ``baseline.evaluate.run_episode`` (the scripted pipeline, cameras on, reset seed 0) on one
 core (``benchmarks.common.use_one_core``) with a wall-clock timer around each stage's method, and
@@ -24,7 +24,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from benchmarks.common import (
+    add_env_argument,
     add_policy_argument,
+    env_options,
     parser,
     policy_options,
     print_table,
@@ -180,13 +182,16 @@ def stage_rows(
     return rows
 
 
-def run(map_name: str, max_seconds: float, options: Any = None) -> dict[str, Any]:
+def run(
+    map_name: str, max_seconds: float, options: Any = None, env: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """One timed episode of the scripted pipeline.
 
     Args:
         map_name: a map for ``cotransport_v0``.
         max_seconds: simulated time limit [s].
         options: ``ScriptedPolicyOptions`` (None: the defaults).
+        env: further ``cotransport_v0`` options (``run_episode``'s ``env_options``).
 
     Returns:
         ``rows`` (:func:`stage_rows`), ``wall_s``, ``sim_s``, ``real_time_factor``, ``success``
@@ -197,7 +202,7 @@ def run(map_name: str, max_seconds: float, options: Any = None) -> dict[str, Any
     with timed_stages() as clock:
         t0 = time.perf_counter()
         m = run_episode(map_name, 0, "none", "reflection+visual", max_seconds, progress=False,
-                        policy_options=options)  # fmt: skip
+                        policy_options=options, env_options=env)  # fmt: skip
         wall = time.perf_counter() - t0
     return {
         "rows": stage_rows(clock, wall, m.time_s),
@@ -214,10 +219,12 @@ def main() -> None:
     p.add_argument("--map", default="paper_1")
     p.add_argument("--max-seconds", type=float, default=300.0)
     add_policy_argument(p)
+    add_env_argument(p)
     args = p.parse_args()
     options = policy_options(p, args)
+    env_values = env_options(p, args)
     core = use_one_core()
-    result = run(args.map, args.max_seconds, options)
+    result = run(args.map, args.max_seconds, options, env_values)
     keys = ["stage", "calls", "wall_s", "share_pct", "ms_per_sim_s", "rtf_without"]
     print_table(
         f"Stages of a scripted pipeline episode on {args.map} (seed 0, cameras on, one core: cpu {core})",
@@ -232,9 +239,11 @@ def main() -> None:
           f"{result['real_time_factor']:.3g} ({end})")  # fmt: skip
     print(f"3x real time allows {budget:.0f} ms per simulated second; the env step takes {env:.0f}, "
           f"the walking control {walking:.0f}")  # fmt: skip
-    if args.policy:
-        print(f"policy overrides: {' '.join(args.policy)}")
-    write_json(args.json, {**result, "map": args.map, "policy_overrides": args.policy, "core": core})
+    if args.policy or args.env:
+        given = [f"--policy {v}" for v in args.policy] + [f"--env {v}" for v in args.env]
+        print(f"overrides: {' '.join(given)}")
+    write_json(args.json, {**result, "map": args.map, "policy_overrides": args.policy,
+                           "env_overrides": env_values, "core": core})  # fmt: skip
 
 
 if __name__ == "__main__":

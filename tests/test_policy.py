@@ -505,8 +505,8 @@ def test_benchmark_clis_pass_policy_overrides_to_every_episode(monkeypatch, caps
     seen = []
 
     def fake_episode(map_name, seed, fault="none", sync_mode="reflection+visual", max_seconds=300.0,
-                     video=None, progress=True, policy_options=None):  # fmt: skip
-        seen.append((map_name, sync_mode, policy_options))
+                     video=None, progress=True, policy_options=None, env_options=None):  # fmt: skip
+        seen.append((map_name, sync_mode, policy_options, env_options))
         raise RuntimeError("stop here")
 
     for module, argv in [(pipeline, ["--skip-paper", "--generated", "1", "--faults", ""]),
@@ -517,7 +517,7 @@ def test_benchmark_clis_pass_policy_overrides_to_every_episode(monkeypatch, caps
         )
         with pytest.raises(RuntimeError, match="stop here"):
             module.main()
-        map_name, sync_mode, options = seen[-1]
+        map_name, sync_mode, options, _ = seen[-1]
         assert options.mirrored_gait is True and options.tilt_stop == 0.2
         assert sync_mode == ("reflection" if module is sync else "reflection+visual")
         monkeypatch.setattr(sys, "argv", ["x", *argv, "--policy", "nope=1"])
@@ -541,14 +541,16 @@ def test_pipeline_benchmark_runs_the_paper_maps_per_fault_set_and_seed(monkeypat
     monkeypatch.setattr(benchmarks.common, "use_one_core", lambda core=None: 0)  # keep pytest unpinned
 
     def fake_episode(map_name, seed, fault="none", sync_mode="reflection+visual", max_seconds=300.0,
-                     video=None, progress=True, policy_options=None):  # fmt: skip
+                     video=None, progress=True, policy_options=None, env_options=None):  # fmt: skip
+        envs_seen.append(env_options)
         return EpisodeMetrics(map=map_name, seed=seed, faults=fault, sync=sync_mode, success=seed == 0,
                               time_s=10.0, real_time_factor=2.0)  # fmt: skip
 
+    envs_seen: list = []
     monkeypatch.setattr(pipeline, "run_episode", fake_episode)
     out = tmp_path / "p.json"
     argv = ["x", "--generated", "2", "--faults", "slip", "--paper-faults", "none,noise", "--seeds", "0,1",
-            "--json", str(out)]  # fmt: skip
+            "--json", str(out), "--env", "camera_rate_hz=7.5", "--env", "camera_latency_ticks=2"]  # fmt: skip
     monkeypatch.setattr(sys, "argv", argv)
     pipeline.main()
     data = json.loads(out.read_text())
@@ -561,6 +563,17 @@ def test_pipeline_benchmark_runs_the_paper_maps_per_fault_set_and_seed(monkeypat
     assert {e["faults"] for e in data["episodes"]["paper/noise"]} == {"noise"}
     assert {e["faults"] for e in data["episodes"]["faults"]} == {"slip"}
     assert "paper/noise: 5/10 delivered" in capsys.readouterr().out
+    # --env reaches every episode, recorded in the JSON; a bad one exits naming the valid options.
+    given = {"camera_rate_hz": 7.5, "camera_latency_ticks": 2}
+    assert len(envs_seen) == 26 and all(e == given for e in envs_seen) and data["env_overrides"] == given
+    for bad, named in (("camra=1", "camera_rate_hz"), ("camera_rate_hz=-1", "positive"),
+                       ("map=paper_2", "set by the benchmark"), ("camera_rate_hz", "KEY=VALUE")):  # fmt: skip
+        monkeypatch.setattr(sys, "argv", ["x", "--generated", "0", "--skip-paper", "--env", bad])
+        with pytest.raises(SystemExit):
+            pipeline.main()
+        assert named in capsys.readouterr().err
+    with pytest.raises(ValueError, match="max_cycles"):
+        run_episode("configs/maps/straight.yaml", 0, env_options={"max_cycles": 5})
 
 
 def test_depth_median_filters_what_the_policy_maps_and_keeps_the_noisy_start_plannable():
@@ -641,12 +654,13 @@ def test_stage_benchmark_splits_an_episode_into_parts_that_add_up_and_unpatches_
     from baseline.perception.visual_odometry import VisualOdometry
 
     originals = (VisualOdometry.update, mujoco.mj_step, ScriptedPolicy.act)
-    result = stages.run("configs/maps/straight.yaml", 2.0)
+    result = stages.run("configs/maps/straight.yaml", 2.0, env={"camera_rate_hz": 7.5})
     assert (VisualOdometry.update, mujoco.mj_step, ScriptedPolicy.act) == originals  # restored
     assert "update" in vars(VisualOdometry) and "_deform" in vars(ScriptedPolicy)
     rows = {r["stage"].strip(): r for r in result["rows"] if r["stage"].strip() != "other"}
     assert rows["env step"]["calls"] == 200 and rows["policy act"]["calls"] == 200  # 2 s of 10 ms ticks
     assert rows["walking control"]["calls"] == 400 and rows["visual odometry"]["calls"] > 0
+    assert 14 <= rows["head cameras (render + read)"]["calls"] <= 15  # 7.5 Hz over 2 s, not the reset's
     # A parent's children and its "other" row add up to it; the top level and the set-up to the wall.
     out = result["rows"]
     for i, r in enumerate(out):
