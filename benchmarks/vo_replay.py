@@ -14,8 +14,8 @@ the online odometry's poses bit for bit) and once per ``--variant`` (fields of
 variant and robot: valid frames, keyframes and segments (restarts after a loss), milliseconds of
 ``update`` per frame (one core), and the camera's heading and position error against the truth
 (each segment aligned with the true camera at its first frame; max over the frames and at the last
-valid frame), with the camera's true path length. Open-loop: a variant's poses do not steer the
-robots, so the frames are the same for every variant.
+valid frame), with the true camera's distance from its first frame to its last. Open-loop: a
+variant's poses do not steer the robots, so the frames are the same for every variant.
 """
 
 from __future__ import annotations
@@ -162,7 +162,8 @@ def replay(recording: Recording, K: np.ndarray, options: Any) -> dict[str, Any]:
     Returns:
         ``frames``, ``valid_pct``, ``keyframes``, ``segments``, ``ms_per_frame`` (mean),
         ``heading_max_mrad``, ``heading_end_mrad``, ``position_max_mm``, ``position_end_mm``,
-        ``path_m`` (the true camera's path), and ``poses`` (N, 4, 4) with ``valid`` (N,).
+        ``net_m`` (the true camera's distance from its first to its last frame), and ``poses``
+        (N, 4, 4) with ``valid`` (N,).
     """
     from baseline.perception.transforms import invert
     from baseline.perception.visual_odometry import VisualOdometry
@@ -190,7 +191,7 @@ def replay(recording: Recording, K: np.ndarray, options: Any) -> dict[str, Any]:
         d = _heading(est) - _heading(truth)
         heading_err.append(1000.0 * float((d + np.pi) % (2.0 * np.pi) - np.pi))
         position_err.append(1000.0 * float(np.linalg.norm(est[:3, 3] - truth[:3, 3])))
-    path = float(np.sum(np.linalg.norm(np.diff(recording.truth[:, :3, 3], axis=0), axis=1))) if n > 1 else 0.0
+    net = float(np.linalg.norm(recording.truth[-1, :3, 3] - recording.truth[0, :3, 3])) if n else 0.0
     nan = float("nan")
     return {
         "frames": n,
@@ -202,7 +203,7 @@ def replay(recording: Recording, K: np.ndarray, options: Any) -> dict[str, Any]:
         "heading_end_mrad": heading_err[-1] if heading_err else nan,
         "position_max_mm": float(np.max(position_err)) if position_err else nan,
         "position_end_mm": position_err[-1] if position_err else nan,
-        "path_m": path,
+        "net_m": net,
         "poses": poses,
         "valid": valid,
     }
@@ -264,7 +265,7 @@ def main() -> None:
         print(f"recorded {args.seconds:g} s of {args.map} in {time.perf_counter() - t0:.0f} s to {path}")
     rows, records = [], []
     keys = ["frames", "valid_pct", "keyframes", "segments", "ms_per_frame", "heading_max_mrad",
-            "heading_end_mrad", "position_max_mm", "position_end_mm", "path_m"]  # fmt: skip
+            "heading_end_mrad", "position_max_mm", "position_end_mm", "net_m"]  # fmt: skip
     for name, options in variants.items():
         for a in AGENTS:
             r = replay(recordings[a], K, options)
@@ -290,7 +291,7 @@ def main() -> None:
             "yaw end [mrad]",
             "pos max [mm]",
             "pos end [mm]",
-            "path [m]",
+            "net [m]",
         ],  # fmt: skip
         rows,
     )
