@@ -2,7 +2,7 @@
 
     python -m baseline.evaluate --maps paper_1 --episodes 1 --out runs/eval [--video] [--json PATH]
         [--seeds 0,1] [--faults blackout,slip,moved,plain,noise] [--sync reflection+visual]
-        [--max-seconds 300] [--policy KEY=VALUE ...]
+        [--max-seconds 300] [--policy KEY=VALUE ...] [--env KEY=VALUE ...]
 
 Per episode (ground truth from ``infos``, for metrics only): success (table delivered, no fall, no
 collision), collisions, falls, time, table path length, mean velocity, sync error in X, Y and yaw
@@ -11,7 +11,7 @@ table's path), planner statistics. Writes ``OUT/episodes.json``, ``OUT/episodes.
 ``OUT/<episode>_map.png`` (trajectories over the map), ``OUT/<episode>_sync.png`` (sync error over
 time) and, with ``--video``, ``OUT/<episode>.mp4``; prints summary tables. ``--policy`` overrides
 plain fields of ``ScriptedPolicyOptions`` (``ScriptedPolicyOptions.with_overrides``; ``--sync``
-sets the synchronisation mode).
+sets the synchronisation mode); ``--env`` sets ``cotransport_v0`` options (``camera_rate_hz=7.5``).
 """
 
 from __future__ import annotations
@@ -433,7 +433,7 @@ def write_results(rows: list[EpisodeMetrics], out: Path, json_path: Path | None)
 def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
     """Command line entry point."""
     from baseline.policy import SYNC_MODES
-    from benchmarks.common import add_policy_argument, policy_options
+    from benchmarks.common import add_env_argument, add_policy_argument, env_options, policy_options
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--maps", default="paper_1", help="comma-separated maps (names, generated:SEED, files)")
@@ -447,8 +447,10 @@ def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--no-progress", action="store_true")
     add_policy_argument(p)
+    add_env_argument(p)
     args = p.parse_args(argv)
     options = policy_options(p, args)
+    env = env_options(p, args)
     seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else list(range(args.episodes))
     faults = args.faults.split(",")
     for f in faults:
@@ -462,7 +464,7 @@ def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
                 stem = f"{Path(map_name).stem}_s{seed}_{fault}"
                 m = run_episode(
                     map_name, seed, fault, args.sync, args.max_seconds,
-                    args.out / f"{stem}.mp4" if args.video else None, not args.no_progress, options,
+                    args.out / f"{stem}.mp4" if args.video else None, not args.no_progress, options, env,
                 )  # fmt: skip
                 plot_episode(m, args.out, map_name)
                 rows.append(m)

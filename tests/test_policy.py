@@ -528,6 +528,9 @@ def test_benchmark_clis_pass_policy_overrides_to_every_episode(monkeypatch, caps
     with pytest.raises(SystemExit):
         main(["--policy", "walking=1", "--maps", "configs/maps/straight.yaml"])
     assert "set it in Python" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--env", "camera_rate=7.5", "--maps", "configs/maps/straight.yaml"])
+    assert "camera_rate_hz" in capsys.readouterr().err  # the valid options named
 
 
 def test_pipeline_benchmark_runs_the_paper_maps_per_fault_set_and_seed(monkeypatch, tmp_path, capsys):
