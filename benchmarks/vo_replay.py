@@ -254,7 +254,10 @@ def main() -> None:
     )
     recordings = None
     if path.exists():
-        recordings, K, stored = load(path)
+        try:
+            recordings, K, stored = load(path)
+        except (OSError, ValueError, KeyError) as exc:  # not an npz, or not one of ours
+            p.error(f"{path} is not a recording of benchmarks.vo_replay ({type(exc).__name__}: {exc})")
         if stored != repr(sorted(meta.items())):
             p.error(f"{path} holds another recording ({stored}); pass another --frames")
         print(f"frames read from {path}")

@@ -311,7 +311,9 @@ def test_odometry_benchmark_reads_vo_overrides_and_names_bad_ones(capsys):
         assert named in capsys.readouterr().err
 
 
-def test_vo_replay_reproduces_the_online_odometry_and_round_trips_its_recording(tmp_path):
+def test_vo_replay_reproduces_the_online_odometry_and_round_trips_its_recording(
+    tmp_path, monkeypatch, capsys
+):
     from baseline.errors import OptionsError
     from benchmarks import vo_replay
 
@@ -340,3 +342,15 @@ def test_vo_replay_reproduces_the_online_odometry_and_round_trips_its_recording(
     for bad, named in (("nope=1", "max_features"), ("depth_weight", "KEY=VALUE"), ("min_inliers=2", "6")):
         with pytest.raises(OptionsError, match=named):
             vo_replay.variant_options(bad)
+    # A file that is not a recording, or one of another episode, stops with its name.
+    import sys
+
+    monkeypatch.setattr(vo_replay, "use_one_core", lambda core=None: 0)  # keep pytest unpinned
+    junk = tmp_path / "junk.npz"
+    junk.write_text("not an archive")
+    other = ["--frames", str(path), "--map", "paper_2"]
+    for argv, named in ((["--frames", str(junk)], "not a recording"), (other, "holds another recording")):
+        monkeypatch.setattr(sys, "argv", ["vo_replay", *argv])
+        with pytest.raises(SystemExit):
+            vo_replay.main()
+        assert named in capsys.readouterr().err
