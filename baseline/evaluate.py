@@ -145,6 +145,11 @@ def run_episode(
 
     Returns:
         The episode's metrics (with per-tick traces for plots).
+
+    Raises:
+        ValueError: an unknown ``fault``; an ``OptionsError`` (a ``ValueError``) for
+            ``env_options`` that name the map, the faults or ``max_cycles``; a ``ConfigError``
+            (also a ``ValueError``) for an env option the env rejects.
     """
     from baseline.policy import ScriptedPolicy, ScriptedPolicyOptions
     from envs import cotransport_v0
@@ -160,7 +165,9 @@ def run_episode(
     extra = dict(env_options or {})
     taken = sorted({"map", "faults", "max_cycles"} & set(extra))
     if taken:
-        raise ValueError(f"env_options {taken}: set by run_episode's map_name, fault and max_seconds")
+        from baseline.errors import OptionsError
+
+        raise OptionsError(f"env_options {taken}: set by run_episode's map_name, fault and max_seconds")
     env = cotransport_v0.parallel_env(map=spec, faults=faults, max_cycles=max_cycles, **extra)
     opts = policy_options or ScriptedPolicyOptions()
     opts = ScriptedPolicyOptions(**{**opts.__dict__, "sync": sync})

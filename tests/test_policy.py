@@ -575,7 +575,7 @@ def test_pipeline_benchmark_runs_the_paper_maps_per_fault_set_and_seed(monkeypat
         with pytest.raises(SystemExit):
             pipeline.main()
         assert named in capsys.readouterr().err
-    with pytest.raises(ValueError, match="max_cycles"):
+    with pytest.raises(OptionsError, match="max_cycles"):
         run_episode("configs/maps/straight.yaml", 0, env_options={"max_cycles": 5})
 
 
