@@ -485,6 +485,24 @@ def override_options(options: Any, key: str, text: str) -> Any:
     return _override_nested(options, key.strip().split("."), text.strip(), key.strip())
 
 
+def override_pairs(options: Any, pairs: Sequence[str]) -> Any:
+    """``options`` with ``"KEY=VALUE"`` strings applied in turn (:func:`override_options`).
+
+    Raises:
+        OptionsError: a pair without ``=`` or key (the message lists the class's fields), or any
+            error of :func:`override_options`.
+    """
+    from dataclasses import fields
+
+    for pair in pairs:
+        key, sep, text = str(pair).partition("=")
+        if not sep or not key.strip():
+            names = ", ".join(f.name for f in fields(options))
+            raise OptionsError(f"{pair!r} is not KEY=VALUE; {type(options).__name__} has fields {names}")
+        options = override_options(options, key, text)
+    return options
+
+
 def _override_nested(options: Any, path: list[str], text: str, key: str) -> Any:
     """A copy of a stage's options dataclass with the field at ``path`` read from ``text``."""
     import typing

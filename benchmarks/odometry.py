@@ -21,7 +21,6 @@ are hidden from the visual odometry by a geometric mask from the nominal relativ
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -369,22 +368,15 @@ def _object_in_robot(hands: HandPoses, i: int) -> np.ndarray:
 def _vo_options(p: Any, pairs: list[str]) -> VisualOdometryOptions:
     """``VisualOdometryOptions`` with ``--vo KEY=VALUE`` overrides; a bad one exits naming the fields.
 
-    Read as ``--policy`` reads a stage's fields (``baseline.policy.override_options``).
+    Read as ``--policy`` reads a stage's fields (``baseline.policy.override_pairs``).
     """
     from baseline.errors import OptionsError
-    from baseline.policy import override_options
+    from baseline.policy import override_pairs
 
-    options = VisualOdometryOptions()
-    for pair in pairs:
-        key, sep, text = pair.partition("=")
-        if not sep or not key.strip():
-            fields = ", ".join(f.name for f in dataclasses.fields(VisualOdometryOptions))
-            p.error(f"--vo {pair!r}: expected KEY=VALUE with KEY one of {fields}")
-        try:
-            options = override_options(options, key, text)
-        except OptionsError as exc:
-            p.error(f"--vo {pair!r}: {exc}")
-    return options
+    try:
+        return override_pairs(VisualOdometryOptions(), pairs)
+    except OptionsError as exc:
+        p.error(f"--vo: {exc}")
 
 
 def main() -> None:

@@ -215,18 +215,9 @@ def variant_options(text: str) -> Any:
     Raises:
         OptionsError: a malformed pair or a field ``VisualOdometryOptions`` does not have or accept.
     """
-    from baseline.errors import OptionsError
-    from baseline.perception.visual_odometry import VisualOdometryOptions
-    from baseline.policy import default_stage_options, override_options
+    from baseline.policy import default_stage_options, override_pairs
 
-    options = default_stage_options("visual_odometry")
-    for pair in (p for p in text.split(",") if p.strip()):
-        key, sep, value = pair.partition("=")
-        if not sep or not key.strip():
-            fields = ", ".join(f.name for f in dataclasses.fields(VisualOdometryOptions))
-            raise OptionsError(f"variant {text!r}: {pair!r} is not KEY=VALUE; keys: {fields}")
-        options = override_options(options, key, value)
-    return options
+    return override_pairs(default_stage_options("visual_odometry"), [p for p in text.split(",") if p.strip()])
 
 
 def main() -> None:
