@@ -118,6 +118,10 @@ def _moved_fault(map_spec: Any) -> list[tuple]:
     return [(i, 20.0, float(target[0]), float(target[1]), float(getattr(ob, "yaw", 0.0)))]
 
 
+EPISODE_ENV_OPTIONS = ("map", "faults", "max_cycles")
+"""The env options :func:`run_episode` sets itself (from its map, fault and time limit)."""
+
+
 def run_episode(
     map_name: str,
     seed: int,
@@ -163,7 +167,7 @@ def run_episode(
         faults = {"moved_obstacles": _moved_fault(spec)}
     max_cycles = int(round(max_seconds / 0.01))
     extra = dict(env_options or {})
-    taken = sorted({"map", "faults", "max_cycles"} & set(extra))
+    taken = sorted(set(EPISODE_ENV_OPTIONS) & set(extra))
     if taken:
         from baseline.errors import OptionsError
 

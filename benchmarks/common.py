@@ -42,6 +42,7 @@ def env_options(p: argparse.ArgumentParser, args: argparse.Namespace) -> dict[st
     """The ``--env`` options as a dict; a malformed, unknown or invalid one exits naming it."""
     import yaml
 
+    from baseline.evaluate import EPISODE_ENV_OPTIONS
     from envs.config import CotransportOptions
     from envs.errors import ConfigError
 
@@ -50,7 +51,7 @@ def env_options(p: argparse.ArgumentParser, args: argparse.Namespace) -> dict[st
         key, sep, text = pair.partition("=")
         if not sep or not key.strip():
             p.error(f"--env {pair!r} is not KEY=VALUE")
-        if key.strip() in ("map", "faults", "max_cycles"):
+        if key.strip() in EPISODE_ENV_OPTIONS:
             p.error(f"--env {key.strip()}: set by the benchmark (its maps, faults and time limit)")
         try:
             values[key.strip()] = yaml.safe_load(text)
