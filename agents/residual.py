@@ -15,6 +15,7 @@ external computer.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -84,11 +85,21 @@ class ResidualEnv(gym.Env):
         return np.concatenate(parts)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        """Resets the env and the base policy."""
+        """Resets the env and the base policy.
+
+        A base policy whose ``reset`` takes a second argument (``ScriptedPolicy``) gets the head
+        cameras' one-off calibration with it, as ``baseline.evaluate`` gives it: each observer's
+        mask of the other robot (``reference_segmentation``), without which the scripted
+        pipeline runs without its visual feedback. It gets None when the env has no cameras.
+        """
         super().reset(seed=seed)
         self._obs, infos = self.env.reset(seed=seed)
-        if hasattr(self.base_policy, "reset"):
-            self.base_policy.reset(self._obs)
+        reset = getattr(self.base_policy, "reset", None)
+        if reset is not None:
+            if _positional_parameters(reset) >= 2:
+                reset(self._obs, self._calibration())
+            else:
+                reset(self._obs)
         self._base = self.base_policy(self._obs)
         return self._vector(), {"agents": infos}
 
@@ -119,6 +130,12 @@ class ResidualEnv(gym.Env):
             {"reward_terms": first.get("reward_terms", {}), **first},
         )
 
+    def _calibration(self) -> dict[str, np.ndarray] | None:
+        """Each head camera's mask of the other robot, right after the reset (None: no cameras)."""
+        if not self.env.options.cameras or len(self.agents) < 2:
+            return None
+        return {agent: self.env.reference_segmentation(agent) for agent in self.agents}
+
     def render(self) -> np.ndarray:
         """The overview camera."""
         return self.env.render_camera("overview")
@@ -126,6 +143,17 @@ class ResidualEnv(gym.Env):
     def close(self) -> None:
         """Closes the wrapped env."""
         self.env.close()
+
+
+def _positional_parameters(function: Callable[..., Any]) -> int:
+    """How many positional arguments ``function`` accepts (a large number for ``*args``)."""
+    count = 0
+    for parameter in inspect.signature(function).parameters.values():
+        if parameter.kind is inspect.Parameter.VAR_POSITIONAL:
+            return 1 << 20
+        if parameter.kind in (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD):
+            count += 1
+    return count
 
 
 class HoldPosture:

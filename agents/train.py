@@ -1,18 +1,24 @@
 """Train a residual PPO agent on top of a base policy, and compare it with the base alone.
 
     python -m agents.train --base hold --timesteps 20000 --out runs/agents/residual [--map paper_1]
+        [--faults none] [--max-cycles 500] [--eval-episodes 3]
 
 ``--base hold`` holds the nominal posture (a quick sanity baseline); ``--base scripted`` uses the
-paper's scripted pipeline (``baseline.policy.ScriptedPolicy``, cameras on, much slower). The model is
-saved as ``OUT/model.zip``; ``OUT/compare.json`` holds the mean episode return of base and
-base + residual over ``--eval-episodes`` seeded episodes.
+paper's scripted pipeline (``baseline.policy.ScriptedPolicy``, cameras on and calibrated as in
+``baseline.evaluate``, much slower). The model is saved as ``OUT/model.zip``; ``OUT/compare.json``
+holds, for the base alone and for base + residual, the mean episode return and each evaluation
+episode's summary (``EpisodeSummary``: return, length, how it ended, the distance left to the goal,
+the mean sync error), over ``--eval-episodes`` seeded episodes (seeds 1000, 1001, ...; they differ
+only under a fault set that draws noise, such as ``noise``). ``benchmarks.residual`` runs this on
+the scripted pipeline and prints the comparison.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import dataclass
+import time
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +26,7 @@ import numpy as np
 
 from agents.residual import HoldPosture, ResidualEnv, ResidualOptions
 from envs import cotransport_v0
+from envs.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -34,6 +41,7 @@ class TrainOptions:
         residual_scale: largest residual [rad].
         seed: seed of PPO and of the env.
         n_steps: PPO rollout length.
+        faults: a fault set of ``baseline.evaluate.FAULTS`` for training and evaluation.
     """
 
     base: str = "hold"
@@ -43,56 +51,141 @@ class TrainOptions:
     residual_scale: float = 0.05
     seed: int = 0
     n_steps: int = 512
+    faults: str = "none"
+
+    def __post_init__(self) -> None:
+        from baseline.evaluate import FAULTS
+
+        if self.base not in BASES:
+            raise ConfigError(f"unknown base policy {self.base!r}; choices: {', '.join(BASES)}")
+        if self.faults not in FAULTS:
+            raise ConfigError(f"unknown fault set {self.faults!r}; choices: {', '.join(FAULTS)}")
+        for name in ("timesteps", "max_cycles", "n_steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"TrainOptions.{name} must be an integer >= 1, got {value!r}")
+
+
+BASES = ("hold", "scripted")
+"""The base policies ``--base`` names."""
+
+
+@dataclass(frozen=True)
+class EpisodeSummary:
+    """One evaluation episode of the residual env (ground truth from the env's infos, for metrics).
+
+    Attributes:
+        seed: the reset seed.
+        episode_return: the summed shared reward.
+        ticks: control ticks stepped (10 ms each).
+        end: the env's termination cause (``goal_reached``, ``fall``, ...) or ``truncated``.
+        distance_to_goal: the table centre's distance to the goal at the end [m].
+        sync_x_mm: mean sync error in X over the episode [mm].
+        sync_y_mm: mean sync error in Y [mm].
+        sync_yaw_mrad: mean sync error in yaw [mrad].
+    """
+
+    seed: int
+    episode_return: float
+    ticks: int
+    end: str
+    distance_to_goal: float
+    sync_x_mm: float
+    sync_y_mm: float
+    sync_yaw_mrad: float
 
 
 def make_env(options: TrainOptions) -> ResidualEnv:
     """The residual env for these options."""
+    from baseline.evaluate import FAULTS
+
     cameras = options.base == "scripted"
-    env = cotransport_v0.parallel_env(map=options.map, cameras=cameras, max_cycles=options.max_cycles)
+    env = cotransport_v0.parallel_env(
+        map=options.map, cameras=cameras, max_cycles=options.max_cycles, faults=dict(FAULTS[options.faults])
+    )
     if options.base == "hold":
         base: Any = HoldPosture()
     elif options.base == "scripted":
         from baseline.policy import ScriptedPolicy
 
         base = ScriptedPolicy.for_env(env)
-    else:
-        raise ValueError(f"unknown base policy {options.base!r}; choices: hold, scripted")
     return ResidualEnv(env, base, ResidualOptions(residual_scale=options.residual_scale))
+
+
+def run_episode(env: ResidualEnv, act: Any, seed: int) -> EpisodeSummary:
+    """One episode, where ``act(obs)`` gives the residual action.
+
+    Args:
+        env: the residual env.
+        act: observation -> residual action in [-1, 1].
+        seed: the reset seed.
+
+    Returns:
+        The episode's summary.
+    """
+    obs, _ = env.reset(seed=seed)
+    total, ticks, done = 0.0, 0, False
+    sync: list[np.ndarray] = []
+    info: dict[str, Any] = {}
+    end = "truncated"
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(act(obs))
+        total += reward
+        ticks += 1
+        if "sync_error" in info:
+            sync.append(np.asarray(info["sync_error"], dtype=float))
+        done = terminated or truncated
+        if terminated:
+            end = str(info.get("termination", "terminated"))
+    mean = np.mean(sync, axis=0) if sync else np.full(3, np.nan)
+    return EpisodeSummary(
+        seed=seed,
+        episode_return=float(total),
+        ticks=ticks,
+        end=end,
+        distance_to_goal=float(info.get("distance_to_goal", np.nan)),
+        sync_x_mm=float(1e3 * mean[0]),
+        sync_y_mm=float(1e3 * mean[1]),
+        sync_yaw_mrad=float(1e3 * mean[2]),
+    )
 
 
 def episode_return(env: ResidualEnv, act: Any, seed: int) -> float:
     """Return of one episode, where ``act(obs)`` gives the residual action."""
-    obs, _ = env.reset(seed=seed)
-    total, done = 0.0, False
-    while not done:
-        obs, reward, terminated, truncated, _ = env.step(act(obs))
-        total += reward
-        done = terminated or truncated
-    return total
+    return run_episode(env, act, seed).episode_return
 
 
-def train(options: TrainOptions, out: Path, eval_episodes: int = 3) -> dict[str, float]:
+def train(options: TrainOptions, out: Path, eval_episodes: int = 3) -> dict[str, Any]:
     """Trains PPO, saves it, and compares it with the base policy alone.
 
     Returns:
-        ``{"base_return": ..., "residual_return": ..., "timesteps": ...}``.
+        ``base``, ``timesteps``, ``base_return`` and ``residual_return`` (means over the
+        evaluation episodes), ``train_s`` (wall time of the training [s]) and ``episodes``:
+        ``{"base": [...], "residual": [...]}``, each an ``EpisodeSummary`` as a dict.
     """
     from stable_baselines3 import PPO
 
+    if eval_episodes < 1:
+        raise ConfigError(f"eval_episodes must be >= 1, got {eval_episodes}")
     env = make_env(options)
     model = PPO("MlpPolicy", env, n_steps=options.n_steps, batch_size=64, seed=options.seed, verbose=0)
+    started = time.perf_counter()
     model.learn(total_timesteps=options.timesteps)
+    train_s = time.perf_counter() - started
     out.mkdir(parents=True, exist_ok=True)
     model.save(out / "model.zip")
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     seeds = range(1000, 1000 + eval_episodes)
-    base = [episode_return(env, lambda _o: zero, s) for s in seeds]
-    learned = [episode_return(env, lambda o: model.predict(o, deterministic=True)[0], s) for s in seeds]
+    base = [run_episode(env, lambda _o: zero, s) for s in seeds]
+    learned = [run_episode(env, lambda o: model.predict(o, deterministic=True)[0], s) for s in seeds]
     result = {
         "base": options.base,
         "timesteps": options.timesteps,
-        "base_return": float(np.mean(base)),
-        "residual_return": float(np.mean(learned)),
+        "options": asdict(options),
+        "base_return": float(np.mean([e.episode_return for e in base])),
+        "residual_return": float(np.mean([e.episode_return for e in learned])),
+        "train_s": train_s,
+        "episodes": {"base": [asdict(e) for e in base], "residual": [asdict(e) for e in learned]},
     }
     (out / "compare.json").write_text(json.dumps(result, indent=2))
     env.close()
@@ -102,17 +195,19 @@ def train(options: TrainOptions, out: Path, eval_episodes: int = 3) -> dict[str,
 def main() -> None:
     """Command line entry point."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--base", default="hold", choices=["hold", "scripted"])
+    p.add_argument("--base", default="hold", choices=list(BASES))
     p.add_argument("--map", default="paper_1")
     p.add_argument("--timesteps", type=int, default=20000)
     p.add_argument("--max-cycles", type=int, default=500)
     p.add_argument("--eval-episodes", type=int, default=3)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--faults", default="none", help="a fault set of baseline.evaluate.FAULTS")
     p.add_argument("--out", type=Path, default=Path("runs/agents/residual"))
     args = p.parse_args()
     options = TrainOptions(
-        base=args.base, map=args.map, timesteps=args.timesteps, max_cycles=args.max_cycles, seed=args.seed
-    )
+        base=args.base, map=args.map, timesteps=args.timesteps, max_cycles=args.max_cycles, seed=args.seed,
+        faults=args.faults,
+    )  # fmt: skip
     result = train(options, args.out, args.eval_episodes)
     print(f"{'policy':<24}{'mean return':>12}")
     print(f"{options.base:<24}{result['base_return']:>12.3f}")

@@ -45,3 +45,93 @@ def test_ppo_trains_saves_and_compares(tmp_path):
     result = train(TrainOptions(timesteps=128, n_steps=64, max_cycles=40), tmp_path, eval_episodes=1)
     assert (tmp_path / "model.zip").exists() and (tmp_path / "compare.json").exists()
     assert np.isfinite(result["base_return"]) and np.isfinite(result["residual_return"])
+
+
+class _RecordingBase(HoldPosture):
+    """A base policy whose reset takes the calibration, as ScriptedPolicy's does."""
+
+    def __init__(self):
+        super().__init__()
+        self.calibrations = []
+
+    def reset(self, observations, calibration=None):
+        self.calibrations.append(calibration)
+
+
+class _PlainBase(HoldPosture):
+    def __init__(self):
+        super().__init__()
+        self.resets = 0
+
+    def reset(self, observations):
+        self.resets += 1
+
+
+def test_a_base_policy_that_takes_a_calibration_gets_each_cameras_mask_of_the_partner():
+    env = cotransport_v0.parallel_env(map="paper_1", cameras=True, max_cycles=5)
+    base = _RecordingBase()
+    residual = ResidualEnv(env, base)
+    residual.reset(seed=0)
+    (calibration,) = base.calibrations
+    assert set(calibration) == {"r1", "r2"}
+    for agent in ("r1", "r2"):
+        assert np.array_equal(calibration[agent], env.reference_segmentation(agent))
+        assert calibration[agent].shape == env.observation_space(agent)["depth"].shape
+        assert 0.05 < calibration[agent].mean() < 0.9  # the partner fills part of the view
+    # Without cameras there is nothing to calibrate; a reset taking only observations still works.
+    blind = ResidualEnv(cotransport_v0.parallel_env(map="paper_1", cameras=False, max_cycles=5), base)
+    blind.reset(seed=0)
+    assert base.calibrations[-1] is None
+    plain = _PlainBase()
+    ResidualEnv(cotransport_v0.parallel_env(map="paper_1", cameras=False, max_cycles=5), plain).reset(seed=0)
+    assert plain.resets == 1
+
+
+def test_scripted_base_in_the_residual_env_runs_with_its_visual_feedback():
+    from agents.train import TrainOptions, make_env
+
+    env = make_env(TrainOptions(base="scripted", map="configs/maps/straight.yaml", max_cycles=5))
+    env.reset(seed=0)
+    assert env.base_policy.visual_feedback is not None
+
+
+def test_episode_summary_counts_ticks_and_names_the_end():
+    from agents.train import run_episode
+
+    env = make()  # 60 ticks, holding the posture: truncated
+    zero = np.zeros(env.action_space.shape, np.float32)
+    summary = run_episode(env, lambda _o: zero, seed=3)
+    assert summary.seed == 3 and summary.ticks == 60 and summary.end == "truncated"
+    assert np.isfinite([summary.episode_return, summary.distance_to_goal, summary.sync_x_mm]).all()
+    assert summary.distance_to_goal > 0.5  # nobody walked
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("base", "teleport", "hold, scripted"),
+        ("faults", "rain", "blackout"),
+        ("timesteps", 0, "timesteps"),
+        ("max_cycles", 2.5, "max_cycles"),
+    ],
+)
+def test_bad_train_options_are_named(field, value, message):
+    with pytest.raises(ConfigError, match=message):
+        TrainOptions(**{field: value})
+
+
+def test_residual_benchmark_prints_both_policies_and_writes_the_json(tmp_path, capsys):
+    import json
+
+    from benchmarks.residual import main
+
+    path = tmp_path / "residual.json"
+    figures = main(["--base", "hold", "--map", "paper_1", "--timesteps", "64", "--max-cycles", "30",
+                    "--out", str(tmp_path / "model"), "--json", str(path)])  # fmt: skip
+    out = capsys.readouterr().out
+    assert "hold + residual" in out and "delivered" in out
+    record = json.loads(path.read_text())
+    assert [row[0] for row in record["rows"]] == ["hold", "hold + residual"]
+    assert record["rows"][0][2] == "0/1"  # holding still never delivers
+    assert figures["episodes"]["base"][0]["ticks"] == 30
+    assert (tmp_path / "model" / "model.zip").exists()
