@@ -18,10 +18,12 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from agents.residual import HoldPosture, ResidualEnv, ResidualOptions
@@ -112,6 +114,27 @@ def make_env(options: TrainOptions) -> ResidualEnv:
     return ResidualEnv(env, base, ResidualOptions(residual_scale=options.residual_scale))
 
 
+class EpisodeEnds(gym.Wrapper):
+    """Records how each episode ended while PPO trains on the wrapped residual env.
+
+    Attributes:
+        ends: per finished episode, the env's termination cause or ``truncated``.
+    """
+
+    def __init__(self, env: ResidualEnv) -> None:
+        super().__init__(env)
+        self.ends: list[str] = []
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
+        """Steps the env; notes the end of an episode."""
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if terminated:
+            self.ends.append(str(info.get("termination", "terminated")))
+        elif truncated:
+            self.ends.append("truncated")
+        return obs, reward, terminated, truncated, info
+
+
 def run_episode(env: ResidualEnv, act: Any, seed: int) -> EpisodeSummary:
     """One episode, where ``act(obs)`` gives the residual action.
 
@@ -161,14 +184,17 @@ def train(options: TrainOptions, out: Path, eval_episodes: int = 3) -> dict[str,
     Returns:
         ``base``, ``timesteps``, ``base_return`` and ``residual_return`` (means over the
         evaluation episodes), ``train_s`` (wall time of the training [s]) and ``episodes``:
-        ``{"base": [...], "residual": [...]}``, each an ``EpisodeSummary`` as a dict.
+        ``{"base": [...], "residual": [...]}``, each an ``EpisodeSummary`` as a dict;
+        ``training_episodes``: how the training's episodes ended (cause -> count; the last one,
+        cut off by the step budget, is not counted).
     """
     from stable_baselines3 import PPO
 
     if eval_episodes < 1:
         raise ConfigError(f"eval_episodes must be >= 1, got {eval_episodes}")
     env = make_env(options)
-    model = PPO("MlpPolicy", env, n_steps=options.n_steps, batch_size=64, seed=options.seed, verbose=0)
+    log = EpisodeEnds(env)
+    model = PPO("MlpPolicy", log, n_steps=options.n_steps, batch_size=64, seed=options.seed, verbose=0)
     started = time.perf_counter()
     model.learn(total_timesteps=options.timesteps)
     train_s = time.perf_counter() - started
@@ -185,6 +211,7 @@ def train(options: TrainOptions, out: Path, eval_episodes: int = 3) -> dict[str,
         "base_return": float(np.mean([e.episode_return for e in base])),
         "residual_return": float(np.mean([e.episode_return for e in learned])),
         "train_s": train_s,
+        "training_episodes": dict(sorted(Counter(log.ends).items())),
         "episodes": {"base": [asdict(e) for e in base], "residual": [asdict(e) for e in learned]},
     }
     (out / "compare.json").write_text(json.dumps(result, indent=2))

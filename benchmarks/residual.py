@@ -86,6 +86,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
          "sync Y [mm]", "sync yaw [mrad]", "ends"],
         rows,
     )  # fmt: skip
+    ends = ", ".join(f"{n} {end}" for end, n in result["training_episodes"].items()) or "none finished"
+    print(f"\ntraining episodes: {ends}")
     figures = {**result, "core": core, "rows": rows}
     write_json(args.json, figures)
     return figures

@@ -134,4 +134,6 @@ def test_residual_benchmark_prints_both_policies_and_writes_the_json(tmp_path, c
     assert [row[0] for row in record["rows"]] == ["hold", "hold + residual"]
     assert record["rows"][0][2] == "0/1"  # holding still never delivers
     assert figures["episodes"]["base"][0]["ticks"] == 30
+    assert sum(figures["training_episodes"].values()) == 2  # 64 steps: two whole 30-tick episodes
+    assert "training episodes: " in out
     assert (tmp_path / "model" / "model.zip").exists()
