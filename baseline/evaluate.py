@@ -71,6 +71,14 @@ class EpisodeMetrics:
         plans: plans made (first + replans).
         first_solution_ms: time to the first ARA* solution [ms].
         plan_expansions: expansions of the first plan.
+        min_clearance_m: the closest any collision geom of the robots or the table came to an
+            obstacle or a wall over the episode, sampled every ``MARGIN_PERIOD_TICKS`` (0 or less:
+            touching; capped at ``CLEARANCE_RANGE``) [m].
+        track_error_max_m: the farthest the table centre strayed from the table path of the plan
+            the pair was following, sampled every ``MARGIN_PERIOD_TICKS`` while it walked (the gait's
+            sway included; NaN when it never walked a plan) [m]; ``track_error_mean_m`` its mean.
+            With ``min_clearance_m`` it says how a collision came about: a path planned closer to
+            an obstacle than the pair strays from it.
     """
 
     map: str
@@ -102,6 +110,9 @@ class EpisodeMetrics:
     plans: int = 0
     first_solution_ms: float = math.nan
     plan_expansions: int = 0
+    min_clearance_m: float = math.nan
+    track_error_max_m: float = math.nan
+    track_error_mean_m: float = math.nan
     trace: dict[str, list] = field(default_factory=dict, repr=False)
 
 
@@ -120,6 +131,55 @@ def _moved_fault(map_spec: Any) -> list[tuple]:
 
 EPISODE_ENV_OPTIONS = ("map", "faults", "max_cycles")
 """The env options :func:`run_episode` sets itself (from its map, fault and time limit)."""
+
+MARGIN_PERIOD_TICKS = 10
+"""Ticks between two samples of the clearance and the tracking error (0.1 s)."""
+CLEARANCE_RANGE = 0.3
+"""Clearances beyond this are not resolved (``min_clearance_m`` is capped there) [m]."""
+
+
+class _Clearance:
+    """Ground truth: how close the robots' and the table's collision geoms are to the obstacles.
+
+    Each sample takes the signed distance (``mujoco.mj_geomDistance``) of every pair of a moving
+    collision geom (robots, table) and a fixed one (obstacles, walls) whose bounding spheres come
+    within ``CLEARANCE_RANGE`` of each other; geoms that collide with nothing (visual meshes) are
+    left out.
+
+    Args:
+        env: the ``cotransport_v0`` env.
+    """
+
+    def __init__(self, env: Any) -> None:
+        model = env.model
+        collides = (model.geom_contype | model.geom_conaffinity) != 0
+        movers = np.concatenate([*env.scene.robot_geoms, env.scene.table_geoms]).astype(int)
+        self._model, self._data = model, env.data
+        self._movers = movers[collides[movers]]
+        self._fixed = np.concatenate([env.scene.obstacle_geoms, env.scene.wall_geoms]).astype(int)
+        self._reach = model.geom_rbound[self._movers][:, None] + model.geom_rbound[self._fixed][None, :]
+
+    def sample(self) -> float:
+        """The smallest signed distance now, capped at ``CLEARANCE_RANGE`` [m]."""
+        import mujoco
+
+        if len(self._fixed) == 0 or len(self._movers) == 0:
+            return CLEARANCE_RANGE
+        xpos = self._data.geom_xpos
+        centres = np.linalg.norm(xpos[self._movers][:, None, :] - xpos[self._fixed][None, :, :], axis=2)
+        best = CLEARANCE_RANGE
+        for i, j in np.argwhere(centres - self._reach < CLEARANCE_RANGE):
+            d = mujoco.mj_geomDistance(
+                self._model, self._data, int(self._movers[i]), int(self._fixed[j]), CLEARANCE_RANGE, None
+            )
+            best = min(best, float(d))
+        return best
+
+
+def _track_error(plan: Any, table_in_map: np.ndarray) -> float:
+    """Distance of the table centre (map frame) from the nearest pose of the plan's table path [m]."""
+    path = np.asarray(plan.table, dtype=float)
+    return float(np.min(np.hypot(path[:, 0] - table_in_map[0], path[:, 1] - table_in_map[1])))
 
 
 def run_episode(
@@ -196,6 +256,10 @@ def run_episode(
         video.parent.mkdir(parents=True, exist_ok=True)
         writer = imageio.get_writer(video, fps=30, macro_block_size=1)
     bar = _Progress(max_cycles, f"{map_name} seed {seed} {fault}") if progress else None
+    clearance = _Clearance(env)
+    to_map = _MapFrame(np.array([spec.goal.x, spec.goal.y, spec.goal.theta]), obs_goal)
+    clearances: list[float] = []
+    track: list[float] = []
     start = time.perf_counter()
     info = infos["r1"]
     end = _EpisodeEnd()
@@ -215,6 +279,10 @@ def run_episode(
                                           or info["table_collision"])  # fmt: skip
                 metrics.fell |= bool(infos["r1"]["fallen"] or infos["r2"]["fallen"])
                 metrics.max_hand_drift_mm = max(metrics.max_hand_drift_mm, 1000 * info["hand_drift"])
+                if env.num_cycles % MARGIN_PERIOD_TICKS == 0:
+                    clearances.append(clearance.sample())
+                    if policy.plan is not None and policy.status.phase == "walking":
+                        track.append(_track_error(policy.plan, to_map(trace["table"][-1])))
             if writer is not None and env.num_cycles % 3 == 0:
                 writer.append_data(env.render_camera("overview", 480, 480))
             if bar is not None:
@@ -231,9 +299,12 @@ def run_episode(
     metrics.phase = policy.status.phase
     metrics.reason = policy.status.reason
     _summarise(metrics, trace, info, policy)
+    if clearances:
+        metrics.min_clearance_m = float(min(clearances))
+    if track:
+        metrics.track_error_max_m, metrics.track_error_mean_m = float(max(track)), float(np.mean(track))
     if trace["table"]:
-        world = np.array([spec.goal.x, spec.goal.y, spec.goal.theta])
-        truth = _in_map_frame(trace["table"][-1], world, obs_goal)
+        truth = to_map(trace["table"][-1])
         error = _pose_error(policy.table_estimate(), truth)
         metrics.estimate_error_m, metrics.estimate_error_yaw = float(np.hypot(*error[:2])), float(error[2])
     metrics.trace = trace
@@ -274,9 +345,21 @@ class _EpisodeEnd:
 
 def _in_map_frame(pose: np.ndarray, goal_world: np.ndarray, goal_map: np.ndarray) -> np.ndarray:
     """A world pose in the policy's map frame, which puts the goal at ``goal_map`` [m, m, rad]."""
-    from envs.sensors import compose, inverse, relative
+    return _MapFrame(goal_world, goal_map)(pose)
 
-    return relative(compose(goal_world, inverse(goal_map)), pose)
+
+class _MapFrame:
+    """World poses into the policy's map frame (``_in_map_frame`` with the frame computed once)."""
+
+    def __init__(self, goal_world: np.ndarray, goal_map: np.ndarray) -> None:
+        from envs.sensors import compose, inverse
+
+        self._origin = compose(goal_world, inverse(goal_map))
+
+    def __call__(self, pose: np.ndarray) -> np.ndarray:
+        from envs.sensors import relative
+
+        return relative(self._origin, pose)
 
 
 def _pose_error(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -406,11 +489,11 @@ def print_summary(rows: list[EpisodeMetrics]) -> None:
     print_table(
         "Episodes (ground-truth metrics)",
         ["map", "seed", "faults", "sync", "success", "end", "time [s]", "path [m]", "v [m/s]",
-         "sync X [mm]", "sync Y [mm]", "sync yaw [mrad]", "RTF"],
+         "sync X [mm]", "sync Y [mm]", "sync yaw [mrad]", "clear [cm]", "track [cm]", "RTF"],
         [
             [m.map, m.seed, m.faults, m.sync, m.success, m.termination or m.phase, m.time_s, m.path_length_m,
              m.mean_velocity, 1000 * m.sync_x_mean, 1000 * m.sync_y_mean, 1000 * m.sync_yaw_mean,
-             m.real_time_factor]
+             100 * m.min_clearance_m, 100 * m.track_error_max_m, m.real_time_factor]
             for m in rows
         ],
     )  # fmt: skip

@@ -7,8 +7,11 @@
 Runs ``baseline.evaluate.run_episode`` (the scripted pipeline, cameras on) on
 ``paper_1`` ... ``paper_5``, on ``generated:SEED`` for the fixed seeds 1000 ... 1000 + N - 1 (or a later
 slice of them with ``--generated-start``, to split the 50 maps over runs), and on
-``paper_1`` with each fault set; prints success, end cause, time, path length, mean velocity and the
-real-time factor (simulated over wall-clock seconds) per episode and the success rates.
+``paper_1`` with each fault set; prints success, end cause, time, path length, mean velocity, the
+distance left to the goal, the estimate's error, the closest approach to an obstacle or a wall
+("clear", ``EpisodeMetrics.min_clearance_m``, capped at 30 cm), how far the table strayed from its
+plan ("track", ``track_error_max_m``) and the real-time factor (simulated over wall-clock seconds)
+per episode and the success rates.
 ``--policy`` overrides fields of ``ScriptedPolicyOptions`` for every episode (the defaults
 otherwise; the JSON records them). ``--paper-faults`` runs the paper maps under each listed fault
 set (``noise``: encoder, image and depth noise, which the reset seed draws) and ``--seeds`` runs
@@ -40,7 +43,7 @@ from benchmarks.common import (
 )
 
 HEADER = ["group", "map", "faults", "seed", "success", "end", "time [s]", "path [m]", "v [m/s]", "left [m]",
-          "est err [m]", "RTF"]  # fmt: skip
+          "est err [m]", "clear [cm]", "track [cm]", "RTF"]  # fmt: skip
 
 GENERATED_SEED0 = 1000
 """First seed of the generated maps (fixed, so that every run measures the same rooms)."""
@@ -48,7 +51,8 @@ GENERATED_SEED0 = 1000
 
 def _row(group: str, m) -> list:
     return [group, m.map, m.faults, m.seed, m.success, m.termination or m.phase, m.time_s, m.path_length_m,
-            m.mean_velocity, m.final_distance_m, m.estimate_error_m, m.real_time_factor]  # fmt: skip
+            m.mean_velocity, m.final_distance_m, m.estimate_error_m, 100 * m.min_clearance_m,
+            100 * m.track_error_max_m, m.real_time_factor]  # fmt: skip
 
 
 def _episode(job: tuple[str, int, str, float, Any, dict[str, Any]]):

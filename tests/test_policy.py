@@ -17,6 +17,46 @@ def test_policy_delivers_the_table_on_a_short_straight_map():
     assert m.final_distance_m < 0.1
     assert m.estimate_error_m < 0.05 and abs(m.estimate_error_yaw) < 0.05  # the pair knows where it is
     assert m.plans >= 1 and m.max_hand_drift_mm < 20
+    # The empty room's walls and its one box stay clear of the pair, which follows its plan.
+    assert 0.05 < m.min_clearance_m <= 0.3
+    assert 0.0 <= m.track_error_mean_m <= m.track_error_max_m < 0.05
+
+
+def test_clearance_is_the_smallest_geom_distance_and_goes_negative_on_contact():
+    import mujoco
+
+    from baseline.evaluate import CLEARANCE_RANGE, _Clearance
+
+    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml", cameras=False)
+    env.reset(seed=0)
+    clearance = _Clearance(env)
+    model, data, scene = env.model, env.data, env.scene
+    movers = [g for g in np.concatenate([*scene.robot_geoms, scene.table_geoms])
+              if model.geom_contype[g] or model.geom_conaffinity[g]]  # fmt: skip
+    fixed = np.concatenate([scene.obstacle_geoms, scene.wall_geoms])
+
+    def brute_force():  # every pair, no bounding-sphere shortcut
+        return min(min(mujoco.mj_geomDistance(model, data, int(a), int(b), CLEARANCE_RANGE, None)
+                       for a in movers for b in fixed), CLEARANCE_RANGE)  # fmt: skip
+
+    assert clearance.sample() == pytest.approx(brute_force(), abs=1e-12)
+    assert 0.05 < clearance.sample() <= CLEARANCE_RANGE  # the pair stands in the middle of the room
+    # The box, moved into the table top (mocap), overlaps it: a negative distance.
+    table = data.xpos[model.body("table").id]
+    data.mocap_pos[model.body_mocapid[model.body("obstacle0").id]] = [table[0], table[1], 0.2]
+    mujoco.mj_forward(model, data)
+    assert clearance.sample() < 0.0
+    assert clearance.sample() == pytest.approx(brute_force(), abs=1e-12)
+
+
+def test_track_error_is_the_distance_to_the_nearest_planned_table_pose():
+    from types import SimpleNamespace
+
+    from baseline.evaluate import _track_error
+
+    plan = SimpleNamespace(table=np.column_stack([np.linspace(0.0, 1.0, 101), np.zeros(101), np.zeros(101)]))
+    assert _track_error(plan, np.array([0.505, 0.03, 0.4])) == pytest.approx(np.hypot(0.005, 0.03))
+    assert _track_error(plan, np.array([1.3, -0.4, 0.0])) == pytest.approx(0.5)
 
 
 def test_policy_uses_observations_only_and_returns_valid_actions():
