@@ -72,8 +72,8 @@ class EpisodeMetrics:
         first_solution_ms: time to the first ARA* solution [ms].
         plan_expansions: expansions of the first plan.
         min_clearance_m: the closest any collision geom of the robots or the table came to an
-            obstacle or a wall over the episode, sampled every ``MARGIN_PERIOD_TICKS`` (0 or less:
-            touching; capped at ``CLEARANCE_RANGE``) [m].
+            obstacle or a wall over the episode, sampled every ``MARGIN_PERIOD_TICKS`` and on every
+            tick with a contact (0 or less: touching; capped at ``CLEARANCE_RANGE``) [m].
         track_error_max_m: the farthest the table centre strayed from the table path of the plan
             the pair was following, sampled every ``MARGIN_PERIOD_TICKS`` while it walked (the gait's
             sway included; NaN when it never walked a plan) [m]; ``track_error_mean_m`` its mean.
@@ -275,10 +275,13 @@ def run_episode(
                 trace["r2"].append(np.asarray(infos["r2"]["torso_pose"], float))
                 trace["fused_r1"].append(policy.status.fused_poses["r1"].copy())
                 trace["fused_r2"].append(policy.status.fused_poses["r2"].copy())
-                metrics.collisions += int(infos["r1"]["robot_collision"] or infos["r2"]["robot_collision"]
-                                          or info["table_collision"])  # fmt: skip
+                touching = bool(infos["r1"]["robot_collision"] or infos["r2"]["robot_collision"]
+                                or info["table_collision"])  # fmt: skip
+                metrics.collisions += int(touching)
                 metrics.fell |= bool(infos["r1"]["fallen"] or infos["r2"]["fallen"])
                 metrics.max_hand_drift_mm = max(metrics.max_hand_drift_mm, 1000 * info["hand_drift"])
+                if touching:  # a contact lasts less than a sampling period: take it too
+                    clearances.append(clearance.sample())
                 if env.num_cycles % MARGIN_PERIOD_TICKS == 0:
                     clearances.append(clearance.sample())
                     if policy.plan is not None and policy.status.phase == "walking":

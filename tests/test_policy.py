@@ -49,6 +49,21 @@ def test_clearance_is_the_smallest_geom_distance_and_goes_negative_on_contact():
     assert clearance.sample() == pytest.approx(brute_force(), abs=1e-12)
 
 
+def test_an_episode_ended_by_a_collision_has_no_clearance_left(tmp_path):
+    # A box jumps onto the table 1 s in: the contact tick itself is sampled, so the episode's
+    # closest approach is a touch (<= 0), not the last 0.1 s sample before it.
+    spec = tmp_path / "jump.yaml"
+    spec.write_text(
+        "name: jump\nroom: [0.0, 0.0, 4.0, 3.0]\nstart: {x: 1.2, y: 1.5, theta: 0.0}\n"
+        "goal: {x: 2.2, y: 1.5, theta: 0.0}\n"
+        "obstacles:\n- {type: box, x: 3.7, y: 0.4, size_x: 0.3, size_y: 0.3, height: 0.4}\n"
+        "moving:\n- {index: 0, time_s: 1.05, pose: {x: 1.2, y: 1.5, theta: 0.0}}\n"
+    )
+    m = run_episode(str(spec), 0, max_seconds=3.0, progress=False)
+    assert m.termination == "collision" and m.collisions >= 1 and not m.success
+    assert m.min_clearance_m <= 0.0
+
+
 def test_track_error_is_the_distance_to_the_nearest_planned_table_pose():
     from types import SimpleNamespace
 
