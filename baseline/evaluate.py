@@ -79,6 +79,10 @@ class EpisodeMetrics:
             sway included; NaN when it never walked a plan) [m]; ``track_error_mean_m`` its mean.
             With ``min_clearance_m`` it says how a collision came about: a path planned closer to
             an obstacle than the pair strays from it.
+        belief_track_error_max_m: the same for where the policy believes the table centre is
+            (``ScriptedPolicy.table_estimate``): what its controllers see of their tracking. Small
+            beside ``track_error_max_m``, the pair strayed because its estimate was off, not
+            because it walked off what it believed [m].
     """
 
     map: str
@@ -113,6 +117,7 @@ class EpisodeMetrics:
     min_clearance_m: float = math.nan
     track_error_max_m: float = math.nan
     track_error_mean_m: float = math.nan
+    belief_track_error_max_m: float = math.nan
     trace: dict[str, list] = field(default_factory=dict, repr=False)
 
 
@@ -260,6 +265,7 @@ def run_episode(
     to_map = _MapFrame(np.array([spec.goal.x, spec.goal.y, spec.goal.theta]), obs_goal)
     clearances: list[float] = []
     track: list[float] = []
+    belief: list[float] = []
     start = time.perf_counter()
     info = infos["r1"]
     end = _EpisodeEnd()
@@ -286,6 +292,7 @@ def run_episode(
                     clearances.append(clearance.sample())
                     if policy.plan is not None and policy.status.phase == "walking":
                         track.append(_track_error(policy.plan, to_map(trace["table"][-1])))
+                        belief.append(_track_error(policy.plan, policy.table_estimate()))
             if writer is not None and env.num_cycles % 3 == 0:
                 writer.append_data(env.render_camera("overview", 480, 480))
             if bar is not None:
@@ -306,6 +313,7 @@ def run_episode(
         metrics.min_clearance_m = float(min(clearances))
     if track:
         metrics.track_error_max_m, metrics.track_error_mean_m = float(max(track)), float(np.mean(track))
+        metrics.belief_track_error_max_m = float(max(belief))
     if trace["table"]:
         truth = to_map(trace["table"][-1])
         error = _pose_error(policy.table_estimate(), truth)
@@ -492,11 +500,13 @@ def print_summary(rows: list[EpisodeMetrics]) -> None:
     print_table(
         "Episodes (ground-truth metrics)",
         ["map", "seed", "faults", "sync", "success", "end", "time [s]", "path [m]", "v [m/s]",
-         "sync X [mm]", "sync Y [mm]", "sync yaw [mrad]", "clear [cm]", "track [cm]", "RTF"],
+         "sync X [mm]", "sync Y [mm]", "sync yaw [mrad]", "clear [cm]", "track [cm]", "believed [cm]",
+         "RTF"],
         [
             [m.map, m.seed, m.faults, m.sync, m.success, m.termination or m.phase, m.time_s, m.path_length_m,
              m.mean_velocity, 1000 * m.sync_x_mean, 1000 * m.sync_y_mean, 1000 * m.sync_yaw_mean,
-             100 * m.min_clearance_m, 100 * m.track_error_max_m, m.real_time_factor]
+             100 * m.min_clearance_m, 100 * m.track_error_max_m, 100 * m.belief_track_error_max_m,
+             m.real_time_factor]
             for m in rows
         ],
     )  # fmt: skip

@@ -20,6 +20,7 @@ def test_policy_delivers_the_table_on_a_short_straight_map():
     # The empty room's walls and its one box stay clear of the pair, which follows its plan.
     assert 0.05 < m.min_clearance_m <= 0.3
     assert 0.0 <= m.track_error_mean_m <= m.track_error_max_m < 0.05
+    assert 0.0 <= m.belief_track_error_max_m < 0.05
 
 
 def test_clearance_is_the_smallest_geom_distance_and_goes_negative_on_contact():
