@@ -253,6 +253,8 @@ def run_episode(
         "r2": [],
         "fused_r1": [],
         "fused_r2": [],
+        "clearance": [],  # (time [s], clearance [m]), every MARGIN_PERIOD_TICKS and on contacts
+        "track": [],  # (time [s], true, believed tracking error [m]) while walking a plan
     }
     writer = None
     if video is not None:
@@ -286,13 +288,15 @@ def run_episode(
                 metrics.collisions += int(touching)
                 metrics.fell |= bool(infos["r1"]["fallen"] or infos["r2"]["fallen"])
                 metrics.max_hand_drift_mm = max(metrics.max_hand_drift_mm, 1000 * info["hand_drift"])
-                if touching:  # a contact lasts less than a sampling period: take it too
+                if touching or env.num_cycles % MARGIN_PERIOD_TICKS == 0:
+                    # A contact lasts less than a sampling period: its tick is sampled too.
                     clearances.append(clearance.sample())
+                    trace["clearance"].append((info["time"], clearances[-1]))
                 if env.num_cycles % MARGIN_PERIOD_TICKS == 0:
-                    clearances.append(clearance.sample())
                     if policy.plan is not None and policy.status.phase == "walking":
                         track.append(_track_error(policy.plan, to_map(trace["table"][-1])))
                         belief.append(_track_error(policy.plan, policy.table_estimate()))
+                        trace["track"].append((info["time"], track[-1], belief[-1]))
             if writer is not None and env.num_cycles % 3 == 0:
                 writer.append_data(env.render_camera("overview", 480, 480))
             if bar is not None:
@@ -444,7 +448,7 @@ class _Progress:
 
 
 def plot_episode(m: EpisodeMetrics, out: Path, map_name: str) -> list[Path]:
-    """Draws the trajectories over the map and the sync error over time.
+    """Draws the trajectories over the map, the sync error, and the clearance and tracking error.
 
     Returns:
         The PNG paths.
@@ -488,6 +492,23 @@ def plot_episode(m: EpisodeMetrics, out: Path, map_name: str) -> list[Path]:
         axes[-1].set_xlabel("time [s]")
         axes[0].set_title(f"sync error (ground truth), {m.sync}")
         paths.append(out / f"{stem}_sync.png")
+        fig.savefig(paths[-1], dpi=100)
+        plt.close(fig)
+    if m.trace.get("clearance"):
+        fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+        c = np.array(m.trace["clearance"])
+        axes[0].plot(c[:, 0], 100 * c[:, 1], "k-", lw=1)
+        axes[0].axhline(0.0, color="r", lw=0.8)
+        axes[0].set_ylabel("clearance [cm]")
+        axes[0].set_title("closest approach to obstacles and walls; table off its plan (ground truth)")
+        if m.trace.get("track"):
+            k = np.array(m.trace["track"])
+            axes[1].plot(k[:, 0], 100 * k[:, 1], "k.", ms=2, label="true")
+            axes[1].plot(k[:, 0], 100 * k[:, 2], "m.", ms=2, label="believed")
+            axes[1].legend(loc="upper left", fontsize=8)
+        axes[1].set_ylabel("off the plan [cm]")
+        axes[1].set_xlabel("time [s]")
+        paths.append(out / f"{stem}_margins.png")
         fig.savefig(paths[-1], dpi=100)
         plt.close(fig)
     return paths

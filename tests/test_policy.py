@@ -112,6 +112,9 @@ def test_evaluate_cli_writes_json_csv_and_plots(tmp_path):
     assert len(rows) == 1
     assert (tmp_path / "episodes.json").exists() and (tmp_path / "episodes.csv").exists()
     assert list(tmp_path.glob("*_map.png")) and list(tmp_path.glob("*_sync.png"))
+    assert list(tmp_path.glob("*_margins.png"))
+    clearance = np.array(rows[0].trace["clearance"])
+    assert len(clearance) == 20 and np.all(np.diff(clearance[:, 0]) > 0)  # 2 s: every 0.1 s
 
 
 def test_a_torso_tilt_stops_the_pair_and_it_stands_before_planning_again():
