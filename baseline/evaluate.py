@@ -75,8 +75,9 @@ class EpisodeMetrics:
             obstacle or a wall over the episode, sampled every ``MARGIN_PERIOD_TICKS`` and on every
             tick with a contact (0 or less: touching; capped at ``CLEARANCE_RANGE``) [m].
         track_error_max_m: the farthest the table centre strayed from the table path of the plan
-            the pair was following, sampled every ``MARGIN_PERIOD_TICKS`` while it walked (the gait's
-            sway included; NaN when it never walked a plan) [m]; ``track_error_mean_m`` its mean.
+            the pair was following (from the part of it due within ``TRACK_WINDOW_S``), sampled
+            every ``MARGIN_PERIOD_TICKS`` while it walked (the gait's sway included; NaN when it
+            never walked a plan) [m]; ``track_error_mean_m`` its mean.
             With ``min_clearance_m`` it says how a collision came about: a path planned closer to
             an obstacle than the pair strays from it.
         belief_track_error_max_m: the same for where the policy believes the table centre is
@@ -181,10 +182,27 @@ class _Clearance:
         return best
 
 
-def _track_error(plan: Any, table_in_map: np.ndarray) -> float:
-    """Distance of the table centre (map frame) from the nearest pose of the plan's table path [m]."""
+TRACK_WINDOW_S = 5.0
+"""The tracking error looks for the nearest plan pose within this much plan time of the due one [s]."""
+
+
+def _track_error(plan: Any, table_in_map: np.ndarray, due: float) -> float:
+    """Distance of the table centre (map frame) from the plan's table path near where it is due [m].
+
+    The nearest of the plan's table positions whose plan time lies within ``TRACK_WINDOW_S`` of
+    ``due``: a pair late or early on its plan by up to that much is measured across the path, and
+    a part of the path it passes again at another time (a path that comes back) does not count.
+
+    Args:
+        plan: the plan (``table`` (N, 3) in the map frame, ``times`` (N,) [s]).
+        table_in_map: the table centre's pose ``(x, y, yaw)`` in the map frame [m, m, rad].
+        due: the plan time due now (``ScriptedPolicy.plan_clock``) [s].
+    """
     path = np.asarray(plan.table, dtype=float)
-    return float(np.min(np.hypot(path[:, 0] - table_in_map[0], path[:, 1] - table_in_map[1])))
+    near = np.abs(np.asarray(plan.times, dtype=float) - due) <= TRACK_WINDOW_S
+    if not near.any():  # a clock past either end: the nearest end
+        near[np.argmin(np.abs(np.asarray(plan.times, dtype=float) - due))] = True
+    return float(np.min(np.hypot(path[near, 0] - table_in_map[0], path[near, 1] - table_in_map[1])))
 
 
 def run_episode(
@@ -294,8 +312,9 @@ def run_episode(
                     trace["clearance"].append((info["time"], clearances[-1]))
                 if env.num_cycles % MARGIN_PERIOD_TICKS == 0:
                     if policy.plan is not None and policy.status.phase == "walking":
-                        track.append(_track_error(policy.plan, to_map(trace["table"][-1])))
-                        belief.append(_track_error(policy.plan, policy.table_estimate()))
+                        due = policy.plan_clock()
+                        track.append(_track_error(policy.plan, to_map(trace["table"][-1]), due))
+                        belief.append(_track_error(policy.plan, policy.table_estimate(), due))
                         trace["track"].append((info["time"], track[-1], belief[-1]))
             if writer is not None and env.num_cycles % 3 == 0:
                 writer.append_data(env.render_camera("overview", 480, 480))

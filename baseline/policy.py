@@ -1152,9 +1152,14 @@ class ScriptedPolicy:
         self.status.plans += 1
         self.status.plan_results.append(result)
 
+    def plan_clock(self) -> float:
+        """The time on the plan that is due now (0 before its start) [s]; NaN without a plan."""
+        if self.plan is None:
+            return math.nan
+        return max(self.time - self._plan_start, 0.0)
+
     def _trajectory_index(self) -> int:
-        elapsed = max(self.time - self._plan_start, 0.0)
-        return int(np.clip(np.searchsorted(self.plan.times, elapsed), 0, len(self.plan) - 1))
+        return int(np.clip(np.searchsorted(self.plan.times, self.plan_clock()), 0, len(self.plan) - 1))
 
     def _follow(self, trajectory: Any, already: float, continuing: bool = True) -> None:
         """Hands each robot its pelvis trajectory, from now on, in its controller's frame.

@@ -70,9 +70,18 @@ def test_track_error_is_the_distance_to_the_nearest_planned_table_pose():
 
     from baseline.evaluate import _track_error
 
-    plan = SimpleNamespace(table=np.column_stack([np.linspace(0.0, 1.0, 101), np.zeros(101), np.zeros(101)]))
-    assert _track_error(plan, np.array([0.505, 0.03, 0.4])) == pytest.approx(np.hypot(0.005, 0.03))
-    assert _track_error(plan, np.array([1.3, -0.4, 0.0])) == pytest.approx(0.5)
+    # 1 m along x in 100 s (1 cm/s), then the same way back in the next 100 s.
+    x = np.concatenate([np.linspace(0.0, 1.0, 101), np.linspace(1.0, 0.0, 101)[1:]])
+    plan = SimpleNamespace(table=np.column_stack([x, np.zeros_like(x), np.zeros_like(x)]),
+                           times=np.arange(len(x), dtype=float))  # fmt: skip
+    assert _track_error(plan, np.array([0.505, 0.03, 0.4]), due=50.0) == pytest.approx(np.hypot(0.005, 0.03))
+    # Only the plan due within 5 s counts: 10 s late, the pair is 5 cm behind where it is due.
+    assert _track_error(plan, np.array([0.40, 0.0, 0.0]), due=50.0) == pytest.approx(0.05)
+    # On the way back (due at 150 s: x = 0.5), the outbound pass at x = 0.4 does not count.
+    assert _track_error(plan, np.array([0.40, 0.0, 0.0]), due=150.0) == pytest.approx(0.05)
+    assert _track_error(plan, np.array([0.48, 0.0, 0.0]), due=150.0) == pytest.approx(0.0, abs=1e-12)
+    # A clock past the end measures from the last pose.
+    assert _track_error(plan, np.array([0.0, 0.3, 0.0]), due=500.0) == pytest.approx(0.3)
 
 
 def test_policy_uses_observations_only_and_returns_valid_actions():
