@@ -199,9 +199,10 @@ def _track_error(plan: Any, table_in_map: np.ndarray, due: float) -> float:
         due: the plan time due now (``ScriptedPolicy.plan_clock``) [s].
     """
     path = np.asarray(plan.table, dtype=float)
-    near = np.abs(np.asarray(plan.times, dtype=float) - due) <= TRACK_WINDOW_S
+    lag = np.abs(np.asarray(plan.times, dtype=float) - due)
+    near = lag <= TRACK_WINDOW_S
     if not near.any():  # a clock past either end: the nearest end
-        near[np.argmin(np.abs(np.asarray(plan.times, dtype=float) - due))] = True
+        near[np.argmin(lag)] = True
     return float(np.min(np.hypot(path[near, 0] - table_in_map[0], path[near, 1] - table_in_map[1])))
 
 
@@ -283,9 +284,6 @@ def run_episode(
     bar = _Progress(max_cycles, f"{map_name} seed {seed} {fault}") if progress else None
     clearance = _Clearance(env)
     to_map = _MapFrame(np.array([spec.goal.x, spec.goal.y, spec.goal.theta]), obs_goal)
-    clearances: list[float] = []
-    track: list[float] = []
-    belief: list[float] = []
     start = time.perf_counter()
     info = infos["r1"]
     end = _EpisodeEnd()
@@ -308,14 +306,13 @@ def run_episode(
                 metrics.max_hand_drift_mm = max(metrics.max_hand_drift_mm, 1000 * info["hand_drift"])
                 if touching or env.num_cycles % MARGIN_PERIOD_TICKS == 0:
                     # A contact lasts less than a sampling period: its tick is sampled too.
-                    clearances.append(clearance.sample())
-                    trace["clearance"].append((info["time"], clearances[-1]))
-                if env.num_cycles % MARGIN_PERIOD_TICKS == 0:
-                    if policy.plan is not None and policy.status.phase == "walking":
-                        due = policy.plan_clock()
-                        track.append(_track_error(policy.plan, to_map(trace["table"][-1]), due))
-                        belief.append(_track_error(policy.plan, policy.table_estimate(), due))
-                        trace["track"].append((info["time"], track[-1], belief[-1]))
+                    trace["clearance"].append((info["time"], clearance.sample()))
+                walking = policy.plan is not None and policy.status.phase == "walking"
+                if walking and env.num_cycles % MARGIN_PERIOD_TICKS == 0:
+                    due = policy.plan_clock()
+                    true_off = _track_error(policy.plan, to_map(trace["table"][-1]), due)
+                    believed_off = _track_error(policy.plan, policy.table_estimate(), due)
+                    trace["track"].append((info["time"], true_off, believed_off))
             if writer is not None and env.num_cycles % 3 == 0:
                 writer.append_data(env.render_camera("overview", 480, 480))
             if bar is not None:
@@ -332,11 +329,12 @@ def run_episode(
     metrics.phase = policy.status.phase
     metrics.reason = policy.status.reason
     _summarise(metrics, trace, info, policy)
-    if clearances:
-        metrics.min_clearance_m = float(min(clearances))
-    if track:
-        metrics.track_error_max_m, metrics.track_error_mean_m = float(max(track)), float(np.mean(track))
-        metrics.belief_track_error_max_m = float(max(belief))
+    if trace["clearance"]:
+        metrics.min_clearance_m = float(min(c for _, c in trace["clearance"]))
+    if trace["track"]:
+        _, true_off, believed_off = np.array(trace["track"]).T
+        metrics.track_error_max_m, metrics.track_error_mean_m = float(true_off.max()), float(true_off.mean())
+        metrics.belief_track_error_max_m = float(believed_off.max())
     if trace["table"]:
         truth = to_map(trace["table"][-1])
         error = _pose_error(policy.table_estimate(), truth)
@@ -377,13 +375,8 @@ class _EpisodeEnd:
         return over and _settled(trace)
 
 
-def _in_map_frame(pose: np.ndarray, goal_world: np.ndarray, goal_map: np.ndarray) -> np.ndarray:
-    """A world pose in the policy's map frame, which puts the goal at ``goal_map`` [m, m, rad]."""
-    return _MapFrame(goal_world, goal_map)(pose)
-
-
 class _MapFrame:
-    """World poses into the policy's map frame (``_in_map_frame`` with the frame computed once)."""
+    """World poses into the policy's map frame, the one that puts the goal at ``goal_map`` [m, m, rad]."""
 
     def __init__(self, goal_world: np.ndarray, goal_map: np.ndarray) -> None:
         from envs.sensors import compose, inverse
