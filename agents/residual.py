@@ -96,7 +96,7 @@ class ResidualEnv(gym.Env):
         self._obs, infos = self.env.reset(seed=seed)
         reset = getattr(self.base_policy, "reset", None)
         if reset is not None:
-            if _positional_parameters(reset) >= 2:
+            if _takes_two_arguments(reset):
                 reset(self._obs, self._calibration())
             else:
                 reset(self._obs)
@@ -145,15 +145,11 @@ class ResidualEnv(gym.Env):
         self.env.close()
 
 
-def _positional_parameters(function: Callable[..., Any]) -> int:
-    """How many positional arguments ``function`` accepts (a large number for ``*args``)."""
-    count = 0
-    for parameter in inspect.signature(function).parameters.values():
-        if parameter.kind is inspect.Parameter.VAR_POSITIONAL:
-            return 1 << 20
-        if parameter.kind in (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD):
-            count += 1
-    return count
+def _takes_two_arguments(function: Callable[..., Any]) -> bool:
+    """Whether ``function`` accepts a second positional argument (``*args`` included)."""
+    kinds = [parameter.kind for parameter in inspect.signature(function).parameters.values()]
+    positional = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    return sum(kind in positional for kind in kinds) >= 2 or inspect.Parameter.VAR_POSITIONAL in kinds
 
 
 class HoldPosture:

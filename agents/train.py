@@ -114,6 +114,13 @@ def make_env(options: TrainOptions) -> ResidualEnv:
     return ResidualEnv(env, base, ResidualOptions(residual_scale=options.residual_scale))
 
 
+def _end(terminated: bool, truncated: bool, info: dict[str, Any]) -> str | None:
+    """How a step ended its episode: the env's termination cause, ``truncated``, or None (it goes on)."""
+    if terminated:
+        return str(info.get("termination", "terminated"))
+    return "truncated" if truncated else None
+
+
 class EpisodeEnds(gym.Wrapper):
     """Records how each episode ended while PPO trains on the wrapped residual env.
 
@@ -128,10 +135,9 @@ class EpisodeEnds(gym.Wrapper):
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
         """Steps the env; notes the end of an episode."""
         obs, reward, terminated, truncated, info = self.env.step(action)
-        if terminated:
-            self.ends.append(str(info.get("termination", "terminated")))
-        elif truncated:
-            self.ends.append("truncated")
+        end = _end(terminated, truncated, info)
+        if end is not None:
+            self.ends.append(end)
         return obs, reward, terminated, truncated, info
 
 
@@ -147,19 +153,16 @@ def run_episode(env: ResidualEnv, act: Any, seed: int) -> EpisodeSummary:
         The episode's summary.
     """
     obs, _ = env.reset(seed=seed)
-    total, ticks, done = 0.0, 0, False
+    total, ticks, end = 0.0, 0, None
     sync: list[np.ndarray] = []
     info: dict[str, Any] = {}
-    end = "truncated"
-    while not done:
+    while end is None:
         obs, reward, terminated, truncated, info = env.step(act(obs))
         total += reward
         ticks += 1
-        if "sync_error" in info:
+        if "sync_error" in info:  # ground truth, for the summary only: the agent sees ``obs``
             sync.append(np.asarray(info["sync_error"], dtype=float))
-        done = terminated or truncated
-        if terminated:
-            end = str(info.get("termination", "terminated"))
+        end = _end(terminated, truncated, info)
     mean = np.mean(sync, axis=0) if sync else np.full(3, np.nan)
     return EpisodeSummary(
         seed=seed,
@@ -171,11 +174,6 @@ def run_episode(env: ResidualEnv, act: Any, seed: int) -> EpisodeSummary:
         sync_y_mm=float(1e3 * mean[1]),
         sync_yaw_mrad=float(1e3 * mean[2]),
     )
-
-
-def episode_return(env: ResidualEnv, act: Any, seed: int) -> float:
-    """Return of one episode, where ``act(obs)`` gives the residual action."""
-    return run_episode(env, act, seed).episode_return
 
 
 def train(options: TrainOptions, out: Path, eval_episodes: int = 3) -> dict[str, Any]:
