@@ -43,17 +43,11 @@ def summary_rows(result: dict[str, Any]) -> list[list[Any]]:
     rows = []
     for key, label in (("base", result["base"]), ("residual", result["base"] + " + residual")):
         episodes = result["episodes"][key]
-        delivered = sum(e["end"] == "goal_reached" for e in episodes)
-
-        def mean(field: str, episodes: list[dict[str, Any]] = episodes) -> float:
-            return float(np.mean([e[field] for e in episodes]))
-
-        rows.append([
-            label, len(episodes), f"{delivered}/{len(episodes)}", mean("episode_return"),
-            mean("ticks") / 100.0, mean("distance_to_goal"), mean("sync_x_mm"), mean("sync_y_mm"),
-            mean("sync_yaw_mrad"),
-            ",".join(sorted({e["end"] for e in episodes})),
-        ])  # fmt: skip
+        delivered = f"{sum(e['end'] == 'goal_reached' for e in episodes)}/{len(episodes)}"
+        fields = ("episode_return", "ticks", "distance_to_goal", "sync_x_mm", "sync_y_mm", "sync_yaw_mrad")
+        ret, ticks, to_goal, x, y, yaw = (float(np.mean([e[f] for e in episodes])) for f in fields)
+        ends = ",".join(sorted({e["end"] for e in episodes}))
+        rows.append([label, len(episodes), delivered, ret, ticks / 100.0, to_goal, x, y, yaw, ends])
     return rows
 
 
