@@ -1,4 +1,4 @@
-"""Residual learning on top of a scripted policy: a centralised Gymnasium view of ``cotransport_v0``.
+"""Residual learning on top of a scripted policy: a centralised Gymnasium view of ``cotransport_v1``.
 
 ``ResidualEnv`` wraps the PettingZoo env for stable-baselines3. Each step, the base policy (the
 paper's scripted pipeline, or any ``{agent: obs} -> {agent: action}`` callable) proposes joint
@@ -50,7 +50,7 @@ class ResidualEnv(gym.Env):
     """A single-agent Gymnasium env: residual joint targets for both robots on a base policy.
 
     Args:
-        env: a ``cotransport_v0`` parallel env.
+        env: a ``cotransport_v1`` parallel env.
         base_policy: callable ``{agent: obs} -> {agent: joint targets}``; it may have a
             ``reset(observations)`` method, called on every reset.
         options: residual options.

@@ -27,7 +27,7 @@ import gymnasium as gym
 import numpy as np
 
 from agents.residual import HoldPosture, ResidualEnv, ResidualOptions
-from envs import cotransport_v0
+from envs import cotransport_v1
 from envs.errors import ConfigError
 
 
@@ -99,12 +99,13 @@ class EpisodeSummary:
 
 def make_env(options: TrainOptions) -> ResidualEnv:
     """The residual env for these options."""
-    from baseline.evaluate import FAULTS
+    from envs.cotransport_v1 import resolve_map
+    from envs.fault_sets import fault_set
 
     cameras = options.base == "scripted"
-    env = cotransport_v0.parallel_env(
-        map=options.map, cameras=cameras, max_cycles=options.max_cycles, faults=dict(FAULTS[options.faults])
-    )
+    spec = resolve_map(options.map)
+    faults = fault_set(options.faults, spec).env_options()
+    env = cotransport_v1.parallel_env(map=spec, cameras=cameras, max_cycles=options.max_cycles, **faults)
     if options.base == "hold":
         base: Any = HoldPosture()
     elif options.base == "scripted":

@@ -11,7 +11,7 @@ table's path), planner statistics. Writes ``OUT/episodes.json``, ``OUT/episodes.
 ``OUT/<episode>_map.png`` (trajectories over the map), ``OUT/<episode>_sync.png`` (sync error over
 time) and, with ``--video``, ``OUT/<episode>.mp4``; prints summary tables. ``--policy`` overrides
 plain fields of ``ScriptedPolicyOptions`` (``ScriptedPolicyOptions.with_overrides``; ``--sync``
-sets the synchronisation mode); ``--env`` sets ``cotransport_v0`` options (``camera_rate_hz=7.5``).
+sets the synchronisation mode); ``--env`` sets ``cotransport_v1`` options (``camera_rate_hz=7.5``).
 """
 
 from __future__ import annotations
@@ -28,15 +28,10 @@ from typing import Any
 
 import numpy as np
 
-FAULTS = {
-    "none": {},
-    "blackout": {"camera_blackouts": [(10.0, 15.0)]},
-    "slip": {"foot_slip": [(5.0, 20.0, 0.3)]},
-    "moved": {"moved_obstacles": [(0, 20.0, 0.0, 0.0, 0.0)]},
-    "plain": {"plain_floor": True},
-    "noise": {"encoder_noise_std": 0.001, "image_noise_std": 4.0, "depth_noise_std": 0.005},
-}
-"""Named fault sets of ``--faults`` (``moved``: see ``_moved_fault``; the map's own moves apply too)."""
+from envs.fault_sets import FAULT_SETS
+
+FAULTS = FAULT_SETS
+"""Named fault sets of ``--faults`` (``envs.fault_sets``; the map's own moves apply too)."""
 
 
 @dataclass
@@ -59,7 +54,12 @@ class EpisodeMetrics:
         real_time_factor: simulated seconds per wall second.
         path_length_m: table-centre path length, over a 1 s moving average (sway excluded) [m].
         mean_velocity: path length over the episode's time [m/s].
-        final_distance_m: table-centre distance to the goal at the end [m].
+        start_jitter: the env's ``start_jitter`` bounds (None: the map's start) [m, m, rad].
+        posture_jitter: the env's ``posture_jitter`` bound [rad].
+        final_distance_m: table-centre distance to the goal at the end [m] (at settle when
+            delivered); ``final_yaw_rad`` the table's absolute yaw error then [rad].
+        goal_entry_time_s: when the table centre first came within the goal's tolerances (NaN:
+            never) [s]; delivery needs the pair to settle there afterwards (``cotransport_v1``).
         estimate_error_m: at the end, the distance between the table centre where the policy
             believes it is (``ScriptedPolicy.table_estimate``) and where it is, in the map frame
             [m]; ``estimate_error_yaw`` the same for the yaw [rad]. An arrived pair that believes
@@ -91,6 +91,8 @@ class EpisodeMetrics:
     faults: str
     sync: str
     success: bool = False
+    start_jitter: tuple[float, float, float] | None = None
+    posture_jitter: float = 0.0
     termination: str = ""
     phase: str = ""
     reason: str = ""
@@ -102,6 +104,8 @@ class EpisodeMetrics:
     path_length_m: float = 0.0
     mean_velocity: float = 0.0
     final_distance_m: float = math.nan
+    final_yaw_rad: float = math.nan
+    goal_entry_time_s: float = math.nan
     estimate_error_m: float = math.nan
     estimate_error_yaw: float = math.nan
     sync_x_mean: float = math.nan
@@ -122,20 +126,7 @@ class EpisodeMetrics:
     trace: dict[str, list] = field(default_factory=dict, repr=False)
 
 
-def _moved_fault(map_spec: Any) -> list[tuple]:
-    """Moves the obstacle nearest the straight start-goal line onto that line at t = 20 s."""
-    if not map_spec.obstacles:
-        return []
-    s, g = np.array([map_spec.start.x, map_spec.start.y]), np.array([map_spec.goal.x, map_spec.goal.y])
-    mid = 0.5 * (s + g)
-    d = [math.hypot(o.x - mid[0], o.y - mid[1]) for o in map_spec.obstacles]
-    i = int(np.argmin(d))
-    ob = map_spec.obstacles[i]
-    target = ob.x + 0.5 * (mid[0] - ob.x), ob.y + 0.5 * (mid[1] - ob.y)
-    return [(i, 20.0, float(target[0]), float(target[1]), float(getattr(ob, "yaw", 0.0)))]
-
-
-EPISODE_ENV_OPTIONS = ("map", "faults", "max_cycles")
+EPISODE_ENV_OPTIONS = ("map", "faults", "max_cycles", "start_jitter", "posture_jitter")
 """The env options :func:`run_episode` sets itself (from its map, fault and time limit)."""
 
 MARGIN_PERIOD_TICKS = 10
@@ -153,7 +144,7 @@ class _Clearance:
     left out.
 
     Args:
-        env: the ``cotransport_v0`` env.
+        env: the ``cotransport_v1`` env.
     """
 
     def __init__(self, env: Any) -> None:
@@ -216,11 +207,13 @@ def run_episode(
     progress: bool = True,
     policy_options: Any = None,
     env_options: dict[str, Any] | None = None,
+    start_jitter: tuple[float, float, float] | None = None,
+    posture_jitter: float = 0.0,
 ) -> EpisodeMetrics:
     """Runs one episode of the scripted pipeline and measures it.
 
     Args:
-        map_name: a map for ``cotransport_v0``.
+        map_name: a map for ``cotransport_v1``.
         seed: reset seed.
         fault: a key of ``FAULTS``.
         sync: synchronisation mode (``baseline.policy.SYNC_MODES``).
@@ -228,8 +221,11 @@ def run_episode(
         video: MP4 path for the overview camera, or None.
         progress: show a progress bar on stderr.
         policy_options: ``ScriptedPolicyOptions`` (its ``sync`` is replaced by ``sync``).
-        env_options: further ``cotransport_v0`` options (``{"camera_rate_hz": 7.5}``); the map,
-            the faults and the episode length come from the other arguments.
+        env_options: further ``cotransport_v1`` options (``{"camera_rate_hz": 7.5}``); the map,
+            the faults, the jitter and the episode length come from the other arguments.
+        start_jitter: the start pose's jitter bounds ``(dx, dy, dtheta)`` [m, m, rad] (None: off),
+            drawn from ``seed`` with the fault set's noise and ranges.
+        posture_jitter: the joint angles' jitter bound [rad].
 
     Returns:
         The episode's metrics (with per-tick traces for plots).
@@ -240,30 +236,33 @@ def run_episode(
             (also a ``ValueError``) for an env option the env rejects.
     """
     from baseline.policy import ScriptedPolicy, ScriptedPolicyOptions
-    from envs import cotransport_v0
-    from envs.cotransport_v0 import resolve_map
+    from envs import cotransport_v1
+    from envs.cotransport_v1 import resolve_map
+    from envs.fault_sets import fault_set
 
     if fault not in FAULTS:
         raise ValueError(f"unknown fault {fault!r}; choices: {sorted(FAULTS)}")
     spec = resolve_map(map_name)
-    faults = dict(FAULTS[fault])
-    if fault == "moved":
-        faults = {"moved_obstacles": _moved_fault(spec)}
+    faults = fault_set(fault, spec)
+    reset_options = {**faults.reset, "start_jitter": start_jitter, "posture_jitter": posture_jitter}
     max_cycles = int(round(max_seconds / 0.01))
     extra = dict(env_options or {})
     taken = sorted(set(EPISODE_ENV_OPTIONS) & set(extra))
     if taken:
         from baseline.errors import OptionsError
 
-        raise OptionsError(f"env_options {taken}: set by run_episode's map_name, fault and max_seconds")
-    env = cotransport_v0.parallel_env(map=spec, faults=faults, max_cycles=max_cycles, **extra)
+        raise OptionsError(
+            f"env_options {taken}: set by run_episode's map_name, fault, jitter and max_seconds"
+        )
+    env = cotransport_v1.parallel_env(map=spec, max_cycles=max_cycles, **faults.build, **extra)
     opts = policy_options or ScriptedPolicyOptions()
     opts = ScriptedPolicyOptions(**{**opts.__dict__, "sync": sync})
     policy = ScriptedPolicy.for_env(env, opts)
-    obs, infos = env.reset(seed=seed)
+    obs, infos = env.reset(seed=seed, options=reset_options)
     obs_goal = np.asarray(obs["r1"]["goal"], dtype=float)  # the goal in the map frame
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
-    metrics = EpisodeMetrics(map=str(map_name), seed=seed, faults=fault, sync=sync)
+    metrics = EpisodeMetrics(map=str(map_name), seed=seed, faults=fault, sync=sync, start_jitter=start_jitter,
+                             posture_jitter=posture_jitter)  # fmt: skip
     trace: dict[str, list] = {
         "t": [],
         "sync": [],
@@ -347,8 +346,9 @@ def run_episode(
 class _EpisodeEnd:
     """When an episode is over: nothing more happens.
 
-    The pair arrived (by its own estimate) and stood still for 2 s, or stopped (no safe path) and
-    still for 10 s since it last moved to try again.
+    The pair arrived (by its own estimate) and stood still for 5 s, or stopped (no safe path) and
+    still for 10 s since it last moved to try again. A pair arrived within the goal's tolerances
+    is delivered by the env after its ``settle_time`` (2 s) of standing still, before this ends it.
 
     Arrived counts from the first tick the policy has seen itself arrived: the walkers finish their
     trajectory on one tick and the policy checks the arrival (``_correct_arrival``: off the goal,
@@ -358,7 +358,7 @@ class _EpisodeEnd:
     with no correction made.
     """
 
-    def __init__(self, arrived_ticks: int = 200, stopped_ticks: int = 1000) -> None:
+    def __init__(self, arrived_ticks: int = 500, stopped_ticks: int = 1000) -> None:
         self.arrived_ticks = arrived_ticks
         self.stopped_ticks = stopped_ticks
         self._arrived_for = 0
@@ -410,6 +410,9 @@ def _summarise(m: EpisodeMetrics, trace: dict[str, list], info: dict, policy: An
     m.time_s = float(trace["t"][-1]) if trace["t"] else 0.0
     m.real_time_factor = m.time_s / m.wall_s if m.wall_s > 0 else 0.0
     m.final_distance_m = float(info.get("distance_to_goal", math.nan))
+    m.final_yaw_rad = float(info.get("yaw_to_goal", math.nan))
+    entry = info.get("goal_entry_time")
+    m.goal_entry_time_s = math.nan if entry is None else float(entry)
     table = np.array(trace["table"]) if trace["table"] else np.zeros((0, 3))
     if len(table) > 1:
         # The table's path and speed over a 1 s moving average: the gait's sway is not travel.
@@ -470,7 +473,7 @@ def plot_episode(m: EpisodeMetrics, out: Path, map_name: str) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from envs.cotransport_v0 import resolve_map
+    from envs.cotransport_v1 import resolve_map
 
     spec = resolve_map(map_name)
     stem = f"{Path(str(m.map)).stem}_s{m.seed}_{m.faults}_{m.sync.replace('+', '_')}"

@@ -30,10 +30,10 @@ def add_policy_argument(p: argparse.ArgumentParser) -> None:
 
 
 def add_env_argument(p: argparse.ArgumentParser) -> None:
-    """Adds ``--env KEY=VALUE`` (repeatable): ``cotransport_v0`` options for every episode."""
+    """Adds ``--env KEY=VALUE`` (repeatable): ``cotransport_v1`` options for every episode."""
     p.add_argument(
         "--env", action="append", default=[], metavar="KEY=VALUE",
-        help="a cotransport_v0 option for every episode (repeatable, values read as YAML), "
+        help="a cotransport_v1 option for every episode (repeatable, values read as YAML), "
         "e.g. --env camera_rate_hz=7.5",
     )  # fmt: skip
 

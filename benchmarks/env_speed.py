@@ -1,4 +1,4 @@
-"""Env speed: ``cotransport_v0`` steps per second with cameras off and on, against raw physics.
+"""Env speed: ``cotransport_v1`` steps per second with cameras off and on, against raw physics.
 
     python -m benchmarks.env_speed [--json PATH] [--steps 1000] [--map paper_1] [--repeats 3]
 
@@ -27,7 +27,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks.common import parser, print_table, write_json  # noqa: E402
-from envs import cotransport_v0  # noqa: E402
+from envs import cotransport_v1  # noqa: E402
 from envs.robot import nominal_posture  # noqa: E402
 
 MODES = (  # (camera_latency_ticks, camera_threads, label)
@@ -168,9 +168,9 @@ def main() -> None:
     p.add_argument("--map", default="paper_1")
     p.add_argument("--repeats", type=int, default=3, help="interleaved repeats; the best counts")
     args = p.parse_args()
-    off = cotransport_v0.parallel_env(map=args.map, cameras=False, max_cycles=10**6)
+    off = cotransport_v1.parallel_env(map=args.map, cameras=False, max_cycles=10**6)
     modes = [
-        cotransport_v0.parallel_env(
+        cotransport_v1.parallel_env(
             map=args.map, cameras=True, max_cycles=10**6, camera_latency_ticks=lat, camera_threads=thr
         )
         for lat, thr, _ in MODES
@@ -200,7 +200,7 @@ def main() -> None:
     for (_, _, label), (w, c) in zip(MODES, best, strict=True):
         rows.append(row(f"cameras on ({rate:g} Hz), {label}", w, c))
     print_table(
-        f"cotransport_v0 speed on {args.map} (best of {args.repeats} x {args.steps} steps; cores "
+        f"cotransport_v1 speed on {args.map} (best of {args.repeats} x {args.steps} steps; cores "
         f"free to this process per repeat: {' '.join(f'{c:.2f}' for c in cores)})",
         ["case", "steps/s", "real-time factor", "overhead vs raw", "us/step", "CPU us/step", "CPU overhead"],
         rows,

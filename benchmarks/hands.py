@@ -1,6 +1,6 @@
 """Fig. 10: lateral hand oscillation while walking, without and with hand stabilisation (Sec. 6.1).
 
-One Nao walks 1 m forward on ``cotransport_v0`` with the same gait in every variant: arms holding
+One Nao walks 1 m forward on ``cotransport_v1`` with the same gait in every variant: arms holding
 their posture (no hand task: the hands ride on the swaying torso), with the whole-body hand task
 (Sec. 4.1), with the hand task plus the joint PID of Sec. 6.1 on the arms (the paper's gains, and
 with the derivative sign flipped to damping), and with the hand task closed on the measured hand

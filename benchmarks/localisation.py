@@ -142,7 +142,7 @@ def run(map_name: str, seconds: float, every: float, options=None) -> list[dict[
     """One episode; a row per window and robot.
 
     Args:
-        map_name: a map for ``cotransport_v0``.
+        map_name: a map for ``cotransport_v1``.
         seconds: simulated time limit [s].
         every: window length [s].
         options: the policy's ``ScriptedPolicyOptions`` (None: the defaults).
@@ -156,11 +156,11 @@ def run(map_name: str, seconds: float, every: float, options=None) -> list[dict[
         minus the true camera's in its segment, at the last valid frame [mrad]).
     """
     from baseline.policy import ScriptedPolicy
-    from envs import cotransport_v0
-    from envs.cotransport_v0 import resolve_map
+    from envs import cotransport_v1
+    from envs.cotransport_v1 import resolve_map
     from envs.sensors import inverse
 
-    env = cotransport_v0.parallel_env(map=resolve_map(map_name), max_cycles=int(round(seconds * 100)))
+    env = cotransport_v1.parallel_env(map=resolve_map(map_name), max_cycles=int(round(seconds * 100)))
     policy = ScriptedPolicy.for_env(env, options)
     obs, infos = env.reset(seed=0)
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})

@@ -1,7 +1,7 @@
 """Occupancy mapping (Sec. 3.1) in simulation: precision and recall of the fused grid.
 
 The pair walks the scripted kinematic path of ``benchmarks.odometry`` through a room with box and
-cylinder obstacles; then the walking controller's (full-dynamics) pair walk on ``cotransport_v0``
+cylinder obstacles; then the walking controller's (full-dynamics) pair walk on ``cotransport_v1``
 is replayed in the same room (its configurations and leg odometry recorded at 15 Hz). Each robot's visual
 odometry and fusion run every frame; every third frame both depth images are added to the grids
 at the robots' *fused* poses (and, for comparison, at their ground-truth poses), with the two

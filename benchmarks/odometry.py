@@ -6,7 +6,7 @@ and the table follow a scripted path (1.2 m straight, then a 0.9 m arc of radius
 vertical +-5 mm at 2 Hz, yaw +-0.02 rad). The head cameras render RGB-D at 15 Hz. The encoder
 odometry is a drift model of the firmware's leg odometry (scale error +4 %, yaw drift 0.05 rad/m,
 and a seeded random walk), since legs that do not step give no leg odometry. (2) The walking
-controller's full-dynamics pair walk on ``cotransport_v0`` (1 m straight by default), recorded at
+controller's full-dynamics pair walk on ``cotransport_v1`` (1 m straight by default), recorded at
 15 Hz and replayed for rendering, with the env's own leg odometry as the encoder odometry and the
 camera's pose from the head kinematics; on it, the reflection error (Eqs. 8-10) computed from the
 hands' kinematics and the fused (or encoder) odometry is compared with the same from ground truth.

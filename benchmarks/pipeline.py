@@ -16,7 +16,7 @@ per episode and the success rates.
 otherwise; the JSON records them). ``--paper-faults`` runs the paper maps under each listed fault
 set (``noise``: encoder, image and depth noise, which the reset seed draws) and ``--seeds`` runs
 every episode once per reset seed (the seed only draws the faults' noise: without noise, seeds give
-the same episode). ``--env`` sets ``cotransport_v0`` options for every episode (a camera rate,
+the same episode). ``--env`` sets ``cotransport_v1`` options for every episode (a camera rate,
 a latency). With
 ``--jobs N`` the episodes run in N processes at once: the outcomes are the same as with one.
 Every episode runs on one core (``benchmarks.common.use_one_core``: the process pinned to it,

@@ -2,7 +2,7 @@
 
 For each primitive label, a short path of that primitive (repeated; pivots and other relative-angle
 changes go out and back within the joint limits) is timed by the planner's own
-``baseline.planning.trajectory.time_path`` from the nominal start, and walked on ``cotransport_v0``
+``baseline.planning.trajectory.time_path`` from the nominal start, and walked on ``cotransport_v1``
 (cameras off) by one ``WalkingController`` per robot, fed like ``ScriptedPolicy._follow``: each
 robot's pelvis path in its odometry frame (map = robot 1's start frame, robot 2 at the nominal
 pose), plus the commanded table path. The ``replace`` cases hand the controllers a spliced copy of

@@ -36,9 +36,9 @@ from benchmarks.common import (
 
 # (label, parent label or "", "module:Class.method" or "module.function")
 STAGES: tuple[tuple[str, str, str], ...] = (
-    ("env step", "", "envs.cotransport_v0:CotransportEnv.step"),
+    ("env step", "", "envs.cotransport_v1:CotransportEnv.step"),
     ("physics (mj_step)", "env step", "mujoco:mj_step"),
-    ("head cameras (render + read)", "env step", "envs.cotransport_v0:CotransportEnv._capture_all"),
+    ("head cameras (render + read)", "env step", "envs.cotransport_v1:CotransportEnv._capture_all"),
     ("policy act", "", "baseline.policy:ScriptedPolicy.act"),
     ("perception", "policy act", "baseline.policy:ScriptedPolicy._perceive"),
     ("visual odometry", "perception", "baseline.perception.visual_odometry:VisualOdometry.update"),
@@ -188,10 +188,10 @@ def run(
     """One timed episode of the scripted pipeline.
 
     Args:
-        map_name: a map for ``cotransport_v0``.
+        map_name: a map for ``cotransport_v1``.
         max_seconds: simulated time limit [s].
         options: ``ScriptedPolicyOptions`` (None: the defaults).
-        env: further ``cotransport_v0`` options (``run_episode``'s ``env_options``).
+        env: further ``cotransport_v1`` options (``run_episode``'s ``env_options``).
 
     Returns:
         ``rows`` (:func:`stage_rows`), ``wall_s``, ``sim_s``, ``real_time_factor``, ``success``

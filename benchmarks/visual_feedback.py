@@ -17,7 +17,7 @@ robot pixel by its own reference depth; homography: one homography) with a one-l
 slanted to the pixel grid (``envs.robot``): an edge along the rows or columns moves in whole
 pixels.
 
-Table 5 ("during a walk"), twice. (1) On the walking controller's pair walk on ``cotransport_v0``
+Table 5 ("during a walk"), twice. (1) On the walking controller's pair walk on ``cotransport_v1``
 (``baseline.locomotion.walking``, full dynamics): its configurations are recorded at 15 Hz and
 robot 1's camera is rendered from them; if the pair falls, the last second before the fall is
 dropped and the table says so. (2) A kinematic proxy that does not depend on the walking: both
@@ -324,7 +324,7 @@ class WalkRecording:
 
 
 def record_pair_walk(straight: float, turn: float, max_time: float) -> WalkRecording:
-    """Walk the pair (carrying the table) with the walking controller on ``cotransport_v0``.
+    """Walk the pair (carrying the table) with the walking controller on ``cotransport_v1``.
 
     Keeps ``qpos`` and each robot's ``odometry`` observation at the camera rate; stops at a fall
     or at ``max_time`` [s] of simulated time.

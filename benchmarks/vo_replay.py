@@ -59,7 +59,7 @@ def record(map_name: str, seconds: float) -> tuple[dict[str, Recording], np.ndar
     """Runs one scripted-pipeline episode and records both robots' visual-odometry inputs.
 
     Args:
-        map_name: a map for ``cotransport_v0``.
+        map_name: a map for ``cotransport_v1``.
         seconds: simulated time limit [s].
 
     Returns:
@@ -69,10 +69,10 @@ def record(map_name: str, seconds: float) -> tuple[dict[str, Recording], np.ndar
     from baseline.perception.visual_odometry import VisualOdometry
     from baseline.policy import ScriptedPolicy
     from benchmarks.localisation import _CameraHeading
-    from envs import cotransport_v0
-    from envs.cotransport_v0 import resolve_map
+    from envs import cotransport_v1
+    from envs.cotransport_v1 import resolve_map
 
-    env = cotransport_v0.parallel_env(map=resolve_map(map_name), max_cycles=int(round(seconds * 100)))
+    env = cotransport_v1.parallel_env(map=resolve_map(map_name), max_cycles=int(round(seconds * 100)))
     policy = ScriptedPolicy.for_env(env)
     camera = _CameraHeading(env)
     frames: dict[str, dict[str, list]] = {a: {k: [] for k in ("grey", "depth", "mask")} for a in AGENTS}

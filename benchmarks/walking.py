@@ -1,7 +1,7 @@
 """Walking runs in full-dynamics MuJoCo: one Nao alone, or the pair carrying the table.
 
 The simulation side (``SimRobots``) drives MuJoCo only through the servo targets (``data.ctrl``) and
-returns observations with the fields and order of ``cotransport_v0`` (joint encoders, IMU, FSRs);
+returns observations with the fields and order of ``cotransport_v1`` (joint encoders, IMU, FSRs);
 ground truth is read only for the metrics. The controller side is
 ``baseline.locomotion.walking.WalkingController``.
 
@@ -83,7 +83,7 @@ class SimRobots:
         return self.observe()
 
     def observe(self) -> dict:
-        """Observations per agent (cotransport_v0 fields, no camera)."""
+        """Observations per agent (cotransport_v1 fields, no camera)."""
         out = {}
         sd = self.data.sensordata
         for i, agent in enumerate(self.agents):
@@ -128,7 +128,7 @@ class SimRobots:
 
 
 class EnvRobots(SimRobots):
-    """The same interface on the real ``cotransport_v0`` env (open floor map, no cameras).
+    """The same interface on the real ``cotransport_v1`` env (open floor map, no cameras).
 
     Args:
         robots: 1 (alone) or 2 (carrying the table).
@@ -139,7 +139,7 @@ class EnvRobots(SimRobots):
     def __init__(
         self, robots: int = 1, robot: NaoModelOptions | None = None, table_mass: float = 0.4, **_: object
     ) -> None:
-        from envs.cotransport_v0 import CotransportEnv
+        from envs.cotransport_v1 import CotransportEnv
         from envs.maps.spec import MapSpec, Pose2D
 
         room = (-3.0, -3.0, 3.0, 3.0)

@@ -1,6 +1,6 @@
 """Time of one whole-body control tick per robot: kinematics plus both QP levels (Eq. 16-17).
 
-A single Nao walks forward in MuJoCo (``cotransport_v0``); every tick the whole-body QP step
+A single Nao walks forward in MuJoCo (``cotransport_v1``); every tick the whole-body QP step
 (Pinocchio kinematics and Jacobians, task rows, Eq. 17 bounds, both proxsuite levels, integration)
 is timed on its own in the loop, then again replayed on the recorded ticks without the simulator
 in between (MuJoCo's working set evicts the controller's from the caches in the loop), and the whole

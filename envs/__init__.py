@@ -1,4 +1,4 @@
-"""The simulation: the Nao model, the scene, maps, sensors and the PettingZoo env ``cotransport_v0``.
+"""The simulation: the Nao model, the scene, maps, sensors and the PettingZoo env ``cotransport_v1``.
 
 Offscreen rendering defaults to EGL (headless, Mesa): set ``MUJOCO_GL`` before importing ``envs``
 to choose another backend (``glfw`` with a display).

@@ -1,4 +1,4 @@
-"""Options of the ``cotransport_v0`` environment: code defaults, YAML overrides, strict keys.
+"""Options of the ``cotransport_v1`` environment: code defaults, YAML overrides, strict keys.
 
 Every option has a default here. ``configs/env/*.yaml`` files override them (nested mappings for
 ``reward``, ``faults`` and ``robot``); an unknown key anywhere fails with the list of valid keys.
@@ -83,54 +83,142 @@ class RewardScales:
             _non_negative("RewardScales", f.name, getattr(self, f.name))
 
 
+Range = tuple[float, float]
+"""A ``(low, high)`` interval that a randomised value is drawn from, uniformly, at every reset."""
+
+
+def is_range(value: Any) -> bool:
+    """Whether ``value`` is a ``(low, high)`` range of numbers rather than one number."""
+    return (
+        isinstance(value, tuple)
+        and len(value) == 2
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+    )
+
+
+def bounds(value: Any) -> tuple[float, float]:
+    """The ``(low, high)`` bounds of a number (both itself) or of a range."""
+    return (float(value[0]), float(value[1])) if is_range(value) else (value, value)
+
+
+def _as_tuples(value: Any) -> Any:
+    """Lists (from YAML or JSON) as tuples, nested ones included."""
+    if isinstance(value, list | tuple):
+        return tuple(_as_tuples(v) for v in value)
+    return value
+
+
+def _check_range(owner: str, name: str, value: Any, minimum: float, strict: bool = False) -> None:
+    """A number or a ``(low, high)`` range whose ends are finite and at least ``minimum``."""
+    lo, hi = bounds(value)
+    for v in (lo, hi):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise ConfigError(f"{owner}.{name} must be a number or a (low, high) range, got {value!r}")
+        if v < minimum or (strict and v <= minimum):
+            relation = ">" if strict else ">="
+            raise ConfigError(f"{owner}.{name} must be {relation} {minimum:g}, got {value!r}")
+    if lo > hi:
+        raise ConfigError(f"{owner}.{name}: a range is (low, high) with low <= high, got {value!r}")
+
+
+def _check_window(owner: str, name: str, entry: tuple, size: int, layout: str) -> None:
+    """A ``(t_start, t_end, ...)`` entry: times >= 0 and every drawn start before every drawn end."""
+    if not isinstance(entry, tuple) or len(entry) != size:
+        raise ConfigError(f"{owner}.{name} entries are {layout}, got {entry!r}")
+    _check_range(owner, name, entry[0], 0.0)
+    _check_range(owner, name, entry[1], 0.0)
+    if not bounds(entry[0])[1] < bounds(entry[1])[0]:
+        raise ConfigError(f"{owner}.{name}: t_start must be before t_end (every draw of them), got {entry!r}")
+
+
 @dataclass(frozen=True)
 class FaultOptions:
     """Seeded, configurable faults.
 
+    Any number below, a scalar or an element of an entry, may instead be a ``(low, high)`` range:
+    the env draws it uniformly from the reset seed at every reset (``envs.randomisation``), so
+    that training and evaluation can randomise the faults (``foot_slip: [[[3, 15], [20, 25],
+    [0.05, 0.3]]]``: a slip starting in [3, 15] s, ending in [20, 25] s, friction in [0.05, 0.3]).
+
     Attributes:
         plain_floor: a plain room: floor, walls and obstacles without texture (visual odometry should
-            fail in it, as on the paper's plain floor).
+            fail in it, as on the paper's plain floor). Set when the env is built.
         camera_blackouts: ``(t_start, t_end)`` windows [s] in which both cameras deliver black
             frames with no depth.
         encoder_noise_std: Gaussian noise on the joint encoders [rad] (velocities get it / dt).
         foot_slip: ``(t_start, t_end, friction)`` windows [s, s, -] in which the feet's sliding
             friction drops to ``friction``.
         moved_obstacles: ``(index, time_s, x, y, yaw)`` entries: obstacle ``index`` of the map is
-            moved to ``(x, y, yaw)`` at ``time_s`` [-, s, m, m, rad] (added to the map's own).
+            moved to ``(x, y, yaw)`` from ``time_s`` on [-, s, m, m, rad] (added to the map's own).
+        obstacle_speed: how fast a moved obstacle slides to its new pose [m/s] (a person pushing a
+            box); 0 puts it there at once.
+        obstacle_clearance: a sliding obstacle halts while its next position would come nearer
+            than this to a robot's torso or the table [m]: a fault the pair can see coming, never
+            an obstacle dropped onto it.
         image_noise_std: Gaussian noise on the RGB images [grey levels, 0-255].
         depth_noise_std: Gaussian depth noise at 1 m, growing with the square of the depth [m].
+        depth_edge_dropout: probability that a pixel at a depth edge has no return (depth 0), as
+            structured-light sensors lose returns at depth discontinuities [-].
+        depth_edge_jump: a pixel is at a depth edge when a 4-neighbour's depth differs from its
+            own by more than this fraction of it [-].
         motion_blur: blur the RGB images along the image's horizontal axis by the head's yaw rate
             times the exposure time.
         exposure: exposure time used for the motion blur [s].
     """
 
     plain_floor: bool = False
-    camera_blackouts: tuple[tuple[float, float], ...] = ()
-    encoder_noise_std: float = 0.0
-    foot_slip: tuple[tuple[float, float, float], ...] = ()
-    moved_obstacles: tuple[tuple[float, float, float, float, float], ...] = ()
-    image_noise_std: float = 0.0
-    depth_noise_std: float = 0.0
+    camera_blackouts: tuple[tuple[Any, Any], ...] = ()
+    encoder_noise_std: Any = 0.0
+    foot_slip: tuple[tuple[Any, Any, Any], ...] = ()
+    moved_obstacles: tuple[tuple[Any, Any, Any, Any, Any], ...] = ()
+    obstacle_speed: float = 0.0
+    obstacle_clearance: float = 0.3
+    image_noise_std: Any = 0.0
+    depth_noise_std: Any = 0.0
+    depth_edge_dropout: Any = 0.0
+    depth_edge_jump: float = 0.04
     motion_blur: bool = False
     exposure: float = 1.0 / 30.0
 
     def __post_init__(self) -> None:
-        for name in ("encoder_noise_std", "image_noise_std", "depth_noise_std"):
-            _non_negative("FaultOptions", name, getattr(self, name))
-        _positive("FaultOptions", "exposure", self.exposure)
+        for f in dataclasses.fields(self):
+            object.__setattr__(self, f.name, _as_tuples(getattr(self, f.name)))
+        owner = "FaultOptions"
+        for name in ("encoder_noise_std", "image_noise_std", "depth_noise_std", "depth_edge_dropout"):
+            _check_range(owner, name, getattr(self, name), 0.0)
+        if bounds(self.depth_edge_dropout)[1] > 1.0:
+            raise ConfigError(
+                f"{owner}.depth_edge_dropout is a probability in [0, 1], got {self.depth_edge_dropout!r}"
+            )
+        _non_negative(owner, "obstacle_speed", self.obstacle_speed)
+        _non_negative(owner, "obstacle_clearance", self.obstacle_clearance)
+        _positive(owner, "depth_edge_jump", self.depth_edge_jump)
+        _positive(owner, "exposure", self.exposure)
         for w in self.camera_blackouts:
-            if len(w) != 2 or not (0 <= w[0] < w[1]):
-                raise ConfigError(f"FaultOptions.camera_blackouts entries are (t_start, t_end), got {w!r}")
+            _check_window(owner, "camera_blackouts", w, 2, "(t_start, t_end)")
         for w in self.foot_slip:
-            if len(w) != 3 or not (0 <= w[0] < w[1]) or not (0 < w[2]):
-                raise ConfigError(
-                    f"FaultOptions.foot_slip entries are (t_start, t_end, friction > 0), got {w!r}"
-                )
+            _check_window(owner, "foot_slip", w, 3, "(t_start, t_end, friction > 0)")
+            _check_range(owner, "foot_slip friction", w[2], 0.0, strict=True)
         for m in self.moved_obstacles:
-            if len(m) != 5 or int(m[0]) != m[0] or m[0] < 0 or m[1] < 0:
+            if not isinstance(m, tuple) or len(m) != 5 or is_range(m[0]) or int(m[0]) != m[0] or m[0] < 0:
                 raise ConfigError(
-                    f"FaultOptions.moved_obstacles entries are (index, time_s, x, y, yaw), got {m!r}"
+                    f"{owner}.moved_obstacles entries are (index, time_s, x, y, yaw), got {m!r}"
                 )
+            _check_range(owner, "moved_obstacles time_s", m[1], 0.0)
+            for v in m[2:]:
+                _check_range(owner, "moved_obstacles pose", v, -math.inf)
+
+    @property
+    def randomised(self) -> bool:
+        """Whether any value is a range (drawn anew at every reset)."""
+        scalars = [getattr(self, f.name) for f in dataclasses.fields(self)]
+        entries = [
+            v
+            for group in (self.camera_blackouts, self.foot_slip, self.moved_obstacles)
+            for e in group
+            for v in e
+        ]
+        return any(is_range(v) for v in scalars + entries)
 
 
 RENDER_MODES = ("rgb_array", "human")
@@ -138,7 +226,7 @@ RENDER_MODES = ("rgb_array", "human")
 
 @dataclass(frozen=True)
 class CotransportOptions:
-    """Options of ``cotransport_v0`` (see the env's manual for what each does).
+    """Options of ``cotransport_v1`` (see the env's manual for what each does).
 
     Attributes:
         map: a named map (``paper_1`` ... ``paper_5``), ``generated:SEED`` for a generated
@@ -169,8 +257,17 @@ class CotransportOptions:
         gyro_noise_std: gyro noise [rad/s].
         accel_noise_std: accelerometer noise [m/s^2].
         angle_noise_std: noise of the IMU's roll/pitch estimate [rad].
-        goal_tolerance: table-centre distance to the goal that ends the episode [m].
-        goal_yaw_tolerance: table yaw error to the goal that ends the episode [rad].
+        start_jitter: ``(dx, dy, dtheta)`` bounds of a uniform offset of the table-centre start
+            pose, drawn from the reset seed (world frame) [m, m, rad]; None: the map's start.
+        posture_jitter: bound of a uniform offset of every actuated joint's starting angle
+            (servo target included), drawn from the reset seed [rad]; 0: the nominal posture.
+        goal_tolerance: table-centre distance to the goal within which it may be delivered [m].
+        goal_yaw_tolerance: table yaw error to the goal within which it may be delivered [rad].
+        settle_time: the table is delivered once it has stayed within the goal tolerances, with
+            both robots standing still, for this long [s] (set down in place, not passed by).
+        settle_speed: a robot stands still while its torso's horizontal speed is under this
+            [m/s] (a stepping Nao's torso moves at 0.05 m/s or more).
+        settle_yaw_rate: ... and its torso's yaw rate is under this [rad/s].
         fall_height: torso height under which a robot has fallen [m].
         fall_tilt: torso tilt over which a robot has fallen [rad].
         grasp_break_distance: hand-to-handle weld gap that breaks the grasp [m].
@@ -199,8 +296,13 @@ class CotransportOptions:
     gyro_noise_std: float = 0.0
     accel_noise_std: float = 0.0
     angle_noise_std: float = 0.0
+    start_jitter: tuple[float, float, float] | None = None
+    posture_jitter: float = 0.0
     goal_tolerance: float = 0.10
     goal_yaw_tolerance: float = 0.25
+    settle_time: float = 2.0
+    settle_speed: float = 0.02
+    settle_yaw_rate: float = 0.1
     fall_height: float = 0.2
     fall_tilt: float = 0.7
     grasp_break_distance: float = 0.02
@@ -220,10 +322,20 @@ class CotransportOptions:
         if isinstance(self.max_cycles, bool) or not isinstance(self.max_cycles, int) or self.max_cycles < 1:
             raise ConfigError(f"max_cycles must be an integer >= 1, got {self.max_cycles!r}")
         for name in ("table_mass", "timestep", "camera_rate_hz", "goal_tolerance", "goal_yaw_tolerance",
-                     "fall_height", "fall_tilt", "grasp_break_distance"):  # fmt: skip
+                     "fall_height", "fall_tilt", "grasp_break_distance", "settle_time", "settle_speed",
+                     "settle_yaw_rate"):  # fmt: skip
             _positive("CotransportOptions", name, getattr(self, name))
-        for name in ("gyro_noise_std", "accel_noise_std", "angle_noise_std"):
+        for name in ("gyro_noise_std", "accel_noise_std", "angle_noise_std", "posture_jitter"):
             _non_negative("CotransportOptions", name, getattr(self, name))
+        if self.start_jitter is not None:
+            jitter = _as_tuples(self.start_jitter)
+            if not isinstance(jitter, tuple) or len(jitter) != 3:
+                raise ConfigError(
+                    f"start_jitter must be None or (dx, dy, dtheta) [m, m, rad], got {jitter!r}"
+                )
+            for name, v in zip(("dx", "dy", "dtheta"), jitter, strict=True):
+                _non_negative("CotransportOptions.start_jitter", name, v)
+            object.__setattr__(self, "start_jitter", tuple(float(v) for v in jitter))
         for name in ("camera_width", "camera_height", "render_width", "render_height"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not 16 <= value <= 1280:
@@ -290,6 +402,59 @@ class CotransportOptions:
         if not isinstance(values, Mapping):
             raise ConfigError(f"env config {path} must hold a mapping of options")
         return cls.from_dict({**values, **overrides})
+
+
+EPISODE_OPTIONS = (
+    "start_jitter", "posture_jitter", "faults", "gyro_noise_std", "accel_noise_std", "angle_noise_std",
+)  # fmt: skip
+"""The options ``reset(options=...)`` may override for one episode (the rest shape the built env)."""
+
+
+def with_episode_options(
+    options: CotransportOptions, overrides: Mapping[str, Any] | None
+) -> CotransportOptions:
+    """The options of one episode: ``options`` with ``reset(options=...)``'s overrides applied.
+
+    ``faults`` is merged over the env's own fault options (the keys given replace theirs).
+
+    Args:
+        options: the env's options.
+        overrides: a mapping of ``EPISODE_OPTIONS`` keys, or None.
+
+    Returns:
+        The episode's options (``options`` itself when there is nothing to override).
+
+    Raises:
+        ConfigError: not a mapping, an unknown key, a bad value, or ``faults.plain_floor`` (the
+            floor's texture is built with the env).
+    """
+    if overrides is None:
+        return options
+    if not isinstance(overrides, Mapping):
+        raise ConfigError(f"reset options must be a mapping, got {type(overrides).__name__}")
+    unknown = sorted(set(overrides) - set(EPISODE_OPTIONS))
+    if unknown:
+        raise ConfigError(
+            f"unknown reset option(s) {unknown}; valid reset options: {sorted(EPISODE_OPTIONS)} "
+            "(the others are set when the env is built)"
+        )
+    values = dict(overrides)
+    if "faults" in values:
+        faults = values["faults"]
+        if not isinstance(faults, FaultOptions):
+            if not isinstance(faults, Mapping):
+                raise ConfigError(f"reset options.faults must be a mapping, got {type(faults).__name__}")
+            base = {f.name: getattr(options.faults, f.name) for f in dataclasses.fields(FaultOptions)}
+            faults = _from_mapping(FaultOptions, {**base, **faults}, "reset options.faults")
+        if faults.plain_floor != options.faults.plain_floor:
+            raise ConfigError(
+                "reset options.faults.plain_floor: the floor's texture is set when the env is built"
+            )
+        values["faults"] = faults
+    try:
+        return dataclasses.replace(options, **values)
+    except TypeError as exc:
+        raise ConfigError(f"reset options: {exc}") from exc
 
 
 _NESTED: dict[tuple[str, str], type] = {

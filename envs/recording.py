@@ -1,4 +1,4 @@
-"""Recording an episode of ``cotransport_v0`` to MP4."""
+"""Recording an episode of ``cotransport_v1`` to MP4."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def record_episode(
     """Runs one episode and writes the chosen camera to an MP4 at ``fps``.
 
     Args:
-        env: a ``cotransport_v0`` parallel env.
+        env: a ``cotransport_v1`` parallel env.
         policy: maps ``{agent: observation}`` to ``{agent: action}``.
         path: output MP4 path (folders are created).
         max_steps: most env steps to run.

@@ -24,7 +24,7 @@ class FlattenObservation(BaseParallelWrapper):
     """Flattens per-agent ``Dict`` observations into ``Box`` vectors.
 
     Args:
-        env: a ``cotransport_v0`` parallel env.
+        env: a ``cotransport_v1`` parallel env.
         keys: observation fields to keep, in order (all must be ``Box`` fields).
         depth_shape: ``(h, w)`` to append a downsampled depth image [m], or ``None``.
     """

@@ -6,12 +6,12 @@ from stable_baselines3.common.env_checker import check_env
 
 from agents.residual import HoldPosture, ResidualEnv, ResidualOptions
 from agents.train import TrainOptions, train
-from envs import cotransport_v0
+from envs import cotransport_v1
 from envs.errors import ConfigError
 
 
 def make(scale=0.05):
-    env = cotransport_v0.parallel_env(map="paper_1", cameras=False, max_cycles=60)
+    env = cotransport_v1.parallel_env(map="paper_1", cameras=False, max_cycles=60)
     return ResidualEnv(env, HoldPosture(), ResidualOptions(residual_scale=scale))
 
 
@@ -68,7 +68,7 @@ class _PlainBase(HoldPosture):
 
 
 def test_a_base_policy_that_takes_a_calibration_gets_each_cameras_mask_of_the_partner():
-    env = cotransport_v0.parallel_env(map="paper_1", cameras=True, max_cycles=5)
+    env = cotransport_v1.parallel_env(map="paper_1", cameras=True, max_cycles=5)
     base = _RecordingBase()
     residual = ResidualEnv(env, base)
     residual.reset(seed=0)
@@ -79,11 +79,11 @@ def test_a_base_policy_that_takes_a_calibration_gets_each_cameras_mask_of_the_pa
         assert calibration[agent].shape == env.observation_space(agent)["depth"].shape
         assert 0.05 < calibration[agent].mean() < 0.9  # the partner fills part of the view
     # Without cameras there is nothing to calibrate; a reset taking only observations still works.
-    blind = ResidualEnv(cotransport_v0.parallel_env(map="paper_1", cameras=False, max_cycles=5), base)
+    blind = ResidualEnv(cotransport_v1.parallel_env(map="paper_1", cameras=False, max_cycles=5), base)
     blind.reset(seed=0)
     assert base.calibrations[-1] is None
     plain = _PlainBase()
-    ResidualEnv(cotransport_v0.parallel_env(map="paper_1", cameras=False, max_cycles=5), plain).reset(seed=0)
+    ResidualEnv(cotransport_v1.parallel_env(map="paper_1", cameras=False, max_cycles=5), plain).reset(seed=0)
     assert plain.resets == 1
 
 

@@ -1,4 +1,4 @@
-"""cotransport_v0: PettingZoo conformance, determinism, spaces, rewards, episode end, faults."""
+"""cotransport_v1: PettingZoo conformance, determinism, spaces, rewards, episode end, faults."""
 
 import math
 
@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, render_test, state_test
 
-from envs import cotransport_v0
+from envs import cotransport_v1
 from envs.config import CotransportOptions
 from envs.errors import ActionError, ConfigError
 from envs.maps.spec import BoxObstacle, MapSpec, Pose2D
@@ -26,7 +26,7 @@ SMALL = MapSpec(
 def make(**kw):
     kw.setdefault("map", SMALL)
     kw.setdefault("cameras", False)
-    return cotransport_v0.parallel_env(**kw)
+    return cotransport_v1.parallel_env(**kw)
 
 
 NOMINAL = np.delete(nominal_posture(), 8).astype(np.float32)  # RHipYawPitch is not actuated
@@ -44,8 +44,17 @@ def env():
     e.close()
 
 
+class _ApiTestEnv(cotransport_v1.CotransportEnv):
+    """PettingZoo's ``parallel_api_test`` resets with a dummy ``{"options": 1}`` to check that the
+    argument exists; ``cotransport_v1`` rejects unknown reset options by design, so this drops
+    that one dummy (``test_reset_options_*`` check the rejection)."""
+
+    def reset(self, seed=None, options=None):
+        return super().reset(seed=seed, options=None if options == {"options": 1} else options)
+
+
 def test_parallel_api_1000_cycles():
-    e = make(max_cycles=1000)
+    e = _ApiTestEnv(map=SMALL, cameras=False, max_cycles=1000)
     parallel_api_test(e, num_cycles=1000)
 
 
@@ -54,17 +63,19 @@ def test_parallel_seed_test():
 
 
 def test_aec_api_test():
-    api_test(cotransport_v0.env(map=SMALL, cameras=False), num_cycles=100)
+    from pettingzoo.utils import conversions
+
+    api_test(conversions.parallel_to_aec(_ApiTestEnv(map=SMALL, cameras=False)), num_cycles=100)
 
 
 def test_render_test():
     render_test(
-        lambda render_mode=None: cotransport_v0.env(map=SMALL, cameras=False, render_mode=render_mode)
+        lambda render_mode=None: cotransport_v1.env(map=SMALL, cameras=False, render_mode=render_mode)
     )
 
 
 def test_state_test():
-    state_test(cotransport_v0.env(map=SMALL, cameras=False), make(), num_cycles=20)
+    state_test(cotransport_v1.env(map=SMALL, cameras=False), make(), num_cycles=20)
 
 
 @pytest.mark.parametrize("latency", [0, 1])  # head views drawn on the env's thread / on a worker
@@ -107,7 +118,7 @@ def test_observation_space_is_the_same_cached_object(env):
 
 def test_metadata_and_agents():
     e = make()
-    assert e.metadata["name"] == "cotransport_v0"
+    assert e.metadata["name"] == "cotransport_v1"
     assert set(e.metadata["render_modes"]) == {"rgb_array", "human"}
     assert e.possible_agents == ["r1", "r2"]
     assert make(robots=1).possible_agents == ["r1"]
@@ -318,13 +329,65 @@ def test_moved_obstacle_and_foot_slip_faults():
     assert np.allclose(e.model.geom_friction[e._foot_geoms, 0], friction)
 
 
-def test_goal_reached_terminates():
-    spec = MapSpec(name="g", room=SMALL.room, obstacles=(), start=Pose2D(0, 0, 0), goal=Pose2D(0.02, 0, 0))
-    e = make(map=spec)
+def _at_goal(goal_x: float = 0.02, **kw):
+    spec = MapSpec(name="g", room=SMALL.room, obstacles=(), start=Pose2D(0, 0, 0), goal=Pose2D(goal_x, 0, 0))
+    return make(map=spec, **kw)
+
+
+def test_a_pair_standing_at_the_goal_is_delivered_after_settle_time():
+    e = _at_goal()
     obs, _ = e.reset(seed=0)
-    _, _, term, trunc, infos = e.step(hold(e, obs))
-    assert term == {"r1": True, "r2": True} and not any(trunc.values())
-    assert infos["r1"]["termination"] == "goal_reached" and e.agents == []
+    action = hold(e, obs)
+    ticks = 0
+    while e.agents:
+        _, _, term, trunc, infos = e.step(action)
+        ticks += 1
+    assert infos["r1"]["termination"] == "goal_reached" and term["r1"] and not trunc["r1"]
+    # Within the tolerance from the first tick, delivered once still for settle_time (2 s); the
+    # first few ticks the pair sinks onto its feet (not still yet).
+    assert infos["r1"]["goal_entry_time"] == pytest.approx(0.01)
+    settle_ticks = e.options.settle_time / e.options.control_dt
+    assert settle_ticks <= ticks < settle_ticks + 30
+
+
+def _drive(e, velocity: float) -> None:
+    """Holds both robots' and the table's horizontal velocity at ``velocity`` along x [m/s]."""
+    for dof in [*e.scene.root_dof, int(e.model.jnt_dofadr[e.model.joint("table_root").id])]:
+        e.data.qvel[dof] = velocity
+
+
+def test_passing_through_the_goal_is_not_a_delivery():
+    # The goal 5 cm ahead: the pair, pushed through it at 5 cm/s, is inside the 10 cm tolerance
+    # for about 4 s without standing still, and must not count as delivered.
+    e = _at_goal(goal_x=0.05, max_cycles=700)
+    obs, _ = e.reset(seed=0)
+    action = hold(e, obs)
+    entered, ends = None, []
+    for _ in range(600):
+        _drive(e, 0.05)
+        _, _, term, _, infos = e.step(action)
+        entered = entered or infos["r1"]["goal_entry_time"]
+        ends.append(infos["r1"]["termination"])
+        if not e.agents:
+            break
+    assert entered is not None and entered < 0.5, "the pair should have entered the tolerance"
+    assert "goal_reached" not in ends
+    assert infos["r1"]["distance_to_goal"] > e.options.goal_tolerance  # it went on, through and out
+
+
+def test_settling_counts_from_the_last_motion():
+    e = _at_goal()
+    obs, _ = e.reset(seed=0)
+    action = hold(e, obs)
+    for _ in range(150):  # still inside the tolerance but moving for 1.5 s: no delivery yet
+        _drive(e, 0.03 if e.num_cycles % 40 < 20 else -0.03)
+        _, _, _, _, infos = e.step(action)
+        assert infos["r1"]["termination"] != "goal_reached"
+    moved_until = e.data.time
+    while e.agents:
+        _, _, _, _, infos = e.step(action)
+    assert infos["r1"]["termination"] == "goal_reached"
+    assert infos["r1"]["time"] >= moved_until + e.options.settle_time - 0.011
 
 
 def test_fall_terminates():
@@ -421,7 +484,7 @@ def test_out_of_range_actions_are_clipped(env):
 )
 def test_unknown_config_keys_list_the_valid_ones(key):
     with pytest.raises(ConfigError, match="valid options") as info:
-        cotransport_v0.parallel_env(**{key: 1})
+        cotransport_v1.parallel_env(**{key: 1})
     assert "camera_rate_hz" in str(info.value)
 
 
@@ -439,11 +502,11 @@ def test_unknown_nested_keys_and_bad_values():
 def test_yaml_config_file(tmp_path):
     path = tmp_path / "env.yaml"
     path.write_text("cameras: false\nmax_cycles: 7\nreward:\n  progress: 3.0\n")
-    e = cotransport_v0.parallel_env(config=str(path), map=SMALL)
+    e = cotransport_v1.parallel_env(config=str(path), map=SMALL)
     assert e.options.max_cycles == 7 and e.options.reward.progress == 3.0
     path.write_text("camras: false\n")
     with pytest.raises(ConfigError, match="camras"):
-        cotransport_v0.parallel_env(config=str(path))
+        cotransport_v1.parallel_env(config=str(path))
 
 
 def test_malformed_map_yaml_is_a_clear_error(tmp_path):

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from envs import cotransport_v0, robot
+from envs import cotransport_v1, robot
 from envs.config import CotransportOptions
 from envs.errors import ConfigError
 from envs.robot import ACTUATED_JOINT_NAMES, nominal_posture
@@ -18,7 +18,7 @@ HEAD_PITCH = ACTUATED_JOINT_NAMES.index("HeadPitch")
 
 @pytest.fixture(scope="module")
 def env():
-    e = cotransport_v0.parallel_env(map="paper_1", cameras=True, max_cycles=10**6)
+    e = cotransport_v1.parallel_env(map="paper_1", cameras=True, max_cycles=10**6)
     e.reset(seed=0)
     yield e
     e.close()
@@ -125,7 +125,7 @@ FAULTS = {
 
 def rollout(steps=45, seed=3, **options):
     """Observations of a wiggling pair (the reset's first), every field copied."""
-    e = cotransport_v0.parallel_env(map="paper_1", max_cycles=10**6, **options)
+    e = cotransport_v1.parallel_env(map="paper_1", max_cycles=10**6, **options)
     obs, _ = e.reset(seed=seed)
     out = [obs]
     rng = np.random.default_rng(0)
@@ -179,8 +179,8 @@ def head_camera_threads():
 
 def test_reset_render_and_close_with_a_capture_in_flight():
     before = len(head_camera_threads())
-    e = cotransport_v0.parallel_env(map="paper_1", camera_latency_ticks=3, max_cycles=10**6)
-    reference = cotransport_v0.parallel_env(map="paper_1", max_cycles=10**6)
+    e = cotransport_v1.parallel_env(map="paper_1", camera_latency_ticks=3, max_cycles=10**6)
+    reference = cotransport_v1.parallel_env(map="paper_1", max_cycles=10**6)
     first, _ = e.reset(seed=0)
     reference.reset(seed=0)
     assert first["r1"]["frame_fresh"] == 1  # the frame at reset is there at once

@@ -575,6 +575,51 @@ def test_heuristics_kept_over_a_few_cheaper_cells_and_retried_when_they_block():
     assert through.cost == pytest.approx(best.cost, rel=1e-12)
 
 
+def test_plan_on_a_kept_inexact_heuristic_reports_no_bound():
+    cm = small_map("empty")
+    start, goal = (0.7, 0.6, 0.0), (2.2, 1.5, 0.0)
+    post = edited(cm, slice(18, 26), slice(27, 31), True)
+    shrunk = int(np.count_nonzero(cm.cost < post.cost))
+    # Computed with the post, kept once the post goes (those cells got cheaper): inexact.
+    planner = LatticePlanner(post, coarse_options(heuristic_shrink_tolerance=shrunk))
+    on_post = planner.plan(start, goal)
+    assert on_post.found and on_post.heuristic_exact and on_post.epsilon == 1.0 and on_post.optimal
+    planner.set_costmap(cm)
+    kept = planner.plan(start, goal)
+    assert kept.heuristic_reused and kept.found and not kept.heuristic_exact
+    # The search still ran its schedule down to eps = 1, but nothing is proven about the path.
+    assert kept.iterations and kept.iterations[-1].epsilon == 1.0
+    assert kept.epsilon == math.inf and not kept.optimal
+    assert all(it.bound == math.inf for it in kept.iterations)
+    assert math.isnan(kept.optimal_time)
+    # A fresh planner on the same costmap reports its true bound (optimal here).
+    fresh = LatticePlanner(cm, coarse_options()).plan(start, goal)
+    assert fresh.heuristic_exact and not fresh.heuristic_reused
+    assert fresh.epsilon == 1.0 and fresh.optimal and math.isfinite(fresh.optimal_time)
+    # And rightly so: the kept heuristic led it to a costlier path than the optimum.
+    assert kept.cost > fresh.cost * (1 + 1e-9)
+
+
+def test_kept_heuristic_exact_again_once_recomputed_or_when_costs_only_grow():
+    cm = small_map("empty")
+    start, goal = (0.7, 0.6, 0.0), (2.2, 1.5, 0.0)
+    post = edited(cm, slice(18, 26), slice(27, 31), True)
+    shrunk = int(np.count_nonzero(cm.cost < post.cost))
+    # One cell over the tolerance: computed anew on the cheaper map, exact.
+    planner = LatticePlanner(post, coarse_options(heuristic_shrink_tolerance=shrunk - 1))
+    planner.plan(start, goal)
+    planner.set_costmap(cm)
+    anew = planner.plan(start, goal)
+    assert not anew.heuristic_reused and anew.heuristic_exact and anew.optimal
+    # Kept over costs that only grew: still a consistent lower bound, the bound holds.
+    planner.set_costmap(post)
+    grown = planner.plan(start, goal)
+    assert grown.heuristic_reused and grown.heuristic_exact
+    assert grown.epsilon == 1.0 and grown.optimal
+    best = LatticePlanner(post, coarse_options()).plan(start, goal)
+    assert grown.cost == pytest.approx(best.cost, rel=1e-12)
+
+
 def test_first_collision_matches_the_sample_by_sample_scan(planners):
     cm = planners["empty"].costmap
     planner = LatticePlanner(cm, coarse_options())

@@ -6,7 +6,7 @@ import pytest
 from baseline.errors import OptionsError
 from baseline.evaluate import FAULTS, main, run_episode
 from baseline.policy import ScriptedPolicy, ScriptedPolicyOptions
-from envs import cotransport_v0
+from envs import cotransport_v1
 
 
 @pytest.mark.slow
@@ -28,7 +28,7 @@ def test_clearance_is_the_smallest_geom_distance_and_goes_negative_on_contact():
 
     from baseline.evaluate import CLEARANCE_RANGE, _Clearance
 
-    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml", cameras=False)
+    env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml", cameras=False)
     env.reset(seed=0)
     clearance = _Clearance(env)
     model, data, scene = env.model, env.data, env.scene
@@ -85,7 +85,7 @@ def test_track_error_is_the_distance_to_the_nearest_planned_table_pose():
 
 
 def test_policy_uses_observations_only_and_returns_valid_actions():
-    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
     policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(initial_head_scan=False))
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
@@ -127,7 +127,7 @@ def test_evaluate_cli_writes_json_csv_and_plots(tmp_path):
 
 
 def test_a_torso_tilt_stops_the_pair_and_it_stands_before_planning_again():
-    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
     options = ScriptedPolicyOptions(tilt_stop=0.15, tilt_hold=1.5)
     policy = ScriptedPolicy.for_env(env, options)
@@ -171,7 +171,7 @@ def test_localisation_benchmark_compares_the_fused_pose_with_ground_truth():
 def test_the_true_head_camera_looks_along_the_robots_heading_in_opencv_axes():
     from benchmarks.localisation import _CameraHeading
 
-    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     _, infos = env.reset(seed=0)
     camera = _CameraHeading(env)
     for a in ("r1", "r2"):
@@ -187,7 +187,7 @@ def test_an_arrived_pair_off_the_goal_walks_the_rest_straight_and_no_further():
     from envs import geometry as geo
     from envs.sensors import compose
 
-    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
     policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(arrival_corrections=1))
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
@@ -220,7 +220,7 @@ def test_robot2_yaw_source_places_robot_2_by_the_visual_feedback_with_the_chosen
 
     from envs.sensors import compose, wrap_angle
 
-    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
     shift = np.array([0.01, -0.02, 0.03])
     poses = {}
@@ -265,7 +265,7 @@ def test_the_mean_pair_estimate_places_robot_1_midway_between_its_own_and_robot_
     from envs import geometry as geo
     from envs.sensors import compose, inverse
 
-    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
     shift = np.array([0.01, -0.02, 0.03])
     r1_own = np.array([0.1, 0.2, 3.1])
@@ -310,7 +310,7 @@ def test_a_handover_carries_the_correction_the_previous_blend_had_reached():
         def set_trajectory(self, times, poses, lead=None):
             self.handed.append((times, poses))
 
-    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
     times = np.arange(0.0, 20.0, 0.1)
     plan = SimpleNamespace(times=times, robot1=np.zeros((times.size, 3)), robot2=np.zeros((times.size, 3)))
@@ -346,7 +346,7 @@ def test_a_handover_carries_the_correction_the_previous_blend_had_reached():
 def test_a_stopped_pair_against_an_obstacle_backs_the_table_out_straight():
     from baseline.planning import Costmap
 
-    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
     options = ScriptedPolicyOptions(reposition_attempts=1)
     policy = ScriptedPolicy.for_env(env, options)
@@ -376,7 +376,7 @@ def test_a_stopped_pair_with_no_path_turns_its_heads_through_the_scan_and_back()
 
     from envs.robot import ACTUATED_JOINT_NAMES
 
-    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
     options = ScriptedPolicyOptions(head_scan=(0.8, -0.8), head_scan_dwell=1.0, head_scans=1, scan_moves=())
     policy = ScriptedPolicy.for_env(env, options)
@@ -414,7 +414,7 @@ def test_a_stopped_pair_with_no_path_turns_its_heads_through_the_scan_and_back()
 
 
 def test_the_initial_head_scan_maps_before_the_first_plan():
-    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
     options = ScriptedPolicyOptions(head_scan=(0.6,), head_scan_dwell=0.5, initial_head_scan=True)
     policy = ScriptedPolicy.for_env(env, options)
@@ -433,7 +433,7 @@ def test_the_initial_head_scan_maps_before_the_first_plan():
 def test_a_goal_with_a_mapped_cell_under_its_footprint_is_shifted_to_the_nearest_free_pose():
     from baseline.planning import Costmap, LatticePlanner
 
-    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml")
+    env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
     policy = ScriptedPolicy.for_env(env)
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
@@ -652,7 +652,7 @@ def test_depth_median_filters_what_the_policy_maps_and_keeps_the_noisy_start_pla
 
     with pytest.raises(OptionsError, match="depth_median_px"):
         ScriptedPolicyOptions(depth_median_px=4)
-    env = cotransport_v0.parallel_env(map="configs/maps/straight.yaml", faults={"depth_noise_std": 0.005})
+    env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml", faults={"depth_noise_std": 0.005})
     maps = {}
     for median in (0, 5):
         obs, _ = env.reset(seed=0)

@@ -1,4 +1,4 @@
-"""Lattice primitives walked by the pair on cotransport_v0 (``benchmarks.primitives``).
+"""Lattice primitives walked by the pair on cotransport_v1 (``benchmarks.primitives``).
 
 One rotation about the table, one about robot 2, sideways, diagonal, a pivot of robot 2 (out and
 back) and a trajectory replaced every second by a spliced copy of itself (what replanning does).

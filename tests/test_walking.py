@@ -1,4 +1,4 @@
-"""Walking regression: the single-Nao must-show walks in full-dynamics MuJoCo through cotransport_v0."""
+"""Walking regression: the single-Nao must-show walks in full-dynamics MuJoCo through cotransport_v1."""
 
 import math
 

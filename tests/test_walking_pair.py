@@ -1,4 +1,4 @@
-"""Walking regression: the pair carries the table 1.5 m, then turns 90 deg (cotransport_v0)."""
+"""Walking regression: the pair carries the table 1.5 m, then turns 90 deg (cotransport_v1)."""
 
 import math
 

@@ -63,7 +63,8 @@ from baseline.planning.trajectory import (
 class PlanStatus(str, Enum):
     """Outcome of :meth:`LatticePlanner.plan`.
 
-    FOUND: a path was found (``epsilon`` tells how close to optimal it is proven to be).
+    FOUND: a path was found (``epsilon`` tells how close to optimal it is proven to be, ``inf``
+        when nothing is proven: see :attr:`PlanResult.heuristic_exact`).
     NO_PATH: the reachable lattice holds no goal state.
     TIMEOUT: the time limit (or the expansion budget) ran out before a first solution.
     """
@@ -108,8 +109,10 @@ class PlannerOptions:
         heuristic_shrink_tolerance: also keep them when at most this many cells got cheaper (a
             mapped map flickers at obstacle edges and clears around the robots). The kept
             heuristic may then overestimate near those cells, so eps = 1 is no longer guaranteed
-            optimal there; a search that finds no path on a heuristic kept this way runs again on
-            a fresh one, so no path is lost. 0 keeps only admissible heuristics.
+            optimal there: a plan on a heuristic kept this way reports no bound (``epsilon`` and
+            every iteration's ``bound`` are ``inf``, ``heuristic_exact`` is False). A search that
+            finds no path on one runs again on a fresh one, so no path is lost. 0 keeps only
+            admissible heuristics.
     """
 
     lattice: LatticeOptions = field(default_factory=LatticeOptions)
@@ -151,7 +154,9 @@ class IterationStats:
 
     Attributes:
         epsilon: heuristic inflation of the iteration.
-        bound: proven suboptimality bound of the solution after it (<= epsilon).
+        bound: proven suboptimality bound of the solution after it (<= epsilon; ``inf``, i.e.
+            unknown, when the search ran on an inexact heuristic: see
+            :attr:`PlanResult.heuristic_exact`).
         cost: cost of the solution after it [s].
         expansions: expansions during the iteration.
         total_expansions: expansions since the start of the plan.
@@ -176,13 +181,20 @@ class PlanResult:
         primitives: primitive indices between consecutive states.
         labels: primitive labels between consecutive states.
         cost: path cost of Eq. 4 [s] (``inf`` unless FOUND).
-        epsilon: proven suboptimality bound of the path (1 means optimal; ``inf`` unless FOUND).
+        epsilon: proven suboptimality bound of the path: its cost is at most ``epsilon`` times
+            the optimal lattice cost (1 means optimal). ``inf`` unless FOUND, and ``inf``
+            (unknown) when the heuristic was not exact (``heuristic_exact`` False), whatever
+            inflation the last iteration ran at (that one is in ``iterations[-1].epsilon``).
         iterations: per-iteration statistics.
         expansions: total expansions.
         states_created: lattice states created.
         search_time: search time, heuristic excluded [s].
         heuristic_time: time spent computing the Dijkstra grid (0 when reused) [s].
         heuristic_reused: whether the grid came from the cache.
+        heuristic_exact: whether the heuristic was a consistent lower bound of the cost-to-go on
+            this costmap, so that ``epsilon`` and the iterations' bounds hold. False when it was
+            kept from a costmap on which some cells cost more (``heuristic_shrink_tolerance``):
+            it may overestimate, and no bound is reported then.
         start: the start lattice state.
         goal: the goal lattice state.
         trajectory: the timed trajectory (None unless FOUND).
@@ -200,6 +212,7 @@ class PlanResult:
     search_time: float
     heuristic_time: float
     heuristic_reused: bool
+    heuristic_exact: bool
     start: DiscreteState
     goal: DiscreteState
     trajectory: Trajectory | None
@@ -211,7 +224,7 @@ class PlanResult:
 
     @property
     def optimal(self) -> bool:
-        """Whether the path is proven optimal on the lattice (epsilon = 1)."""
+        """Whether the path is proven optimal on the lattice (epsilon = 1; never on an inexact heuristic)."""
         return self.found and self.epsilon <= 1.0 + 1e-12
 
     @property
@@ -226,7 +239,7 @@ class PlanResult:
 
     @property
     def optimal_time(self) -> float:
-        """Search time until epsilon = 1 [s] (``nan`` if not reached)."""
+        """Search time until the bound reached 1 [s] (``nan`` if not reached, or not proven)."""
         for it in self.iterations:
             if it.bound <= 1.0 + 1e-12:
                 return it.time
@@ -681,11 +694,16 @@ class LatticePlanner:
         start_key = self._key(s0)
         start_cell = self._cell(s0.col, s0.row)
         h0 = self._state_h(heur, s0, goal)
+        # A heuristic kept over cheaper cells may overestimate (its recomputed heading term
+        # included: the grids stay stale): ARA*'s bounds need a consistent one.
+        exact = DiscreteState(*goal) not in self._inexact
         iterations: list[IterationStats] = []
         t0 = time.perf_counter()
 
         def finish(status: PlanStatus) -> PlanResult:
-            return self._result(status, arr, iterations, time.perf_counter() - t0, h_time, reused, s0, goal)
+            return self._result(
+                status, arr, iterations, time.perf_counter() - t0, h_time, reused, s0, goal, exact
+            )
 
         if not np.isfinite(h0):
             return finish(PlanStatus.NO_PATH)
@@ -772,7 +790,12 @@ class LatticePlanner:
             best = float(arr.best_g[0])
             bound = eps if lower <= 0.0 else max(1.0, min(eps, best / lower))
             total = int(arr.counters[kern.EXPANSIONS])
-            iterations.append(IterationStats(eps, bound, best, total - exp0, total, time.perf_counter() - t0))
+            # The schedule still stops on the computed bound (same expansions and path); only an
+            # exact heuristic proves it.
+            proven = bound if exact else math.inf
+            iterations.append(
+                IterationStats(eps, proven, best, total - exp0, total, time.perf_counter() - t0)
+            )
             if bound <= 1.0 + 1e-12:
                 break
         return finish(PlanStatus.FOUND)
@@ -787,6 +810,7 @@ class LatticePlanner:
         reused: bool,
         s0: DiscreteState,
         goal: DiscreteState,
+        exact: bool,
     ) -> PlanResult:
         path: list[DiscreteState] = []
         prims: list[int] = []
@@ -830,6 +854,7 @@ class LatticePlanner:
             search_time=elapsed,
             heuristic_time=h_time,
             heuristic_reused=reused,
+            heuristic_exact=exact,
             start=s0,
             goal=goal,
             trajectory=traj,
@@ -916,6 +941,7 @@ class LatticePlanner:
                 reused,
                 start,
                 goal_state,
+                DiscreteState(*goal_state) not in self._inexact,
             )
         else:
             result = self._search_or_retry(start, goal_state, heur, h_time, reused)

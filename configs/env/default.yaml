@@ -1,4 +1,4 @@
-# cotransport_v0 defaults, spelled out (every key is optional; an unknown key is an error).
+# cotransport_v1 defaults, spelled out (every key is optional; an unknown key is an error).
 map: paper_1
 robots: 2
 table_mass: 0.4          # kg

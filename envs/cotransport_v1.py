@@ -1,4 +1,4 @@
-"""``cotransport_v0``: two simulated Nao H25 humanoids carry a table through a cluttered room.
+"""``cotransport_v1``: two simulated Nao H25 humanoids carry a table through a cluttered room.
 
 Description
     A PettingZoo *parallel* environment. Two Naos (MuJoCo, full dynamics: they walk on their own
@@ -87,8 +87,9 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import conversions
 
 from envs import geometry as geo
-from envs.config import RENDER_MODES, CotransportOptions
+from envs.config import RENDER_MODES, CotransportOptions, FaultOptions, with_episode_options
 from envs.errors import ActionError, ConfigError
+from envs.randomisation import draw_faults, draw_posture_offset, draw_start_offset, rotate_about
 from envs.robot import ACTUATED_JOINT_NAMES, CAMERA_WIDTH, joint_limits
 from envs.scene import Scene, SceneOptions, build_scene, robot_start_poses, weld_gap_sensors
 from envs.sensors import (
@@ -233,6 +234,20 @@ class _Capture(NamedTuple):
     depth_noise: tuple[np.ndarray, ...]  # per camera (H, W) float32, or empty: no depth noise
     image_noise: tuple[np.ndarray, ...]  # per camera (H, W, 3) float64 [grey levels], or empty
     blur: tuple[int, ...]  # per camera motion-blur length [px] (< 2: none)
+    dropout: tuple[np.ndarray, ...]  # per camera (H, W) bool: drop the pixel if at an edge, or empty
+
+
+def _depth_edges(depth: np.ndarray, jump: float) -> np.ndarray:
+    """Pixels at a depth discontinuity: a 4-neighbour's depth differs by more than ``jump`` x own."""
+    edges = np.zeros(depth.shape, dtype=bool)
+    for axis in (0, 1):
+        step = np.abs(np.diff(depth, axis=axis))
+        head = [slice(None)] * 2
+        tail = [slice(None)] * 2
+        head[axis], tail[axis] = slice(0, -1), slice(1, None)
+        edges[tuple(head)] |= step > jump * depth[tuple(head)]
+        edges[tuple(tail)] |= step > jump * depth[tuple(tail)]
+    return edges
 
 
 def _blur(rgb: np.ndarray, length: int) -> np.ndarray:
@@ -280,6 +295,10 @@ class GroundTruth(NamedTuple):
 
 
 STATE_BOUND = 1.0e4
+HALT_TORSO_RADIUS = 0.2
+"""A robot as a disc, for a sliding obstacle's halt test: the torso with its arms [m]."""
+HALT_TABLE_RADIUS = 0.34
+"""The 600 x 300 mm table as a disc (its half-diagonal) for the same test [m]."""
 
 
 def resolve_map(spec: Any) -> Any:
@@ -310,7 +329,7 @@ class CotransportEnv(ParallelEnv):
         **overrides: options by name (see ``CotransportOptions``).
     """
 
-    metadata = {"name": "cotransport_v0", "render_modes": list(RENDER_MODES), "render_fps": 30}
+    metadata = {"name": "cotransport_v1", "render_modes": list(RENDER_MODES), "render_fps": 30}
 
     def __init__(
         self,
@@ -379,12 +398,6 @@ class CotransportEnv(ParallelEnv):
         space = self._obs_spaces[self.possible_agents[0]]
         self._proprio_low = np.concatenate([space[k].low.astype(np.float64) for k, _ in PROPRIO_SLICES])
         self._proprio_high = np.concatenate([space[k].high.astype(np.float64) for k, _ in PROPRIO_SLICES])
-        self._noisy = (
-            opts.faults.encoder_noise_std > 0
-            or opts.gyro_noise_std > 0
-            or opts.accel_noise_std > 0
-            or opts.angle_noise_std > 0
-        )
         nstate = n * (13 + 52) + (13 if n == 2 else 0)
         self.state_space = spaces.Box(-STATE_BOUND, STATE_BOUND, shape=(nstate,), dtype=np.float64)
 
@@ -414,15 +427,18 @@ class CotransportEnv(ParallelEnv):
             [model.geom(x + side + "_geom").id for x in p for side in ("l_ankle", "r_ankle")]
         )
         self._foot_friction = model.geom_friction[self._foot_geoms, 0].copy()
-        self._moves = self._collect_moves()
         self._obstacle_mocap = [
             int(model.body_mocapid[model.body(f"obstacle{i}").id]) for i in range(len(self.map.obstacles))
         ]
-        self._start_poses = [np.array(s) for s in robot_start_poses(self.scene.options)]
+        self._obstacle_radius = [
+            math.hypot(ob.size_x, ob.size_y) / 2 if hasattr(ob, "size_x") else ob.radius
+            for ob in self.map.obstacles
+        ]
+        self._obstacle_pose = [(ob.x, ob.y, getattr(ob, "yaw", 0.0)) for ob in self.map.obstacles]
         g = self.map.goal
         self._goal_world = np.array([g.x, g.y, g.theta])
         self._camera_period = 1.0 / opts.camera_rate_hz
-        self._goal_odom = [relative(self._start_poses[i], self._goal_world) for i in range(n)]
+        self._set_start(np.zeros(3))
         self._all_actuators = np.concatenate(self.scene.actuators)
         self._precompute_indices()
 
@@ -441,27 +457,10 @@ class CotransportEnv(ParallelEnv):
         self._joint_high = np.tile(self._act_high.astype(np.float64), (n, 1))
         # joints_to_full as a column index: RHipYawPitch (index 8) reads LHipYawPitch (index 2).
         self._full_cols = np.r_[0:8, 2, 8:N_ACTIONS].astype(np.int64)
-        self._goal_block = np.array([np.asarray(gp, dtype=np.float64) for gp in self._goal_odom])
         ramp = np.arange(1, opts.substeps + 1) / opts.substeps
         self._ramp = ramp[:, None] if opts.interpolate_targets else np.ones((1, 1))
-        # Noise of one robot's proprioception, in the order it is drawn: encoder angles, encoder
-        # rates, gyro, accelerometer, roll/pitch (a stream independent of the tick's layout).
-        faults = opts.faults
-        parts = [
-            (slice(0, 25), faults.encoder_noise_std, 25),
-            (slice(25, 50), faults.encoder_noise_std / opts.control_dt, 25),
-            (slice(50, 53), opts.gyro_noise_std, 3),
-            (slice(53, 56), opts.accel_noise_std, 3),
-            (slice(56, 58), opts.angle_noise_std, 2),
-        ]
-        active = [(sl, std, k) for sl, std, k in parts if std > 0]
-        self._noise_std = np.tile(np.concatenate([np.full(k, std) for _, std, k in active] or [[]]), n)
-        self._noise_cols = np.concatenate(
-            [np.arange(sl.start, sl.stop) for sl, _, _ in active] or [np.zeros(0)]
-        ).astype(np.int64)
-        self._noise_size = len(self._noise_cols)
         self._no_noise = np.zeros((n, 0))
-        self._encoder_noise = faults.encoder_noise_std > 0
+        self._configure_episode(opts, opts.faults)
         # Ground truth: the torsos (then the table), the hand welds' gap sensors, the goal.
         self._truth_bodies = np.array(self._torso + ([self._table] if self._table >= 0 else []), np.int64)
         if self._table >= 0:
@@ -473,17 +472,54 @@ class CotransportEnv(ParallelEnv):
             [g[0], g[1], g[2], opts.fall_height, opts.fall_tilt, 2 * geo.PELVIS_TO_TABLE_CENTRE]
         )
         self._geom_solid_u8 = self._geom_solid.astype(np.uint8)
+        self._halt_radii = [HALT_TORSO_RADIUS] * n + ([HALT_TABLE_RADIUS] if self._table >= 0 else [])
+        self._root_dof = [int(d) for d in self.scene.root_dof]
 
-    def _collect_moves(self) -> list[tuple[float, int, float, float, float]]:
+    def _configure_episode(self, episode: CotransportOptions, faults: FaultOptions) -> None:
+        """Adopts one episode's options and drawn faults: the noise streams and the obstacle moves."""
+        self._check_moves(faults)
+        self._episode = episode
+        self._faults = faults
+        # Noise of one robot's proprioception, in the order it is drawn: encoder angles, encoder
+        # rates, gyro, accelerometer, roll/pitch (a stream independent of the tick's layout).
+        parts = [
+            (slice(0, 25), faults.encoder_noise_std, 25),
+            (slice(25, 50), faults.encoder_noise_std / episode.control_dt, 25),
+            (slice(50, 53), episode.gyro_noise_std, 3),
+            (slice(53, 56), episode.accel_noise_std, 3),
+            (slice(56, 58), episode.angle_noise_std, 2),
+        ]
+        active = [(sl, std, k) for sl, std, k in parts if std > 0]
+        n = len(self.possible_agents)
+        self._noise_std = np.tile(np.concatenate([np.full(k, std) for _, std, k in active] or [[]]), n)
+        self._noise_cols = np.concatenate(
+            [np.arange(sl.start, sl.stop) for sl, _, _ in active] or [np.zeros(0)]
+        ).astype(np.int64)
+        self._noise_size = len(self._noise_cols)
+        self._encoder_noise = faults.encoder_noise_std > 0
+        self._moves = self._collect_moves(faults)
+
+    def _collect_moves(self, faults: FaultOptions) -> list[tuple[float, int, float, float, float]]:
         moves = [(m.time_s, m.index, m.pose.x, m.pose.y, m.pose.theta) for m in self.map.moving]
-        for index, time_s, x, y, yaw in self.options.faults.moved_obstacles:
-            if int(index) >= len(self.map.obstacles):
+        moves += [(time_s, int(index), x, y, yaw) for index, time_s, x, y, yaw in faults.moved_obstacles]
+        return sorted(moves)
+
+    def _check_moves(self, faults: FaultOptions) -> None:
+        for entry in faults.moved_obstacles:
+            if int(entry[0]) >= len(self.map.obstacles):
                 raise ConfigError(
-                    f"faults.moved_obstacles: obstacle index {int(index)} does not exist; the map "
+                    f"faults.moved_obstacles: obstacle index {int(entry[0])} does not exist; the map "
                     f"has {len(self.map.obstacles)} obstacle(s)"
                 )
-            moves.append((time_s, int(index), x, y, yaw))
-        return sorted(moves)
+
+    def _set_start(self, offset: np.ndarray) -> None:
+        """The robots' odometry frames and goals for a table-centre start offset by ``offset``."""
+        s = self.map.start
+        start = SceneOptions(**{**self.scene.options.__dict__, "start": (s.x + offset[0], s.y + offset[1],
+                                                                          s.theta + offset[2])})  # fmt: skip
+        self._start_poses = [np.array(p) for p in robot_start_poses(start)]
+        goal_odom = [relative(p, self._goal_world) for p in self._start_poses]
+        self._goal_block = np.array([np.asarray(gp, dtype=np.float64) for gp in goal_odom])
 
     def _make_obs_space(self) -> spaces.Dict:
         opts = self.options
@@ -525,35 +561,41 @@ class CotransportEnv(ParallelEnv):
         return agent
 
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
-        """Starts an episode at the map's start pose in the nominal carrying posture.
+        """Starts an episode: the pair at the map's start (jittered), in its carrying posture.
 
         Args:
-            seed: seeds the noise and fault generator.
-            options: accepted for API compatibility and ignored: the env is configured when built.
+            seed: seeds the episode's generator: the start and posture jitter, the fault ranges
+                and all sensor noise are drawn from it (the same seed, the same episode).
+            options: per-episode overrides of ``envs.config.EPISODE_OPTIONS`` (start and posture
+                jitter, ``faults`` merged over the env's, the IMU noise levels), validated like
+                the constructor's; None keeps the env's options.
 
         Returns:
             ``(observations, infos)`` keyed by agent.
+
+        Raises:
+            ConfigError: an unknown key or a bad value in ``options`` (raised before anything
+                changes: the env stays as it was, and usable).
         """
+        episode = with_episode_options(self.options, options)
+        self._check_moves(episode.faults)
         if seed is not None or not hasattr(self, "_rng"):
             self._rng = np.random.default_rng(seed)
+        self._configure_episode(episode, draw_faults(episode.faults, self._rng))
         self._drop_capture()
-        self.scene.reset(self.data)
-        if self._table >= 0:
-            self.data.eq_active[list(self.scene.weld_ids)] = 1
-        self.model.geom_friction[self._foot_geoms, 0] = self._foot_friction
-        self._slip_friction: float | None = None
-        for i, ob in enumerate(self.map.obstacles):
-            self._place_obstacle(i, ob.x, ob.y, getattr(ob, "yaw", 0.0))
-        mujoco.mj_forward(self.model, self.data)
+        self._place_pair(episode)
         self.agents = list(self.possible_agents)
         self.num_cycles = 0
         self._next_move = 0
+        self._sliding: dict[int, tuple[float, float, float]] = {}
+        self._goal_entry_time: float | None = None
+        self._settled_ticks = 0
         self._targets = self.data.ctrl[self._all_actuators].reshape(len(self.possible_agents), N_ACTIONS)
         self._next_frame_time = 0.0
         self._frames: list[Any] = [None] * len(self.possible_agents)
         # The odometry frame starts at the measured posture (the encoders' noise drawn per robot).
         if self._encoder_noise:
-            std = self.options.faults.encoder_noise_std
+            std = self._faults.encoder_noise_std
             noise = self._rng.normal(0.0, std, size=(len(self.possible_agents), N_ACTIONS))
         else:
             noise = self._no_noise
@@ -563,6 +605,48 @@ class CotransportEnv(ParallelEnv):
         self._prev_distance = truth.distance_to_goal
         infos = self._infos(truth, self._zero_terms(), "")
         return observations, infos
+
+    START_DRAWS = 20
+    """Draws of the start jitter before giving up on a start clear of the obstacles."""
+
+    def _place_pair(self, episode: CotransportOptions) -> None:
+        """The initial state: the nominal scene, the start and posture jitter drawn and applied."""
+        n = len(self.possible_agents)
+        for _ in range(self.START_DRAWS):
+            self.scene.reset(self.data)
+            if self._table >= 0:
+                self.data.eq_active[list(self.scene.weld_ids)] = 1
+            self.model.geom_friction[self._foot_geoms, 0] = self._foot_friction
+            self._slip_friction: float | None = None
+            self._obstacle_pose = [(ob.x, ob.y, getattr(ob, "yaw", 0.0)) for ob in self.map.obstacles]
+            for i, pose in enumerate(self._obstacle_pose):
+                self._place_obstacle(i, *pose)
+            offset = draw_start_offset(episode.start_jitter, self._rng)
+            posture = draw_posture_offset(n, N_ACTIONS, episode.posture_jitter, self._rng)
+            self._jitter_state(offset, posture)
+            mujoco.mj_forward(self.model, self.data)
+            robots, table = self._collisions()
+            if not (any(robots) or table):
+                self._set_start(offset)
+                return
+        raise ConfigError(
+            f"start_jitter {episode.start_jitter}: {self.START_DRAWS} draws all put the pair into an "
+            "obstacle; use a smaller jitter on this map"
+        )
+
+    def _jitter_state(self, offset: np.ndarray, posture: np.ndarray) -> None:
+        """Moves the pair rigidly by ``offset`` about the table centre; offsets the joint angles."""
+        qpos, s = self.data.qpos, self.map.start
+        if offset.any():
+            centre = np.array([s.x, s.y])
+            roots = list(self.scene.root_qpos) + ([self.scene.table_qpos] if self._table >= 0 else [])
+            for r in roots:
+                position, quaternion = rotate_about(qpos[r : r + 3], qpos[r + 3 : r + 7], centre, offset)
+                qpos[r : r + 3], qpos[r + 3 : r + 7] = position, quaternion
+        if posture.any():
+            for i in range(len(self.possible_agents)):
+                qpos[self.scene.joint_qpos[i]] += posture[i, self._full_cols]
+                self.data.ctrl[self.scene.actuators[i]] = qpos[self.scene.actuated_qpos[i]]
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         """Applies one control tick of joint targets and simulates it.
@@ -581,7 +665,7 @@ class CotransportEnv(ParallelEnv):
             raise ActionError("the episode is over: call reset() before step()")
         targets = self._validate(actions)
         opts = self.options
-        if self._moves or opts.faults.foot_slip:
+        if self._moves or self._sliding or self._faults.foot_slip:
             self._apply_faults()
         model, data = self.model, self.data
         start = self._targets.reshape(-1)
@@ -649,10 +733,15 @@ class CotransportEnv(ParallelEnv):
         t = self.data.time
         while self._next_move < len(self._moves) and self._moves[self._next_move][0] <= t:
             _, index, x, y, yaw = self._moves[self._next_move]
-            self._place_obstacle(index, x, y, yaw)
+            if self._faults.obstacle_speed > 0:
+                self._sliding[index] = (x, y, yaw)
+            else:
+                self._place_obstacle(index, x, y, yaw)
             self._next_move += 1
+        for index, target in list(self._sliding.items()):
+            self._slide_obstacle(index, target)
         slip = None
-        for t0, t1, mu in self.options.faults.foot_slip:
+        for t0, t1, mu in self._faults.foot_slip:
             if t0 <= t < t1:
                 slip = mu
         if slip != self._slip_friction:  # the feet's friction changes only at a window's edge
@@ -660,7 +749,30 @@ class CotransportEnv(ParallelEnv):
             self.model.geom_friction[self._foot_geoms, 0] = friction
             self._slip_friction = slip
 
+    def _slide_obstacle(self, index: int, target: tuple[float, float, float]) -> None:
+        """One tick of a moved obstacle sliding at ``obstacle_speed`` toward ``target``.
+
+        It halts (this tick) while its next position would come within ``obstacle_clearance`` of
+        a robot's torso or the table, both taken as discs (``geo.OBSTACLE_HALT_RADII``).
+        """
+        x, y, yaw = self._obstacle_pose[index]
+        dx, dy = target[0] - x, target[1] - y
+        left = math.hypot(dx, dy)
+        step = self._faults.obstacle_speed * self.options.control_dt
+        k = 1.0 if left <= step else step / left
+        nx, ny = x + k * dx, y + k * dy
+        reach = self._obstacle_radius[index] + self._faults.obstacle_clearance
+        for body, radius in zip(self._truth_bodies, self._halt_radii, strict=True):
+            bx, by = self.data.xpos[body, :2]
+            if math.hypot(nx - bx, ny - by) < reach + radius:
+                return
+        nyaw = yaw + k * (target[2] - yaw)
+        self._place_obstacle(index, nx, ny, nyaw)
+        if k >= 1.0:
+            del self._sliding[index]
+
     def _place_obstacle(self, index: int, x: float, y: float, yaw: float) -> None:
+        self._obstacle_pose[index] = (x, y, yaw)
         mocap = self._obstacle_mocap[index]
         self.data.mocap_pos[mocap, :2] = (x, y)
         self.data.mocap_quat[mocap] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
@@ -758,19 +870,21 @@ class CotransportEnv(ParallelEnv):
         one bit for bit and the generator's stream does not depend on the latency.
         """
         opts = self.options
-        faults = opts.faults
+        faults = self._faults
         t = self.data.time
         if any(t0 <= t < t1 for t0, t1 in faults.camera_blackouts):
-            return _Capture(due, True, (), (), ())
+            return _Capture(due, True, (), (), (), ())
         shape = (opts.camera_height, opts.camera_width)
-        depth_noise, image_noise, blur = [], [], []
+        depth_noise, image_noise, blur, dropout = [], [], [], []
         for i in range(len(self.possible_agents)):
             if faults.depth_noise_std > 0:
                 depth_noise.append(self._rng.normal(0.0, faults.depth_noise_std, shape).astype(np.float32))
             blur.append(self._blur_length(i) if faults.motion_blur else 0)
             if faults.image_noise_std > 0:
                 image_noise.append(self._rng.normal(0.0, faults.image_noise_std, (*shape, 3)))
-        return _Capture(due, False, tuple(depth_noise), tuple(image_noise), tuple(blur))
+            if faults.depth_edge_dropout > 0:
+                dropout.append(self._rng.random(shape) < faults.depth_edge_dropout)
+        return _Capture(due, False, tuple(depth_noise), tuple(image_noise), tuple(blur), tuple(dropout))
 
     def _finish_capture(
         self, capture: _Capture, frames: list[tuple[np.ndarray, np.ndarray]]
@@ -785,6 +899,9 @@ class CotransportEnv(ParallelEnv):
         lo, hi = opts.depth_range
         out = []
         for i, (rgb, depth) in enumerate(frames):
+            if capture.dropout:
+                depth = np.where(capture.dropout[i] & _depth_edges(depth, self._faults.depth_edge_jump), 0.0,
+                                 depth).astype(np.float32)  # fmt: skip
             if capture.depth_noise:
                 depth = depth + capture.depth_noise[i] * depth**2
             depth[~((depth >= lo) & (depth <= hi))] = 0.0  # no return (NaN included)
@@ -805,7 +922,7 @@ class CotransportEnv(ParallelEnv):
         """Length of robot ``i``'s horizontal motion blur now [px] (head yaw rate x exposure)."""
         yaw_rate = abs(self.data.sensordata[self._gyro[i] + 2]) + abs(self.data.qvel[self._head_yaw_dof[i]])
         focal = 0.5 * self.options.camera_height / math.tan(math.radians(22.5))
-        return int(round(yaw_rate * self.options.faults.exposure * focal))
+        return int(round(yaw_rate * self._faults.exposure * focal))
 
     def _camera_worker(self) -> CameraWorker:
         if self._worker is None:
@@ -909,18 +1026,44 @@ class CotransportEnv(ParallelEnv):
             self.data.eq_active[list(self.scene.weld_ids)] = 0
         elif self.options.terminate_on_collision and collided:
             cause = "collision"
-        elif (
-            truth.distance_to_goal < self.options.goal_tolerance
-            and truth.yaw_to_goal < self.options.goal_yaw_tolerance
-        ):
+        elif self._settled(truth, collided):
             cause = "goal_reached"
         if self._diverged:
             cause = "simulation_diverged"
         return terms, cause
 
+    def _settled(self, truth: GroundTruth, collided: bool) -> bool:
+        """Counts a tick of settling at the goal; whether the table is now delivered.
+
+        Delivered: the table centre within the goal's tolerances and both robots standing still
+        (torso speed and yaw rate under ``settle_speed`` and ``settle_yaw_rate``, ground truth)
+        for ``settle_time``, with no contact with an obstacle meanwhile.
+        """
+        opts = self.options
+        inside = truth.distance_to_goal < opts.goal_tolerance and truth.yaw_to_goal < opts.goal_yaw_tolerance
+        if not inside:
+            self._settled_ticks = 0
+            return False
+        if self._goal_entry_time is None:
+            self._goal_entry_time = float(self.data.time)
+        still = not collided and all(self._standing_still(i) for i in range(len(self.possible_agents)))
+        self._settled_ticks = self._settled_ticks + 1 if still else 0
+        return self._settled_ticks * opts.control_dt >= opts.settle_time - 1e-9
+
+    def _standing_still(self, i: int) -> bool:
+        """Robot ``i``'s torso moves slower than the settle thresholds (ground truth)."""
+        v = self.data.qvel[self._root_dof[i] : self._root_dof[i] + 6]
+        if math.hypot(v[0], v[1]) >= self.options.settle_speed:
+            return False
+        # The free joint's angular velocity is in the body frame: its world z component.
+        yaw_rate = float(self.data.xmat[self._torso[i]].reshape(3, 3)[2] @ v[3:6])
+        return abs(yaw_rate) < self.options.settle_yaw_rate
+
     def _infos(self, truth: GroundTruth, terms: dict[str, float], cause: str) -> dict[str, dict[str, Any]]:
         common = {
             "time": float(self.data.time),
+            "goal_entry_time": self._goal_entry_time,
+            "settled_time": self._settled_ticks * self.options.control_dt,
             "sync_error": truth.sync_error,
             "table_tilt": truth.table_tilt,
             "hand_drift": truth.hand_drift,

@@ -1,0 +1,107 @@
+"""Per-episode randomisation of ``cotransport_v1``, drawn from the reset seed's generator.
+
+Everything an episode draws at reset (fault ranges, the start offset, the posture offset) is drawn
+here, in a fixed order, from the one generator ``reset(seed=...)`` seeds: the same seed gives the
+same episode, and another seed another draw.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from envs.config import FaultOptions, bounds, is_range
+
+_ENTRY_FIELDS = ("camera_blackouts", "foot_slip", "moved_obstacles")
+
+
+def draw_faults(faults: FaultOptions, rng: np.random.Generator) -> FaultOptions:
+    """The faults of one episode: every ``(low, high)`` range replaced by a uniform draw from it.
+
+    Args:
+        faults: fault options, possibly with ranges.
+        rng: the episode's generator.
+
+    Returns:
+        Fault options without ranges (``faults`` itself when it has none; no draw is then made).
+    """
+    if not faults.randomised:
+        return faults
+
+    def pick(value: Any) -> Any:
+        return float(rng.uniform(*bounds(value))) if is_range(value) else value
+
+    values = {}
+    for f in dataclasses.fields(FaultOptions):
+        value = getattr(faults, f.name)
+        if f.name in _ENTRY_FIELDS:
+            values[f.name] = tuple(tuple(pick(v) for v in entry) for entry in value)
+        else:
+            values[f.name] = pick(value)
+    return FaultOptions(**values)
+
+
+def draw_start_offset(jitter: tuple[float, float, float] | None, rng: np.random.Generator) -> np.ndarray:
+    """A uniform offset ``(dx, dy, dtheta)`` within ``+-jitter`` of the start pose [m, m, rad].
+
+    Args:
+        jitter: the bounds, or None (no offset, no draw).
+        rng: the episode's generator.
+    """
+    if jitter is None:
+        return np.zeros(3)
+    return rng.uniform(-1.0, 1.0, 3) * np.asarray(jitter, dtype=float)
+
+
+def draw_posture_offset(robots: int, joints: int, bound: float, rng: np.random.Generator) -> np.ndarray:
+    """A uniform offset within ``+-bound`` of each robot's actuated joint angles [rad].
+
+    Args:
+        robots: number of robots.
+        joints: actuated joints per robot.
+        bound: the bound [rad]; 0 draws nothing.
+        rng: the episode's generator.
+
+    Returns:
+        (robots, joints) offsets.
+    """
+    if bound <= 0.0:
+        return np.zeros((robots, joints))
+    return rng.uniform(-bound, bound, (robots, joints))
+
+
+def rotate_about(
+    position: np.ndarray, quaternion: np.ndarray, centre: np.ndarray, offset: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """A free body's pose moved rigidly: turned by ``offset[2]`` about ``centre``, then shifted.
+
+    Args:
+        position: (3,) world position [m].
+        quaternion: (4,) orientation (w, x, y, z).
+        centre: (2,) the planar point turned about (the table centre) [m].
+        offset: ``(dx, dy, dtheta)`` [m, m, rad].
+
+    Returns:
+        The new position and quaternion.
+    """
+    c, s = math.cos(offset[2]), math.sin(offset[2])
+    rel = position[:2] - centre
+    moved = position.copy()
+    moved[0] = centre[0] + c * rel[0] - s * rel[1] + offset[0]
+    moved[1] = centre[1] + s * rel[0] + c * rel[1] + offset[1]
+    half = 0.5 * offset[2]
+    qz = np.array([math.cos(half), 0.0, 0.0, math.sin(half)])
+    w1, x1, y1, z1 = qz
+    w2, x2, y2, z2 = quaternion
+    turned = np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )
+    return moved, turned
