@@ -460,7 +460,8 @@ class CotransportEnv(ParallelEnv):
         ramp = np.arange(1, opts.substeps + 1) / opts.substeps
         self._ramp = ramp[:, None] if opts.interpolate_targets else np.ones((1, 1))
         self._no_noise = np.zeros((n, 0))
-        self._configure_episode(opts, opts.faults)
+        # Until the first reset draws them, the episode's faults are a placeholder draw.
+        self._configure_episode(opts, draw_faults(opts.faults, np.random.default_rng(0)))
         # Ground truth: the torsos (then the table), the hand welds' gap sensors, the goal.
         self._truth_bodies = np.array(self._torso + ([self._table] if self._table >= 0 else []), np.int64)
         if self._table >= 0:
