@@ -253,6 +253,21 @@ def paired_table(paired: Mapping[str, Any]) -> list[str]:
     return [intro, "", *_table(header, ["---:"] * len(header), [row])]
 
 
+def soak_table(payload: Mapping[str, Any]) -> list[str]:
+    """The Markdown table of a ``benchmarks.soak`` result: exceptions, NaNs, memory growth."""
+    header = ["episodes", "simulated [h]", "exceptions", "NaN ticks", "resident memory [MB]",
+              "growth [MB per simulated hour]"]  # fmt: skip
+    row = [
+        str(payload["episodes_run"]),
+        _fixed(payload["simulated_s"] / 3600.0, 2),
+        str(payload["exceptions"]),
+        str(payload["nan_ticks"]),
+        f"{_fixed(payload['rss_first_mb'], 0)} -> {_fixed(payload['rss_last_mb'], 0)}",
+        _fixed(payload["memory_growth_mb_per_simulated_hour"], 1),
+    ]
+    return _table(header, ["---:"] * len(header), [row])
+
+
 def _provenance(payload: Mapping[str, Any]) -> str:
     """The line naming the command, the commit and the CPU that produced the results."""
     machine = payload.get("machine") or {}
@@ -278,6 +293,8 @@ def render_block(payload: Mapping[str, Any]) -> str:
     Raises:
         ReportError: If the payload lacks the summary, the provenance or a row's counts.
     """
+    if "memory_growth_mb_per_simulated_hour" in payload:
+        return "\n".join([_provenance(payload), "", *soak_table(payload)])
     summary = payload.get("summary")
     if not isinstance(summary, Mapping) or not isinstance(summary.get("rows"), list):
         raise ReportError("the results have no 'summary' with its 'rows' (re-run the benchmark)")

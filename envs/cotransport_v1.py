@@ -51,23 +51,56 @@ Rewards (shared by both agents; every term in ``infos[agent]["reward_terms"]``)
     in contact with an obstacle or a wall), ``fall`` (minus one on a fall), ``effort`` (minus the
     summed squared servo torques); each scaled by ``RewardScales``; the reward is their sum.
 
+Starting state
+    The pair in its nominal carrying posture at the map's start (the table centre's pose), hands
+    welded to the handles, at rest. ``start_jitter=(dx, dy, dtheta)`` offsets that pose uniformly
+    within those bounds (world frame) [m, m, rad], moving the pair rigidly about the table centre,
+    and ``posture_jitter`` offsets every actuated joint's angle and servo target uniformly within
+    +-that [rad]; both are drawn from the reset seed, again if a draw would put the pair into an
+    obstacle. Each robot's odometry frame is its torso pose at reset.
+
+Per-episode options (``reset(seed, options)``)
+    ``options`` may override, for one episode, the keys of ``envs.config.EPISODE_OPTIONS``:
+    ``start_jitter``, ``posture_jitter``, ``faults`` (a mapping merged over the env's fault
+    options: slip windows and friction, camera blackouts, moved obstacles and their speed, noise
+    levels, depth-edge dropout), ``gyro_noise_std``, ``accel_noise_std`` and
+    ``angle_noise_std``. They are validated as the constructor's are; an unknown key or a bad
+    value raises ``ConfigError`` naming the valid keys before anything changes, and the env stays
+    usable. Any number of the fault options may be a ``(low, high)`` range, drawn uniformly at
+    each reset. ``envs.fault_sets`` has named sets (``realistic``: the paper's hardware's sensor
+    noise, with sources). Everything random in an episode (jitter, fault draws, sensor noise)
+    comes from the reset seed's generator: the same seed and options give a bitwise identical
+    episode on the same machine and packages.
+
 Episode end
-    Terminated when the table centre is within ``goal_tolerance`` and ``goal_yaw_tolerance`` of
-    the goal, when a robot falls (torso under ``fall_height`` or tilted over ``fall_tilt``), when
-    a grasp breaks (a hand weld gap over ``grasp_break_distance``: the welds are then released),
-    or on a collision with an obstacle or a wall (``terminate_on_collision``). Truncated after
-    ``max_cycles`` ticks. ``infos[agent]["termination"]`` names the cause.
+    Terminated when the table is delivered: its centre within ``goal_tolerance`` and
+    ``goal_yaw_tolerance`` of the goal while both robots stand still (torso speed under
+    ``settle_speed``, yaw rate under ``settle_yaw_rate``; ground truth) for ``settle_time``, with
+    no contact with an obstacle meanwhile (``goal_reached``); when a robot falls (torso under
+    ``fall_height`` or tilted over ``fall_tilt``); when a grasp breaks (a hand weld gap over
+    ``grasp_break_distance``: the welds are then released); or on a collision with an obstacle or
+    a wall (``terminate_on_collision``). Truncated after ``max_cycles`` ticks.
+    ``infos[agent]["termination"]`` names the cause.
 
 Infos (ground truth, deterministic; for metrics only)
     ``sync_error`` (x, y, yaw of robot 2 in robot 1's frame minus the nominal), ``table_tilt``,
     ``hand_drift`` (largest weld gap), ``distance_to_goal``, ``yaw_to_goal``, ``robot_collision``,
-    ``table_collision``, ``fallen``, ``torso_pose`` (world), ``table_pose`` (world), ``time``.
+    ``table_collision``, ``fallen``, ``torso_pose`` (world), ``table_pose`` (world), ``time``,
+    ``goal_entry_time`` (when the table centre first came within the goal's tolerances [s];
+    None before), ``settled_time`` (how long the pair has stood still there so far [s]).
 
 Arguments:
     See ``envs.config.CotransportOptions`` (every option, with units); YAML files in
     ``configs/env/`` override the defaults: ``parallel_env(config="configs/env/default.yaml")``.
 
 Version history
+    * v1 (2026-12-22): settled delivery: ``goal_reached`` needs the pair to stand still within
+      the tolerances for ``settle_time`` (2 s); v0 ended the episode on the first tick the table
+      centre came within them, while the pair still walked. New: ``start_jitter``,
+      ``posture_jitter``, per-episode ``reset`` options, fault ranges drawn per reset, moved
+      obstacles that slide (``obstacle_speed``) and halt short of the pair
+      (``obstacle_clearance``), missing depth returns at depth edges (``depth_edge_dropout``),
+      the infos ``goal_entry_time`` and ``settled_time``. Defaults otherwise unchanged.
     * v0: first release. Later, without changing the default observations: the options
       ``camera_latency_ticks`` and ``camera_threads`` (head views drawn on worker threads).
 """

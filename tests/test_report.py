@@ -245,3 +245,15 @@ def test_readme_blocks_match_results():
         assert text[block.start : block.end] == block_text(results[block.name]), (
             f"README block {block.name!r} is stale: run python -m benchmarks.report"
         )
+
+
+def test_a_soak_result_renders_its_exceptions_nans_and_memory_growth():
+    from benchmarks.report import render_block
+
+    payload = {"machine": {"cpu": "Test CPU", "cores": 2}, "command": "python -m benchmarks.soak",
+               "commit": "abc", "episodes_run": 31, "simulated_s": 3690.0, "exceptions": 0, "nan_ticks": 0,
+               "rss_first_mb": 610.2, "rss_last_mb": 640.7,
+               "memory_growth_mb_per_simulated_hour": 12.34}  # fmt: skip
+    text = render_block(payload)
+    assert "python -m benchmarks.soak" in text and "Test CPU" in text
+    assert "| 31 | 1.02 | 0 | 0 | 610 -> 641 | 12.3 |" in text
