@@ -12,8 +12,8 @@ collision or broken grasp (``cotransport_v1``).
 
 Seeds: 0-99 are tuning seeds (tune on them); 100 and up are report seeds (the protocol reports
 100-109 on the paper maps, and seed 100 on the rooms ``generated:2000`` ... ``generated:2019``).
-The default run (paper maps x seeds 100-102, clean and ``realistic``: 30 episodes) is a quick look
-of about an hour on 2 cores.
+The default run (paper maps x seeds 100-102, clean and ``realistic``: 30 episodes, two at once) is
+a quick look of about an hour on 2 cores.
 
 ``--maps``: comma-separated names, ``paper`` (paper_1 ... paper_5), ``generated:N`` or a range
 ``generated:2000-2019``. ``--seeds``: comma-separated, or ranges ``100-109``. ``--faults``:
@@ -299,7 +299,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--compare", action="append", default=[], metavar="KEY=VALUE",
                    help="a second policy variant on the same episodes (ScriptedPolicyOptions "
                    "overrides)")  # fmt: skip
-    p.add_argument("--jobs", type=int, default=1, help="episodes at once, one process (and core) each")
+    p.add_argument("--jobs", type=int, default=min(2, len(os.sched_getaffinity(0))),
+                   help="episodes at once, one process (and core) each (default 2)")  # fmt: skip
     p.add_argument("--max-seconds", type=float, default=300.0, help="simulated time limit [s]")
     add_policy_argument(p)
     add_env_argument(p)
