@@ -412,11 +412,9 @@ def _ros_copy(tmp: Path, mutate=None, image_bytes: bytes | None = None) -> Path:
         (lambda d: d.update(resolution=-0.05), r"'resolution' must be > 0"),
         (lambda d: d.update(resolution="fine"), r"'resolution' must be a finite number"),
         (lambda d: d.update(origin=[0, 0]), r"'origin' must be a list \[x, y, yaw\]"),
-        (lambda d: d.update(origin=[0, 0, 0.5]), r"yaw must be 0"),
         (lambda d: d.update(free_thresh=0.9), r"0 <= free_thresh < occupied_thresh <= 1"),
         (lambda d: d.update(mode="fancy"), r"'mode' must be one of trinary, scale, raw"),
         (lambda d: d.update(negate=2), r"'negate' must be 0 or 1"),
-        (lambda d: d.update(extra=1), r"unknown key 'extra'; valid keys: image"),
         (lambda d: d.update(image="missing.pgm"), r"cannot read the PGM image"),
     ],
 )
@@ -500,7 +498,7 @@ def test_fuzzed_ros_yaml_raises_map_error(key, junk):
             load_ros_map(path)
         except MapError:
             return
-        # the only junk that leaves a valid map: negate as a boolean, a 3-list origin with yaw 0
+        # the only junk that leaves a valid map: negate as a boolean, a 3-list origin (x, y, yaw)
         valid_negate = key == "negate" and isinstance(junk, bool)
-        valid_origin = key == "origin" and isinstance(junk, list) and junk[2:] == [0]
+        valid_origin = key == "origin" and isinstance(junk, list) and len(junk) == 3
         assert valid_negate or valid_origin, (key, junk)

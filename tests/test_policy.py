@@ -684,7 +684,7 @@ def test_an_episode_ends_only_after_the_policy_has_checked_its_arrival():
 
     from baseline.evaluate import _EpisodeEnd
 
-    still = {"table": [np.zeros(3)] * 300}  # the table has not moved for 3 s
+    still = {"table": [np.zeros(3)] * 600}  # the table has not moved for 6 s
     status = SimpleNamespace(phase="walking", repositions=0, head_scans=0)
     end = _EpisodeEnd()
     assert not end.update(status, still)
@@ -693,8 +693,10 @@ def test_an_episode_ends_only_after_the_policy_has_checked_its_arrival():
     status.phase = "walking"  # off the goal by its estimate: it walks the rest
     assert not end.update(status, still)
     status.phase = "arrived"
-    assert not any(end.update(status, still) for _ in range(200))
-    assert end.update(status, still)  # arrived and still for 2 s
+    # Arrived and still for 5 s: longer than the env's 2 s settle, which delivers the table first
+    # when it is within the goal's tolerances.
+    assert not any(end.update(status, still) for _ in range(500))
+    assert end.update(status, still)
     moving = {"table": [np.full(3, 0.001 * i) for i in range(300)]}
     assert not _EpisodeEnd(arrived_ticks=0).update(status, moving)
     # Stopped with no safe path: over after 10 s with no new move or head scan.

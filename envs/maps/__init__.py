@@ -3,7 +3,13 @@
 No MuJoCo here: the scene builder (``envs``) and the planner consume these plain specs.
 """
 
-from envs.maps.feasibility import PairPathResult, pair_path_exists, pair_path_search
+from envs.maps.feasibility import (
+    PairPathResult,
+    PairPoses,
+    pair_path_exists,
+    pair_path_search,
+    pick_pair_poses,
+)
 from envs.maps.generate import GeneratorOptions, generate_cluttered_map
 from envs.maps.grid import OccupancyGrid
 from envs.maps.io import (
@@ -14,7 +20,15 @@ from envs.maps.io import (
     named_maps,
     save_map_yaml,
 )
-from envs.maps.ros import load_ros_map, read_pgm, read_ros_cells
+from envs.maps.ros import (
+    RosMapCells,
+    RosMapFiles,
+    load_ros_map,
+    read_pgm,
+    read_ros_cells,
+    read_ros_map,
+    save_ros_map,
+)
 from envs.maps.spec import (
     BoxObstacle,
     CylinderObstacle,
@@ -34,8 +48,14 @@ __all__ = [
     "Obstacle",
     "OccupancyGrid",
     "PairPathResult",
+    "PairPoses",
+    "RosMapCells",
+    "RosMapFiles",
     "Pose2D",
     "generate_cluttered_map",
+    "pick_pair_poses",
+    "read_ros_map",
+    "save_ros_map",
     "load_map",
     "load_map_yaml",
     "load_ros_map",

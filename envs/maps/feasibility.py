@@ -19,6 +19,11 @@ here is feasible for the planner too; a map that fails may still be feasible for
 
 Per-heading collision masks are computed with one FFT correlation per move kernel; the search is
 then a vectorised wavefront over boolean arrays.
+
+:func:`pick_pair_poses` chooses a start and a goal on an occupancy grid (a ROS map) in a few
+whole-array passes over the same lattice: FFT correlations for where the pair may translate and
+rotate, a distance transform for the clearance, a connected-component labelling for what it
+reaches.
 """
 
 from __future__ import annotations
@@ -28,6 +33,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import fft as sfft
+from scipy import ndimage
+from scipy.sparse import coo_matrix, csgraph
 
 from envs.errors import MapError
 from envs.maps._polygons import convex_hull, polygon_touch_mask
@@ -126,6 +134,9 @@ def _kernels(resolution: float, headings: int) -> _Kernels:
 def _collision_masks(occupied: np.ndarray, kernels: np.ndarray, radius: int) -> np.ndarray:
     """For each kernel, which cells would put an occupied cell under it (outside = occupied).
 
+    The correlations run as single-precision FFTs of a fast length, 16 kernels at a time: the
+    counts are integers and the rounding error stays far below the 0.5 threshold.
+
     Args:
         occupied: ``(ny, nx)`` boolean grid.
         kernels: ``(M, 2K+1, 2K+1)`` boolean masks of cell offsets.
@@ -135,15 +146,17 @@ def _collision_masks(occupied: np.ndarray, kernels: np.ndarray, radius: int) -> 
         ``(M, ny, nx)`` boolean: True where the kernel centred on the cell hits an occupied cell.
     """
     ny, nx = occupied.shape
-    padded = np.pad(occupied, radius, constant_values=True).astype(np.float64)
+    padded = np.pad(occupied, radius, constant_values=True).astype(np.float32)
     n = 2 * radius + 1
-    shape = (padded.shape[0] + n - 1, padded.shape[1] + n - 1)
-    f_occ = np.fft.rfft2(padded, shape)
-    # correlation = convolution with the flipped kernel
-    f_ker = np.fft.rfft2(kernels[:, ::-1, ::-1].astype(np.float64), shape)
-    full = np.fft.irfft2(f_occ[None] * f_ker, shape)
-    valid = full[:, n - 1 : n - 1 + ny, n - 1 : n - 1 + nx]
-    return valid > 0.5
+    shape = tuple(sfft.next_fast_len(d + n - 1, real=True) for d in padded.shape)
+    f_occ = sfft.rfft2(padded, shape)
+    out = np.empty((len(kernels), ny, nx), dtype=bool)
+    for k in range(0, len(kernels), 16):
+        # correlation = convolution with the flipped kernel
+        f_ker = sfft.rfft2(kernels[k : k + 16, ::-1, ::-1].astype(np.float32), shape)
+        full = sfft.irfft2(f_occ[None] * f_ker, shape)
+        out[k : k + 16] = full[:, n - 1 : n - 1 + ny, n - 1 : n - 1 + nx] > 0.5
+    return out
 
 
 def _shift(src: np.ndarray, dr: int, dc: int) -> np.ndarray:
@@ -201,7 +214,12 @@ def _snap(lattice: _Lattice, pose: Pose2D) -> tuple[tuple[int, int, int] | None,
     The motion is a rotation to the nearest lattice heading, then a translation to one of the 3 x 3
     cells around the pose (nearest first).
     """
-    grid, headings = lattice.grid, lattice.headings
+    return _snap_to(lattice.grid, lattice.free, pose)
+
+
+def _snap_to(grid: OccupancyGrid, free: np.ndarray, pose: Pose2D) -> tuple[tuple[int, int, int] | None, str]:
+    """:func:`_snap` onto the states where ``free`` (``(H, ny, nx)``) is True."""
+    headings = free.shape[0]
     row0, col0 = grid.world_to_cell(pose.x, pose.y)
     h = round(pose.theta / (2 * math.pi / headings)) % headings
     th = pose.theta
@@ -215,7 +233,7 @@ def _snap(lattice: _Lattice, pose: Pose2D) -> tuple[tuple[int, int, int] | None,
     order = np.argsort([math.hypot(x - pose.x, y - pose.y) for x, y in centres], kind="stable")
     for k in order:
         (row, col), (cx, cy) = cells[k], centres[k]
-        if not grid.in_bounds(row, col) or not lattice.free[h, row, col]:
+        if not grid.in_bounds(row, col) or not free[h, row, col]:
             continue
         there = pair_footprint(Pose2D(float(cx), float(cy), th_snap))
         if _region_free(grid, _hulls(here, there)):
@@ -323,3 +341,165 @@ def pair_path_exists(spec: MapSpec, resolution: float = 0.05, headings: int = 16
         True only when :func:`pair_path_search` finds a collision-free lattice path.
     """
     return pair_path_search(spec, resolution, headings).feasible
+
+
+@dataclass(frozen=True)
+class PairPoses:
+    """Outcome of :func:`pick_pair_poses`.
+
+    Attributes:
+        start: table-centre start pose, in the grid's frame [m, rad].
+        goal: table-centre goal pose, in the grid's frame [m, rad].
+        lattice_resolution: side of the lattice cells the poses were chosen on [m].
+        candidates: heading-0 known-free lattice states reachable from the anchor (the other pose
+            was chosen among them).
+    """
+
+    start: Pose2D
+    goal: Pose2D
+    lattice_resolution: float
+    candidates: int
+
+
+def _block_any(cells: np.ndarray, k: int) -> np.ndarray:
+    """``k x k`` blocks of a boolean grid reduced with ``any``; cells past the grid count as True."""
+    ny, nx = cells.shape
+    if k == 1:
+        return np.array(cells, dtype=bool)
+    padded = np.pad(cells, ((0, -ny % k), (0, -nx % k)), constant_values=True)
+    return padded.reshape(padded.shape[0] // k, k, padded.shape[1] // k, k).any(axis=(1, 3))
+
+
+def _masks(occupied: np.ndarray, kernels: np.ndarray, radius: int) -> np.ndarray:
+    """:func:`_collision_masks`, computing each distinct kernel once (the pair is symmetric)."""
+    flat = kernels.reshape(len(kernels), -1)
+    unique, index = np.unique(flat, axis=0, return_inverse=True)
+    hits = _collision_masks(occupied, unique.reshape(-1, *kernels.shape[1:]), radius)
+    return hits[np.ravel(index)]
+
+
+def _components(
+    movable: np.ndarray, rotate_ok: np.ndarray
+) -> tuple[tuple[np.ndarray, ...], np.ndarray, np.ndarray]:
+    """Connected components of the states ``(h, row, col)`` where ``movable``.
+
+    Two states are joined by a translation between 8-neighbouring cells (both movable: every
+    translation from either is collision-free) or by a rotation ``h -> h + 1`` in place where
+    ``rotate_ok[h]``.
+
+    Returns:
+        ``(layers, offsets, component)``: per heading, the ``(ny, nx)`` labels of its 8-connected
+        movable regions (0: not movable); heading ``h``'s label ``l`` is region
+        ``offsets[h] + l - 1``; ``component[region]`` is the region's component.
+    """
+    headings = movable.shape[0]
+    eight = np.ones((3, 3), dtype=bool)
+    layers, sizes = zip(*(ndimage.label(movable[h], structure=eight) for h in range(headings)), strict=True)
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    rows, cols = [], []
+    for h in range(headings):
+        nxt = (h + 1) % headings
+        both = rotate_ok[h] & movable[h] & movable[nxt]
+        n = max(sizes[nxt], 1)  # the distinct (region at h, region at h + 1) pairs, as codes a n + b
+        codes = (layers[h][both].astype(np.int64) - 1) * n + layers[nxt][both] - 1
+        codes = (
+            np.flatnonzero(np.bincount(codes)) if codes.size and codes.max() < 1 << 24 else np.unique(codes)
+        )
+        rows.append(codes // n + offsets[h])
+        cols.append(codes % n + offsets[nxt])
+    count = int(offsets[-1])
+    row, col = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_matrix((np.ones(row.size, dtype=np.int8), (row, col)), shape=(count, count))
+    _, component = csgraph.connected_components(graph, directed=False)
+    return tuple(layers), offsets[:-1], component
+
+
+def pick_pair_poses(
+    blocked: np.ndarray,
+    known_free: np.ndarray,
+    resolution: float,
+    start: Pose2D | None = None,
+    goal: Pose2D | None = None,
+    goal_distance: float = 2.3,
+    lattice_resolution: float = 0.05,
+    headings: int = 16,
+) -> PairPoses:
+    """Deterministic start and goal poses where the rigid nominal pair fits and moves, vectorised.
+
+    Poses are in the grid's frame (origin at cell ``(0, 0)``'s lower-left corner, x along columns).
+    The lattice has ``headings`` headings and cells of ``k`` x ``k`` grid cells, ``k`` the least
+    integer with ``k * resolution >= lattice_resolution``; a lattice cell is blocked when one of its
+    grid cells is (or lies past the grid), known free when all are. A state is *movable* when the
+    pair there, translated by one cell in any of the 8 directions, overlaps no blocked cell (FFT
+    correlations with :func:`pair_path_search`'s swept footprints); the movable states' connected
+    components (:func:`_components`: translations between neighbouring cells, rotations in place by
+    one heading step, each a move of :func:`pair_path_search`'s lattice) say what is reachable. The
+    anchor is the given pose (joined to the lattice as :func:`pair_path_search` joins its ends), else
+    the heading-0 movable known-free cell farthest from all others (Euclidean distance transform);
+    the other pose is the heading-0 movable known-free state reachable from it whose distance to it
+    is closest to ``goal_distance`` (the first in row-major order).
+
+    Args:
+        blocked: ``(ny, nx)`` boolean, True on obstacles (and whatever the pair must avoid).
+        known_free: ``(ny, nx)`` boolean, True where a pose's centre may lie.
+        resolution: grid cell side [m], > 0.
+        start: a given start pose [m, rad], or None to choose one.
+        goal: a given goal pose [m, rad], or None to choose one.
+        goal_distance: the start-goal distance aimed at [m].
+        lattice_resolution: least lattice cell side [m], > 0.
+        headings: number of lattice headings, >= 4.
+
+    Returns:
+        The poses; a given pose is returned unchanged, a chosen one has heading 0.
+
+    Raises:
+        MapError: on bad arguments, when no cell fits the pair, a given pose is not joined to the
+            lattice, or no second pose is reachable.
+    """
+    blocked = np.asarray(blocked, dtype=bool)
+    known_free = np.asarray(known_free, dtype=bool)
+    if blocked.ndim != 2 or blocked.shape != known_free.shape or min(blocked.shape) < 1:
+        raise MapError(
+            f"blocked and known_free must be non-empty 2D arrays of one shape, got {blocked.shape} "
+            f"and {known_free.shape}"
+        )
+    for name, value in (("resolution", resolution), ("lattice_resolution", lattice_resolution)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise MapError(f"{name} must be a positive finite number [m], got {value!r}")
+    if isinstance(headings, bool) or not isinstance(headings, int) or headings < 4:
+        raise MapError(f"headings must be an integer >= 4, got {headings!r}")
+    k = max(1, math.ceil(lattice_resolution / resolution - 1e-9))
+    grid = OccupancyGrid(_block_any(blocked, k), k * float(resolution), (0.0, 0.0))
+    ker = _kernels(grid.resolution, headings)
+    stack = np.concatenate([ker.translate.any(axis=1), ker.rotate])
+    hits = _masks(grid.occupied, stack, ker.radius)
+    movable, rotate_ok = ~hits[:headings], ~hits[headings:]
+    candidates = movable[0] & ~_block_any(~known_free, k)
+    if not candidates.any():
+        raise MapError("no pose of the map fits the pair footprint (robots + table) with room to move")
+    given = start if start is not None else goal
+    if given is None:
+        clearance = ndimage.distance_transform_edt(candidates)
+        anchor = (0, *(int(i) for i in np.unravel_index(int(np.argmax(clearance)), grid.shape)))
+        x, y = grid.cell_to_world(anchor[1], anchor[2])
+        given = Pose2D(float(x), float(y), 0.0)
+    else:
+        snapped, why = _snap_to(grid, movable, given)
+        if snapped is None:
+            raise MapError(f"the given start/goal pose cannot be used: {why}")
+        anchor = snapped
+    layers, offsets, component = _components(movable, rotate_ok)
+    target = component[offsets[anchor[0]] + layers[anchor[0]][anchor[1:]] - 1]
+    ours = np.concatenate([[False], component[: offsets[1]] == target])  # heading 0's label -> reached
+    reach = ours[layers[0]] & candidates
+    if anchor[0] == 0:
+        reach[anchor[1], anchor[2]] = False
+    if not reach.any():
+        raise MapError("no second pose reachable by the pair from the first one in the map")
+    rows, cols = np.nonzero(reach)
+    ax, ay = grid.cell_to_world(anchor[1], anchor[2])
+    gx, gy = grid.cell_to_world(rows, cols)
+    best = int(np.argmin(np.abs(np.hypot(gx - ax, gy - ay) - goal_distance)))
+    other = Pose2D(float(gx[best]), float(gy[best]), 0.0)
+    first, second = (given, other) if goal is None else (other, given)
+    return PairPoses(first, second, grid.resolution, len(rows))
