@@ -277,7 +277,8 @@ def _provenance(payload: Mapping[str, Any]) -> str:
     if not machine.get("cpu"):
         raise ReportError("the results have no 'machine.cpu'")
     cores = f" ({machine['cores']} cores)" if machine.get("cores") else ""
-    return f"Measured by `{payload['command']}` at commit `{payload['commit']}` on {machine['cpu']}{cores}:"
+    command = re.sub(r"\S*/(results/\S+)", r"\1", str(payload["command"]))  # the repo-relative path
+    return f"Measured by `{command}` at commit `{payload['commit']}` on {machine['cpu']}{cores}:"
 
 
 def render_block(payload: Mapping[str, Any]) -> str:

@@ -92,14 +92,17 @@ def test_a_run_resumes_from_its_json_and_writes_each_episode(tmp_path, monkeypat
         return _record(variant, map_name, seed, seed % 2 == 0, fault)
 
     monkeypatch.setattr(robustness, "run_one", fake_run_one)
-    argv = ["--maps", "paper_1", "--seeds", "100-101", "--faults", "none", "--json", str(path)]
+    monkeypatch.setattr("benchmarks.common.use_one_core", lambda: 0)  # leave the test process unpinned
+    argv = ["--maps", "paper_1", "--seeds", "100-101", "--faults", "none", "--jobs", "1", "--json", str(path)]
     robustness.main(argv)
     assert ran == [("paper_1", 100), ("paper_1", 101)]
     saved = json.loads(path.read_text())
     assert len(saved["episodes"]) == 2 and saved["summary"]["rows"][0]["successes"] == 1
     assert saved["protocol"]["start_jitter"] == [0.05, 0.05, 0.05]
     ran.clear()
-    robustness.main(["--maps", "paper_1", "--seeds", "100-103", "--faults", "none", "--json", str(path)])
+    robustness.main(
+        ["--maps", "paper_1", "--seeds", "100-103", "--faults", "none", "--jobs", "1", "--json", str(path)]
+    )
     assert ran == [("paper_1", 102), ("paper_1", 103)]  # the two it had are skipped
     assert len(json.loads(path.read_text())["episodes"]) == 4
     with pytest.raises(SystemExit, match="policy_overrides"):
