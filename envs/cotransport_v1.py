@@ -463,8 +463,9 @@ class CotransportEnv(ParallelEnv):
         self._obstacle_mocap = [
             int(model.body_mocapid[model.body(f"obstacle{i}").id]) for i in range(len(self.map.obstacles))
         ]
-        self._obstacle_radius = [
-            math.hypot(ob.size_x, ob.size_y) / 2 if hasattr(ob, "size_x") else ob.radius
+        # An obstacle's footprint for the sliding halt test: box half-extents, or a cylinder's radius.
+        self._obstacle_shape = [
+            (ob.size_x / 2, ob.size_y / 2, 0.0) if hasattr(ob, "size_x") else (0.0, 0.0, ob.radius)
             for ob in self.map.obstacles
         ]
         self._obstacle_pose = [(ob.x, ob.y, getattr(ob, "yaw", 0.0)) for ob in self.map.obstacles]
@@ -786,24 +787,36 @@ class CotransportEnv(ParallelEnv):
     def _slide_obstacle(self, index: int, target: tuple[float, float, float]) -> None:
         """One tick of a moved obstacle sliding at ``obstacle_speed`` toward ``target``.
 
-        It halts (this tick) while its next position would come within ``obstacle_clearance`` of
-        a robot's torso or the table, both taken as discs (``geo.OBSTACLE_HALT_RADII``).
+        It halts (this tick) while its footprint at the next position would come nearer to a
+        robot's torso or the table, both taken as discs (``HALT_TORSO_RADIUS``,
+        ``HALT_TABLE_RADIUS``), than ``obstacle_clearance`` and than it is now: it never closes
+        in on the pair within that margin, and moves on once the way is clear.
         """
         x, y, yaw = self._obstacle_pose[index]
         dx, dy = target[0] - x, target[1] - y
         left = math.hypot(dx, dy)
         step = self._faults.obstacle_speed * self.options.control_dt
         k = 1.0 if left <= step else step / left
-        nx, ny = x + k * dx, y + k * dy
-        reach = self._obstacle_radius[index] + self._faults.obstacle_clearance
+        nx, ny, nyaw = x + k * dx, y + k * dy, yaw + k * (target[2] - yaw)
         for body, radius in zip(self._truth_bodies, self._halt_radii, strict=True):
-            bx, by = self.data.xpos[body, :2]
-            if math.hypot(nx - bx, ny - by) < reach + radius:
+            centre = self.data.xpos[body, :2]
+            gap = self._obstacle_gap(index, (nx, ny, nyaw), centre) - radius
+            if (
+                gap < self._faults.obstacle_clearance
+                and gap < self._obstacle_gap(index, (x, y, yaw), centre) - radius
+            ):
                 return
-        nyaw = yaw + k * (target[2] - yaw)
         self._place_obstacle(index, nx, ny, nyaw)
         if k >= 1.0:
             del self._sliding[index]
+
+    def _obstacle_gap(self, index: int, pose: tuple[float, float, float], point: np.ndarray) -> float:
+        """Distance from a planar point to obstacle ``index``'s footprint at ``pose`` [m]."""
+        hx, hy, r = self._obstacle_shape[index]
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        dx, dy = point[0] - pose[0], point[1] - pose[1]
+        u, v = c * dx + s * dy, -s * dx + c * dy  # the point in the obstacle's frame
+        return math.hypot(max(abs(u) - hx, 0.0), max(abs(v) - hy, 0.0)) - r
 
     def _place_obstacle(self, index: int, x: float, y: float, yaw: float) -> None:
         self._obstacle_pose[index] = (x, y, yaw)

@@ -170,7 +170,8 @@ def test_a_moved_obstacle_slides_and_halts_short_of_the_pair():
     assert steps.max() <= 1.0 * env.options.control_dt + 1e-9  # no jump
     torso = infos["r2"]["torso_pose"][:2]
     ob = SMALL.obstacles[0]
-    gap = math.hypot(*(np.array(path[-1]) - torso)) - math.hypot(ob.size_x, ob.size_y) / 2 - 0.2
+    rel = np.abs(np.array(path[-1]) - torso) - (ob.size_x / 2, ob.size_y / 2)  # the box stays unturned
+    gap = math.hypot(*np.maximum(rel, 0.0)) - 0.2
     assert clearance - 0.02 <= gap <= clearance + 0.05
     assert math.hypot(*(np.array(path[-1]) - (2.5, 0.7))) > 1.0  # it did move
 
