@@ -105,6 +105,21 @@ def _pin_worker(cores: Any) -> None:
     use_one_core(cores.get())
 
 
+def process_pool(workers: int, one_core: bool = True) -> ProcessPoolExecutor:
+    """A pool of ``workers`` processes, each pinned to a core of its own when ``one_core``.
+
+    The cores are dealt out in turn (:func:`use_one_core`), so use at most as many workers as the
+    machine has idle cores.
+    """
+    if not one_core:
+        return ProcessPoolExecutor(workers)
+    cores = multiprocessing.Queue()
+    allowed = sorted(os.sched_getaffinity(0))
+    for k in range(workers):
+        cores.put(allowed[k % len(allowed)])
+    return ProcessPoolExecutor(workers, initializer=_pin_worker, initargs=(cores,))
+
+
 def map_jobs(
     function: Callable[[Any], Any], jobs: Sequence[Any], workers: int = 1, one_core: bool = False
 ) -> list[Any]:
@@ -118,14 +133,7 @@ def map_jobs(
             out in turn, so use at most as many workers as the machine has idle cores).
     """
     if workers > 1:
-        initializer, initargs = None, ()
-        if one_core:
-            cores = multiprocessing.Queue()
-            allowed = sorted(os.sched_getaffinity(0))
-            for k in range(workers):
-                cores.put(allowed[k % len(allowed)])
-            initializer, initargs = _pin_worker, (cores,)
-        with ProcessPoolExecutor(workers, initializer=initializer, initargs=initargs) as pool:
+        with process_pool(workers, one_core) as pool:
             return list(pool.map(function, jobs))
     if one_core:
         use_one_core()

@@ -37,7 +37,7 @@ import os
 import subprocess
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -238,20 +238,14 @@ def _write(path: Path | None, header: dict[str, Any], records: list[dict[str, An
 
 def _run_jobs(jobs: list[tuple], workers: int, done: Any) -> None:
     """Runs the episodes, ``workers`` at once (one process each, one core each); ``done(record)``."""
-    from benchmarks.common import _pin_worker, use_one_core
+    from benchmarks.common import process_pool, use_one_core
 
     if workers <= 1:
         use_one_core()
         for job in jobs:
             done(run_one(job))
         return
-    import multiprocessing
-
-    cores = multiprocessing.Queue()
-    allowed = sorted(os.sched_getaffinity(0))
-    for k in range(workers):
-        cores.put(allowed[k % len(allowed)])
-    with ProcessPoolExecutor(workers, initializer=_pin_worker, initargs=(cores,)) as pool:
+    with process_pool(workers) as pool:
         pending = {pool.submit(run_one, job) for job in jobs}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)

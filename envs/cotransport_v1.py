@@ -110,6 +110,7 @@ from __future__ import annotations
 import math
 import os
 import warnings
+from dataclasses import replace
 from typing import Any, NamedTuple
 
 import mujoco
@@ -495,6 +496,7 @@ class CotransportEnv(ParallelEnv):
         self._ramp = ramp[:, None] if opts.interpolate_targets else np.ones((1, 1))
         self._no_noise = np.zeros((n, 0))
         # Until the first reset draws them, the episode's faults are a placeholder draw.
+        self._check_moves(opts.faults)
         self._configure_episode(opts, draw_faults(opts.faults, np.random.default_rng(0)))
         # Ground truth: the torsos (then the table), the hand welds' gap sensors, the goal.
         self._truth_bodies = np.array(self._torso + ([self._table] if self._table >= 0 else []), np.int64)
@@ -512,7 +514,6 @@ class CotransportEnv(ParallelEnv):
 
     def _configure_episode(self, episode: CotransportOptions, faults: FaultOptions) -> None:
         """Adopts one episode's options and drawn faults: the noise streams and the obstacle moves."""
-        self._check_moves(faults)
         self._episode = episode
         self._faults = faults
         # Noise of one robot's proprioception, in the order it is drawn: encoder angles, encoder
@@ -550,9 +551,8 @@ class CotransportEnv(ParallelEnv):
     def _set_start(self, offset: np.ndarray) -> None:
         """The robots' odometry frames and goals for a table-centre start offset by ``offset``."""
         s = self.map.start
-        start = SceneOptions(**{**self.scene.options.__dict__, "start": (s.x + offset[0], s.y + offset[1],
-                                                                          s.theta + offset[2])})  # fmt: skip
-        self._start_poses = [np.array(p) for p in robot_start_poses(start)]
+        start = (s.x + offset[0], s.y + offset[1], s.theta + offset[2])
+        self._start_poses = [np.array(p) for p in robot_start_poses(replace(self.scene.options, start=start))]
         goal_odom = [relative(p, self._goal_world) for p in self._start_poses]
         self._goal_block = np.array([np.asarray(gp, dtype=np.float64) for gp in goal_odom])
 
@@ -653,9 +653,8 @@ class CotransportEnv(ParallelEnv):
                 self.data.eq_active[list(self.scene.weld_ids)] = 1
             self.model.geom_friction[self._foot_geoms, 0] = self._foot_friction
             self._slip_friction: float | None = None
-            self._obstacle_pose = [(ob.x, ob.y, getattr(ob, "yaw", 0.0)) for ob in self.map.obstacles]
-            for i, pose in enumerate(self._obstacle_pose):
-                self._place_obstacle(i, *pose)
+            for i, ob in enumerate(self.map.obstacles):
+                self._place_obstacle(i, ob.x, ob.y, getattr(ob, "yaw", 0.0))
             offset = draw_start_offset(episode.start_jitter, self._rng)
             posture = draw_posture_offset(n, N_ACTIONS, episode.posture_jitter, self._rng)
             self._jitter_state(offset, posture)

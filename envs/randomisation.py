@@ -11,6 +11,7 @@ import dataclasses
 import math
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from envs.config import FaultOptions, bounds, is_range
@@ -93,15 +94,8 @@ def rotate_about(
     moved[0] = centre[0] + c * rel[0] - s * rel[1] + offset[0]
     moved[1] = centre[1] + s * rel[0] + c * rel[1] + offset[1]
     half = 0.5 * offset[2]
-    qz = np.array([math.cos(half), 0.0, 0.0, math.sin(half)])
-    w1, x1, y1, z1 = qz
-    w2, x2, y2, z2 = quaternion
-    turned = np.array(
-        [
-            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        ]
+    turned = np.empty(4)
+    mujoco.mju_mulQuat(
+        turned, np.array([math.cos(half), 0.0, 0.0, math.sin(half)]), np.asarray(quaternion, float)
     )
     return moved, turned
