@@ -156,7 +156,8 @@ class FaultOptions:
             than this to a robot's torso or the table [m]: a fault the pair can see coming, never
             an obstacle dropped onto it.
         image_noise_std: Gaussian noise on the RGB images [grey levels, 0-255].
-        depth_noise_std: Gaussian depth noise at 1 m, growing with the square of the depth [m].
+        depth_noise_std: Gaussian depth noise at 1 m, growing with the square of the depth [m];
+            on returns only (a pixel beyond ``depth_range`` stays without a return).
         depth_edge_dropout: probability that a pixel at a depth edge has no return (depth 0), as
             structured-light sensors lose returns at depth discontinuities [-].
         depth_edge_jump: a pixel is at a depth edge when a 4-neighbour's depth differs from its

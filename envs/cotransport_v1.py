@@ -101,6 +101,10 @@ Version history
       obstacles that slide (``obstacle_speed``) and halt short of the pair
       (``obstacle_clearance``), missing depth returns at depth edges (``depth_edge_dropout``),
       the infos ``goal_entry_time`` and ``settled_time``. Defaults otherwise unchanged.
+      Fixed in v1 (2026-12-22): depth noise is applied to returns only; before, a pixel beyond
+      ``depth_range`` (the renderer's far plane, 359 m) could be pushed into the range by the
+      quadratic noise (~1 % of such pixels at ``depth_noise_std`` 0.0015), scattering false
+      obstacle points over the map.
     * v0: first release. Later, without changing the default observations: the options
       ``camera_latency_ticks`` and ``camera_threads`` (head views drawn on worker threads).
 """
@@ -948,9 +952,10 @@ class CotransportEnv(ParallelEnv):
             if capture.dropout:
                 depth = np.where(capture.dropout[i] & _depth_edges(depth, self._faults.depth_edge_jump), 0.0,
                                  depth).astype(np.float32)  # fmt: skip
+            returned = (depth >= lo) & (depth <= hi)  # beyond the range no return, noisy or not
             if capture.depth_noise:
                 depth = depth + capture.depth_noise[i] * depth**2
-            depth[~((depth >= lo) & (depth <= hi))] = 0.0  # no return (NaN included)
+            depth[~(returned & (depth >= lo) & (depth <= hi))] = 0.0  # no return (NaN included)
             if capture.blur[i] >= 2:
                 rgb = _blur(rgb, capture.blur[i])
             if capture.image_noise:

@@ -219,3 +219,21 @@ def test_reset_render_and_close_with_a_capture_in_flight():
 def test_camera_worker_options_are_checked(options, message):
     with pytest.raises(ConfigError, match=message):
         CotransportOptions.from_dict(options)
+
+
+def test_depth_noise_never_gives_a_return_beyond_the_range():
+    # A surface beyond depth_range has no return; noise on it must not pull it into the range.
+    clean = cotransport_v1.parallel_env(map="paper_1", depth_range=(0.3, 1.0))
+    noisy = cotransport_v1.parallel_env(
+        map="paper_1", depth_range=(0.3, 1.0), faults={"depth_noise_std": 0.05}
+    )
+    truth, _ = clean.reset(seed=5)
+    seen, _ = noisy.reset(seed=5)
+    for agent in truth:
+        beyond = truth[agent]["depth"] == 0.0
+        assert beyond.mean() > 0.2  # much of the view lies beyond 1 m
+        assert not (seen[agent]["depth"][beyond] > 0.0).any()
+        returned = truth[agent]["depth"] > 0.0
+        assert not np.array_equal(seen[agent]["depth"][returned], truth[agent]["depth"][returned])
+    clean.close()
+    noisy.close()
