@@ -67,7 +67,7 @@ def default_stage_options(stage: str) -> Any:
       synchronisation's chest velocities) has room: timed at the limits (the earlier default),
       robot 1 walked at 0.094 m/s (0.075 forward, 0.056 sideways, over 1 s) just before
       paper_1's fall and at 0.075 m/s before paper_5's. With the headroom and ``pair_estimate``
-      ``"mean"`` (``benchmarks.pipeline``, session 10, README): 4/5 paper maps, 49/50 rooms and
+      ``"mean"`` (``benchmarks.pipeline``): 4/5 paper maps, 49/50 rooms and
       one fall in 59 episodes, against 3/5, 44/50 and seven falls; timed at the limits with
       ``"mean"``, 3/5 paper maps and 2/4 faults, with two falls in those nine episodes.
     - ``walking``: ``hand_task=False`` (see ``ScriptedPolicyOptions.walking``).
@@ -86,11 +86,11 @@ def default_stage_options(stage: str) -> Any:
     - ``visual_odometry``: ``lk_backward_px=2.0`` (the forward-backward check at the PnP
       threshold): in ``benchmarks.odometry`` robot 2's drift fell from 6.5 to 0.77 %/m on the
       kinematic walk and from 8.6 to 2.6 %/m on the pair walk, robot 1's from 1.3 to 0.94 and 1.2
-      to 0.23 %/m; over the 34 pipeline episodes of session 12 (README) it delivered 32 with no
+      to 0.23 %/m; over 34 ``benchmarks.pipeline`` episodes it delivered 32 with no
       fall (5/5 paper maps, 2/4 faults, 25/25 rooms), against 31 and one fall without it.
       And ``depth_weight=3.0`` (each pose refined against the current frame's depth too): on the
-      recorded frames of two whole episodes (paper_1 with the moved obstacle, generated:1022,
-      session 13), the camera's yaw against the truth stayed within 5-13 mrad for both robots
+      recorded frames of two whole episodes (paper_1 with the moved obstacle, generated:1022),
+      the camera's yaw against the truth stayed within 5-13 mrad for both robots
       (max over the episode) instead of 39-140 mrad, ending 2-15 mm off instead of 37-357 mm.
     - ``reflection``, ``visual_feedback``: the stages' own defaults.
 
@@ -188,7 +188,7 @@ class ScriptedPolicyOptions:
             correction is in fact brought in within about a second, not over ``correction_time``:
             on paper_1 and paper_4 the correction moved by 13-17 mm (median) and up to 60 mm (126
             mm on paper_1) from one handover to the next, its yaw's sign flipping each second on
-            paper_4. The default since session 13: with the visual odometry refined against the
+            paper_4. The default: with the visual odometry refined against the
             depth, ``benchmarks.pipeline`` delivered 5/5 paper maps and 4/4 faults with it (3/4
             without: the plain room arrived 15.6 cm off) and ``benchmarks.sync``'s straight carry
             printed X 1.84 mm, Y 0.26 mm and yaw -0.29 mrad (without: X 3.45 mm, yaw -0.61 mrad).
