@@ -126,6 +126,7 @@ from pettingzoo.utils import conversions
 
 from envs import geometry as geo
 from envs.config import RENDER_MODES, CotransportOptions, FaultOptions, with_episode_options
+from envs.depth_model import observed_depth
 from envs.errors import ActionError, ConfigError
 from envs.randomisation import draw_faults, draw_posture_offset, draw_start_offset, rotate_about
 from envs.robot import ACTUATED_JOINT_NAMES, CAMERA_WIDTH, joint_limits
@@ -273,19 +274,6 @@ class _Capture(NamedTuple):
     image_noise: tuple[np.ndarray, ...]  # per camera (H, W, 3) float64 [grey levels], or empty
     blur: tuple[int, ...]  # per camera motion-blur length [px] (< 2: none)
     dropout: tuple[np.ndarray, ...]  # per camera (H, W) bool: drop the pixel if at an edge, or empty
-
-
-def _depth_edges(depth: np.ndarray, jump: float) -> np.ndarray:
-    """Pixels at a depth discontinuity: a 4-neighbour's depth differs by more than ``jump`` x own."""
-    edges = np.zeros(depth.shape, dtype=bool)
-    for axis in (0, 1):
-        step = np.abs(np.diff(depth, axis=axis))
-        head = [slice(None)] * 2
-        tail = [slice(None)] * 2
-        head[axis], tail[axis] = slice(0, -1), slice(1, None)
-        edges[tuple(head)] |= step > jump * depth[tuple(head)]
-        edges[tuple(tail)] |= step > jump * depth[tuple(tail)]
-    return edges
 
 
 def _blur(rgb: np.ndarray, length: int) -> np.ndarray:
@@ -946,16 +934,15 @@ class CotransportEnv(ParallelEnv):
             return [
                 (np.zeros((h, w, 3), np.uint8), np.zeros((h, w), np.float32)) for _ in self.possible_agents
             ]
-        lo, hi = opts.depth_range
         out = []
         for i, (rgb, depth) in enumerate(frames):
-            if capture.dropout:
-                depth = np.where(capture.dropout[i] & _depth_edges(depth, self._faults.depth_edge_jump), 0.0,
-                                 depth).astype(np.float32)  # fmt: skip
-            returned = (depth >= lo) & (depth <= hi)  # beyond the range no return, noisy or not
-            if capture.depth_noise:
-                depth = depth + capture.depth_noise[i] * depth**2
-            depth[~(returned & (depth >= lo) & (depth <= hi))] = 0.0  # no return (NaN included)
+            depth = observed_depth(
+                depth,
+                opts.depth_range,
+                capture.depth_noise[i] if capture.depth_noise else None,
+                capture.dropout[i] if capture.dropout else None,
+                self._faults.depth_edge_jump,
+            )
             if capture.blur[i] >= 2:
                 rgb = _blur(rgb, capture.blur[i])
             if capture.image_noise:

@@ -7,7 +7,7 @@ import pytest
 
 from envs import cotransport_v1
 from envs.config import EPISODE_OPTIONS, FaultOptions
-from envs.cotransport_v1 import _depth_edges
+from envs.depth_model import depth_edges as _depth_edges
 from envs.errors import ConfigError
 from envs.fault_sets import FAULT_SETS, fault_set, moved_obstacle_fault
 from envs.maps.spec import BoxObstacle, MapSpec, Pose2D
