@@ -8,12 +8,18 @@ at the robots' *fused* poses (and, for comparison, at their ground-truth poses),
 robots and the table excluded by footprints placed from the fused poses. One mapper per robot;
 the planner's grid is their fusion.
 
+The depth is what the env's head cameras read (``envs.depth_model.observed_depth``: the env's
+default range, with ``--depth-noise`` and ``--edge-dropout`` its realistic noise, seeded), and
+the grids are built with the mapper's own defaults, in log-odds mode, and with the pipeline's
+options (``baseline.policy.default_stage_options("mapping")``).
+
 Precision: occupied cells within one cell of a ground-truth obstacle (walls included) over all
 occupied cells (strict: on a ground-truth cell). Recall: ground-truth obstacle cells (walls
 excluded, they are mostly out of view) within one cell of an occupied cell; "detected" counts the
 obstacles with at least one such cell.
 
     python -m benchmarks.mapping --json runs/mapping.json
+    python -m benchmarks.mapping --depth-noise 0.0015 --edge-dropout 0.5   # the realistic set
 """
 
 from __future__ import annotations
@@ -53,6 +59,8 @@ from benchmarks.odometry import (
     nominal_chest,
 )
 from benchmarks.visual_feedback import FPS, body_pose, record_pair_walk
+from envs.config import CotransportOptions
+from envs.depth_model import observed_depth
 from envs.scene import Box, Cylinder
 
 OBSTACLES = (
@@ -140,6 +148,28 @@ def dynamic_steps(walk: Walk, rec: Any) -> Iterator[Step]:
         yield Step(torsos, [rec.odometry[f"r{i + 1}"][k] for i in range(2)])
 
 
+class DepthSensor(NamedTuple):
+    """The head cameras' depth model (``envs.depth_model``) with its seeded noise.
+
+    Attributes:
+        noise_std: depth noise at 1 m, growing with the square of the depth [m].
+        edge_dropout: probability that a pixel at a depth edge has no return [-].
+        rng: the noise's generator.
+    """
+
+    noise_std: float
+    edge_dropout: float
+    rng: np.random.Generator
+
+    def read(self, depth: np.ndarray) -> np.ndarray:
+        """What the sensor reads of a rendered depth image [m] (0: no return)."""
+        noise = (
+            self.rng.normal(0.0, self.noise_std, depth.shape).astype(np.float32) if self.noise_std else None
+        )
+        dropout = self.rng.random(depth.shape) < self.edge_dropout if self.edge_dropout else None
+        return observed_depth(depth, CotransportOptions().depth_range, noise, dropout)
+
+
 class Step(NamedTuple):
     """One frame of a walk: true torso poses (metrics only) and the encoder odometry."""
 
@@ -147,7 +177,19 @@ class Step(NamedTuple):
     encoder: list[Any]
 
 
-def map_walk(walk: Walk, steps: Iterator[Step], every: int) -> dict[str, Any]:
+def mapping_modes() -> dict[str, MappingOptions]:
+    """The mapper variants compared: its defaults, log-odds, and the pipeline's options."""
+    from baseline.policy import default_stage_options
+
+    pipeline = default_stage_options("mapping")
+    return {
+        "deterministic": MappingOptions(),
+        "log_odds": MappingOptions(mode="log_odds"),
+        "pipeline": MappingOptions(**{**pipeline.__dict__, "resolution": RESOLUTION}),
+    }
+
+
+def map_walk(walk: Walk, steps: Iterator[Step], every: int, sensor: DepthSensor) -> dict[str, Any]:
     """VO + fusion every frame for both robots; every ``every`` frames, add the depth images."""
     model, data = walk.scene.model, walk.data
     partner = pose2d_from_transform(invert(walk.torso0[0]) @ walk.torso0[1])
@@ -155,7 +197,7 @@ def map_walk(walk: Walk, steps: Iterator[Step], every: int) -> dict[str, Any]:
     starts = [pose2d_from_transform(T) for T in walk.torso0]
     vos = [VisualOdometry(walk.K) for _ in range(2)]
     fusions = [OdometryFusion(starts[i]) for i in range(2)]
-    modes = {"deterministic": MappingOptions(), "log_odds": MappingOptions(mode="log_odds")}
+    modes = mapping_modes()
     mappers = {
         (pose_src, mode): [OccupancyMapper(SHAPE, ORIGIN, opts) for _ in range(2)]
         for pose_src in ("fused", "truth")
@@ -171,7 +213,7 @@ def map_walk(walk: Walk, steps: Iterator[Step], every: int) -> dict[str, Any]:
             C_now = invert(torso) @ walk.views.camera_pose(data, cam)  # head kinematics
             lift = make_transform(np.eye(3), np.array([0.0, 0.0, float(torso[2, 3])]))
             rgb = walk.views.rgb(data, cam)
-            depth = walk.views.depth(data, cam)
+            depth = sensor.read(walk.views.depth(data, cam))
             mask = footprint_pixel_mask(depth, walk.K, lift @ C_now, own_fps, 0.02)
             vo = vos[i].update(rgb, depth, mask)
             fused.append(fusions[i].update(step.encoder[i], vo, C_now).pose)
@@ -228,6 +270,8 @@ def main() -> None:
     p.add_argument("--frames", type=int, default=int((STRAIGHT + ARC_LENGTH) / SPEED * FPS))
     p.add_argument("--every", type=int, default=3, help="map every N-th frame")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--depth-noise", type=float, default=0.0, help="depth noise std at 1 m [m]")
+    p.add_argument("--edge-dropout", type=float, default=0.0, help="missing returns at depth edges [-]")
     p.add_argument(
         "--dynamic-walk", type=float, default=1.0,
         help="metres of the walking controller's pair walk, replayed in the same room (0: skip)",
@@ -236,13 +280,19 @@ def main() -> None:
     t0 = time.perf_counter()
     rng = np.random.default_rng(args.seed)
     walk = build_walk("textured", OBSTACLES)
-    kinematic = map_walk(walk, kinematic_steps(walk, args.frames, rng), args.every)
+    if args.depth_noise < 0 or not 0 <= args.edge_dropout <= 1:
+        p.error(
+            f"need --depth-noise >= 0 and --edge-dropout in [0, 1], got {args.depth_noise}, "
+            f"{args.edge_dropout}"
+        )
+    sensor = DepthSensor(args.depth_noise, args.edge_dropout, np.random.default_rng(args.seed + 1))
+    kinematic = map_walk(walk, kinematic_steps(walk, args.frames, rng), args.every, sensor)
     length = min(SPEED * args.frames / FPS, STRAIGHT + ARC_LENGTH)
     print_grids(f"Occupancy grid after a {length:.2f} m kinematic walk ({RESOLUTION} m cells)", kinematic)
     dynamic = None
     if args.dynamic_walk > 0:
         rec = record_pair_walk(args.dynamic_walk, 0.0, max_time=args.dynamic_walk / 0.05 + 5.0)
-        dynamic = map_walk(walk, dynamic_steps(walk, rec), args.every)
+        dynamic = map_walk(walk, dynamic_steps(walk, rec), args.every, sensor)
         dynamic.update({"recorded_s": float(rec.times[-1]), "fallen": bool(rec.fallen)})
         print_grids(
             f"Occupancy grid after the walking controller's pair walk ({args.dynamic_walk} m "
@@ -253,6 +303,7 @@ def main() -> None:
     write_json(args.json, {
         "kinematic_walk": kinematic, "dynamic_walk": dynamic, "resolution": RESOLUTION,
         "origin": ORIGIN, "shape": SHAPE, "wall_s": time.perf_counter() - t0,
+        "depth_noise_std": args.depth_noise, "edge_dropout": args.edge_dropout,
     })  # fmt: skip
 
 
