@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: venv demo standing test lint clean
+.PHONY: venv demo standing test lint sizes clean
 
 $(VENV)/.installed: pyproject.toml scripts/setup.sh scripts/constraints.txt
 	bash scripts/setup.sh
@@ -22,11 +22,17 @@ demo: venv
 standing: venv
 	$(PY) -m envs.demo --out runs/standing
 
+# The test suite, after the size and layering table (scripts/check_sizes.py; --strict would fail on it).
 test: venv
+	$(PY) scripts/check_sizes.py
 	$(PY) -m pytest -x -p no:cacheprovider
 
 lint: venv
 	$(VENV)/bin/ruff check .
+
+# Fails while a module, an import cycle or a function breaks the limits that scripts/check_sizes.py prints.
+sizes: venv
+	$(PY) scripts/check_sizes.py --strict
 
 clean:
 	rm -rf $(VENV) runs
