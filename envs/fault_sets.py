@@ -75,7 +75,7 @@ FAULT_SETS: dict[str, FaultSet] = {
     ),
     "realistic": FaultSet({}, REALISTIC_NOISE),
 }
-"""The named fault sets (``noise``: the heavier noise the earlier versions were measured under)."""
+"""The named fault sets (``noise``: heavier than ``realistic``, with no IMU noise or depth-edge dropout)."""
 
 MOVED_OBSTACLE_TIME = 20.0
 """When the ``moved`` set's obstacle starts to slide [s]."""

@@ -122,8 +122,7 @@ class WalkingOptions:
         hand_feedback_highpass: if > 0, measure the deviation in the odometry frame (the hands
             then also ignore where each foot really landed) and remove its slow part, the
             odometry-to-plan drift, with this time constant [s]; 0: relative to the support sole.
-            (Lead 0.05 s and high-pass 2 s: 4.3 mm in ``benchmarks.hands``; 4.1-4.3 mm over
-            lead 0.05-0.07 s and high-pass 1-3 s.)
+            The values a free robot uses and why are in docs/decisions.md.
         pid: joint PID options (Sec. 6.1), or ``None`` for none.
         pid_legs: apply the PID to the legs too (otherwise arms only).
         compliance: servo-sag compensation from the expected joint torques, or ``None``.
@@ -374,12 +373,9 @@ class WalkingController:
                 ``None`` (the table keeps its pose relative to the robot). The table's yaw relative
                 to the pelvis (the planner's ``rel_ob`` / ``rel_r2``) turns the hands about their
                 midpoint (the pivot), so that they follow the table rather than the robot's path.
-                Measured with ``benchmarks.primitives --table-hands``: the Nao's 5-joint arms
-                reach about 18 of the 22.5 deg by trading hand roll and pitch, which tilts the
-                welded table (8-41 deg) and made the S-turns fall; holding the hands in the
-                walking frame (``None``) lets the compliant chain follow instead (no fall, tilt
-                about 1 deg); turning them by 40 % of it (``table_yaw_share``) still tilted the
-                table 5-7 deg without following its yaw better. Kept as an option for stiffer arms.
+                The Nao's 5-joint arms reach that yaw only by trading hand roll and pitch, which
+                tilts the welded table, so ``None`` (hands in the walking frame, the compliant
+                chain following) is the default; an option for stiffer arms (docs/decisions.md).
             lead: the foot that steps first when the robot starts walking (``"left"`` or
                 ``"right"``; by default the side it first moves or turns to). Ignored while walking:
                 the kept footprints set the alternation.
