@@ -178,14 +178,20 @@ class Step(NamedTuple):
 
 
 def mapping_modes() -> dict[str, MappingOptions]:
-    """The mapper variants compared: its defaults, log-odds, and the pipeline's options."""
+    """The mapper variants: its defaults, log-odds, the pipeline's options, and two refinements.
+
+    ``points3``: the pipeline's, a hit needing 3 points in a cell in one image; ``carving``: that,
+    with free space carved along the rays below 0.1 m.
+    """
     from baseline.policy import default_stage_options
 
-    pipeline = default_stage_options("mapping")
+    base = {**default_stage_options("mapping").__dict__, "resolution": RESOLUTION}
     return {
         "deterministic": MappingOptions(),
         "log_odds": MappingOptions(mode="log_odds"),
-        "pipeline": MappingOptions(**{**pipeline.__dict__, "resolution": RESOLUTION}),
+        "pipeline": MappingOptions(**base),
+        "points3": MappingOptions(**{**base, "min_cell_points": 3}),
+        "carving": MappingOptions(**{**base, "min_cell_points": 3, "carve_height": 0.1}),
     }
 
 
@@ -203,7 +209,7 @@ def map_walk(walk: Walk, steps: Iterator[Step], every: int, sensor: DepthSensor)
         for pose_src in ("fused", "truth")
         for mode, opts in modes.items()
     }
-    map_time: list[float] = []
+    map_time: dict[str, list[float]] = {mode: [] for mode in modes}
     fused: list[Any] = []
     truth: list[Any] = []
     for k, step in enumerate(steps):
@@ -222,14 +228,14 @@ def map_walk(walk: Walk, steps: Iterator[Step], every: int, sensor: DepthSensor)
         truth = [pose2d_from_transform(T) for T in step.torsos]
         if k % every:
             continue
-        for (pose_src, _), ms in mappers.items():
+        for (pose_src, mode), ms in mappers.items():
             poses = fused if pose_src == "fused" else truth
             exclude = pair_footprints(poses[0], poses[1])
             for i in range(2):
                 cam_w = transform_from_pose2d(poses[i]) @ cams[i]
                 t1 = time.perf_counter()
                 ms[i].update(depths[i], walk.K, cam_w, exclude)
-                map_time.append(time.perf_counter() - t1)
+                map_time[mode].append(time.perf_counter() - t1)
     mujoco.mj_kinematics(model, data)
     obstacle_geoms = list(walk.scene.obstacle_geoms)
     truth_all = truth_grid(model, data, np.array([*obstacle_geoms, *walk.scene.wall_geoms]))
@@ -245,7 +251,7 @@ def map_walk(walk: Walk, steps: Iterator[Step], every: int, sensor: DepthSensor)
     return {
         "grids": results,
         "final_fused_pose_error_m": pose_err,
-        "map_ms_per_image": 1e3 * float(np.mean(map_time)),
+        "map_ms_per_image": {mode: 1e3 * float(np.mean(t)) for mode, t in map_time.items()},
     }
 
 
@@ -261,8 +267,9 @@ def print_grids(title: str, result: dict[str, Any]) -> None:
         rows,
     )
     err = result["final_fused_pose_error_m"]
-    print(f"final fused pose error: r1 {err[0]:.3f} m, r2 {err[1]:.3f} m; "
-          f"mapping {result['map_ms_per_image']:.2f} ms per depth image")  # fmt: skip
+    cost = ", ".join(f"{mode} {ms:.2f}" for mode, ms in result["map_ms_per_image"].items())
+    print(f"final fused pose error: r1 {err[0]:.3f} m, r2 {err[1]:.3f} m")
+    print(f"mapping [ms per depth image]: {cost}")
 
 
 def main() -> None:

@@ -226,3 +226,65 @@ def test_depth_median_keeps_noisy_faces_thin_and_the_floor_free(tex):
     assert clean.grid().occupied[truth[:, front_col], front_col].mean() > 0.8
     with pytest.raises(PerceptionConfigError, match="depth_median_px"):
         MappingOptions(depth_median_px=4)
+
+
+def _bin(points, carve_height=0.0, min_cell_points=1, shape=(20, 60), origin=(-0.5, -0.5)):
+    from baseline.perception._kernels import bin_points
+
+    hits, free = np.zeros(shape, np.int32), np.zeros(shape, np.int32)
+    log_odds = np.zeros(shape)
+    bin_points(np.asarray(points, float).T.copy(), np.array(origin), RES, np.array([0.12, 0.8, 0.05]),
+               np.zeros((0, 6)), hits, free, log_odds, np.array([0.85, -0.4, 5.0]),
+               np.array([0.0, 0.0, 0.5]), carve_height, min_cell_points)  # fmt: skip
+    return hits, free
+
+
+def test_a_ray_carves_only_its_stretch_below_the_carve_height():
+    # Camera at (0, 0, 0.5) m, a floor point at x = 2 m: the ray is below 0.12 m from x = 1.52 m.
+    hits, free = _bin([(2.01, 0.01, 0.0)], carve_height=0.12)
+    cols = np.flatnonzero(free[10])  # row of y = 0.01
+    x = -0.5 + (cols + 0.5) * RES  # cell centres [m]
+    assert hits.sum() == 0 and free.sum() == len(cols)  # one row only
+    assert np.isclose(x.min(), 1.525) and np.isclose(x.max(), 2.025)  # [1.52, 2.01] by cells
+    _, plain = _bin([(2.01, 0.01, 0.0)])
+    assert plain.sum() == 1  # without carving only the point's own cell
+
+
+def test_an_obstacle_point_is_not_carved_by_its_own_ray_and_a_high_ray_carves_nothing():
+    hits, free = _bin([(1.01, 0.01, 0.3), (2.01, 0.01, 0.3)], carve_height=0.12)
+    assert hits.sum() == 2 and free.sum() == 0  # both rays stay above 0.12 m
+
+
+def test_stray_obstacle_points_below_min_cell_points_are_no_hit():
+    face = [(1.01, 0.01 + 0.001 * k, 0.2) for k in range(5)]  # five points in one cell
+    stray = [(0.51, 0.21, 0.2)]
+    hits, free = _bin(face + stray, min_cell_points=3)
+    assert hits.sum() == 1 and hits[10, 30] == 1  # the face's cell, not the stray's
+    assert free.sum() == 0  # an obstacle point below the count is no free evidence either
+    hits, _ = _bin(face + stray, min_cell_points=1)
+    assert hits.sum() == 2
+
+
+def test_point_counts_and_carving_thin_noisy_faces_and_keep_them(tex):
+    views = list(_views(tex, (BOX,)))
+    truth = _cells(BOX)
+    front_col = int((BOX[0] - ORIGIN[0]) / RES)
+    occupied = {}
+    for carve, points in ((0.0, 1), (0.0, 3), (0.1, 1)):
+        rng = np.random.default_rng(2)
+        opts = MappingOptions(obstacle_min_height=0.12, ground_max_height=0.05, mode="log_odds",
+                              carve_height=carve, min_cell_points=points)  # fmt: skip
+        mapper = OccupancyMapper(SHAPE, ORIGIN, opts)
+        for _ in range(10):
+            for depth, T in views:  # 4 cm at 1 m, growing with the square of the depth
+                mapper.update(depth + rng.normal(0.0, 0.04, depth.shape) * depth**2, K, T)
+        occupied[carve, points] = grid = mapper.grid().occupied
+        assert grid[truth[:, front_col], front_col].mean() > 0.8  # the face is kept
+    plain = occupied[0.0, 1].sum()
+    assert plain > 3 * truth.sum()  # the noise thickens the box
+    assert occupied[0.0, 3].sum() < 0.5 * plain  # stray points are no hits
+    assert occupied[0.1, 1].sum() < 0.85 * plain  # the floor's rays clear some
+    with pytest.raises(PerceptionConfigError, match="carve_height"):
+        MappingOptions(carve_height=1.0)
+    with pytest.raises(PerceptionConfigError, match="min_cell_points"):
+        MappingOptions(min_cell_points=0)

@@ -47,6 +47,12 @@ class MappingOptions:
             depth image before it is lifted (0: none). Depth noise smears obstacle faces along
             the rays: cells in front of a face collect hits and the faces thicken until gaps
             close; the median keeps the faces' edges and cuts the noise about threefold.
+        carve_height: each point's ray marks the cells it crosses below this height as seen
+            free (log-odds mode: the noise's stray points and an obstacle's old place are cleared)
+            [m]; 0: no carving. Keep it at or below the lowest obstacle mapped: a ray higher up
+            may pass over one.
+        min_cell_points: obstacle points a cell needs in one image to count as hit (a real face
+            gives tens at the pipeline's stride within 3.5 m; depth noise gives stray ones).
         log_odds_hit: log-odds added per frame with an obstacle hit in the cell.
         log_odds_free: log-odds added per frame with only ground points in the cell (< 0).
         log_odds_clamp: bound of the log-odds magnitude.
@@ -62,6 +68,8 @@ class MappingOptions:
     mode: Literal["deterministic", "log_odds"] = "deterministic"
     min_hits: int = 2
     depth_median_px: int = 0
+    carve_height: float = 0.0
+    min_cell_points: int = 1
     log_odds_hit: float = 0.85
     log_odds_free: float = -0.4
     log_odds_clamp: float = 5.0
@@ -78,8 +86,12 @@ class MappingOptions:
             raise PerceptionConfigError(
                 f"need 0 < min_range < max_range, got {self.min_range}, {self.max_range}"
             )
-        if self.pixel_stride < 1 or self.min_hits < 1:
-            raise PerceptionConfigError("pixel_stride and min_hits must be >= 1")
+        if self.pixel_stride < 1 or self.min_hits < 1 or self.min_cell_points < 1:
+            raise PerceptionConfigError("pixel_stride, min_hits and min_cell_points must be >= 1")
+        if not 0.0 <= self.carve_height <= self.obstacle_max_height:
+            raise PerceptionConfigError(
+                f"carve_height must be in [0, obstacle_max_height], got {self.carve_height}"
+            )
         if self.depth_median_px not in (0, 3, 5):
             raise PerceptionConfigError(f"depth_median_px must be 0, 3 or 5, got {self.depth_median_px}")
         if self.mode not in ("deterministic", "log_odds"):
@@ -285,6 +297,9 @@ class OccupancyMapper:
             self._free,
             self._log_odds,
             np.array([opts.log_odds_hit, opts.log_odds_free, opts.log_odds_clamp]),
+            np.ascontiguousarray(T[:3, 3]),
+            float(opts.carve_height),
+            int(opts.min_cell_points),
         )
         return MapUpdate(n_points=n_points, n_obstacle=n_obstacle, n_ground=n_ground, n_excluded=n_excluded)
 
