@@ -227,9 +227,9 @@ def test_robot2_yaw_source_places_robot_2_by_the_visual_feedback_with_the_chosen
     for source in ("planned", "visual", "own"):
         policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(robot2_yaw=source, pair_estimate="robot1"))
         policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
-        policy._fused = {"r1": np.array([0.1, 0.2, 0.3]), "r2": np.array([0.9, 0.3, -2.5])}
-        policy._vf_result = SimpleNamespace(valid=True)
-        policy._vf_recent = [(0.0, shift)]
+        policy.pair.fused = {"r1": np.array([0.1, 0.2, 0.3]), "r2": np.array([0.9, 0.3, -2.5])}
+        policy.pair.vf_result = SimpleNamespace(valid=True)
+        policy.pair.vf_recent = [(0.0, shift)]
         poses[source] = policy._pair_poses()[1]
     expected = compose(compose(np.array([0.1, 0.2, 0.3]), policy.start["r2"]), shift)
     for r2 in poses.values():
@@ -250,9 +250,9 @@ def test_robot2_yaw_source_places_robot_2_by_the_visual_feedback_with_the_chosen
 
     policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(robot2_yaw="planned", pair_estimate="robot1"))
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
-    policy._fused = {"r1": np.array([0.1, 0.2, 0.3]), "r2": np.array([0.9, 0.3, -2.5])}
-    policy._vf_result = SimpleNamespace(valid=True)
-    policy._vf_recent = [(0.0, shift)]
+    policy.pair.fused = {"r1": np.array([0.1, 0.2, 0.3]), "r2": np.array([0.9, 0.3, -2.5])}
+    policy.pair.vf_result = SimpleNamespace(valid=True)
+    policy.pair.vf_recent = [(0.0, shift)]
     policy.plan, policy._plan_start, policy.time = Plan(), 0.0, 1.0
     assert policy._pair_poses()[1][2] == pytest.approx(wrap_angle(0.3 + np.pi - 0.3), abs=1e-12)
     with pytest.raises(OptionsError, match="robot2_yaw"):
@@ -275,9 +275,9 @@ def test_the_mean_pair_estimate_places_robot_1_midway_between_its_own_and_robot_
         policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(pair_estimate=mode))
         policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
         offset = compose(policy.start["r2"], shift)
-        policy._fused = {"r1": r1_own.copy(), "r2": compose(r1_true, offset)}
-        policy._vf_result = SimpleNamespace(valid=True)
-        policy._vf_recent = [(0.0, shift)]
+        policy.pair.fused = {"r1": r1_own.copy(), "r2": compose(r1_true, offset)}
+        policy.pair.vf_result = SimpleNamespace(valid=True)
+        policy.pair.vf_recent = [(0.0, shift)]
         estimates[mode] = (policy._pair_poses(), policy.table_estimate())
     (r1, r2), table = estimates["mean"]
     np.testing.assert_allclose(r1[:2], [0.13, 0.16], atol=1e-12)
@@ -351,7 +351,7 @@ def test_a_stopped_pair_against_an_obstacle_backs_the_table_out_straight():
     options = ScriptedPolicyOptions(reposition_attempts=1)
     policy = ScriptedPolicy.for_env(env, options)
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
-    policy._fused = {"r1": np.zeros(3), "r2": np.array([0.76, 0.0, np.pi])}
+    policy.pair.fused = {"r1": np.zeros(3), "r2": np.array([0.76, 0.0, np.pi])}
     table = policy.table_estimate()
     res = policy.planner_options.lattice.resolution
     occ = np.zeros((160, 160), dtype=bool)  # 4 m x 4 m around the pair
@@ -404,7 +404,7 @@ def test_a_stopped_pair_with_no_path_turns_its_heads_through_the_scan_and_back()
         head = np.array(seen[a])
         assert head[90] == pytest.approx(0.8, abs=0.05) and head[190] == pytest.approx(-0.8, abs=0.05)
         assert abs(head[-1]) < 0.05  # back at the nominal after the scan
-    assert policy._scan_start is None
+    assert not policy.head_scan.active
     assert odometry_frames and min(odometry_frames) >= 3.0 - 1e-9  # back to the odometry after it
     # The budget is spent: the next no-path stop stands without a scan.
     policy._plan_fresh()
