@@ -474,9 +474,10 @@ def plot_episode(m: EpisodeMetrics, out: Path, map_name: str) -> list[Path]:
     import matplotlib.pyplot as plt
 
     from envs.cotransport_v1 import resolve_map
+    from envs.maps.region import map_stem
 
     spec = resolve_map(map_name)
-    stem = f"{Path(str(m.map)).stem}_s{m.seed}_{m.faults}_{m.sync.replace('+', '_')}"
+    stem = f"{map_stem(str(m.map))}_s{m.seed}_{m.faults}_{m.sync.replace('+', '_')}"
     paths = []
     fig, ax = plt.subplots(figsize=(6, 6))
     grid = spec.occupancy_grid(0.025)
@@ -577,9 +578,13 @@ def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
     """Command line entry point."""
     from baseline.policy import SYNC_MODES
     from benchmarks.common import add_env_argument, add_policy_argument, env_options, policy_options
+    from envs.cotransport_v1 import resolve_map
+    from envs.errors import CotransportError
+    from envs.maps.region import ROS_FORMS, map_stem, split_maps
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--maps", default="paper_1", help="comma-separated maps (names, generated:SEED, files)")
+    p.add_argument("--maps", default="paper_1", help=f"comma-separated maps: names, generated:SEED, YAML "
+                   f"files, {ROS_FORMS}")  # fmt: skip
     p.add_argument("--episodes", type=int, default=1, help="episodes per map and fault (seeds 0..N-1)")
     p.add_argument("--seeds", default=None, help="comma-separated seeds (overrides --episodes)")
     p.add_argument("--faults", default="none", help=f"comma-separated fault sets: {sorted(FAULTS)}")
@@ -599,12 +604,18 @@ def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
     for f in faults:
         if f not in FAULTS:
             p.error(f"unknown fault {f!r}; choices: {', '.join(sorted(FAULTS))}")
+    maps = split_maps(args.maps)
+    try:
+        for map_name in dict.fromkeys(maps):
+            resolve_map(map_name)  # a map that does not load stops the run before any episode
+    except CotransportError as exc:
+        p.error(str(exc))
     rows = []
     args.out.mkdir(parents=True, exist_ok=True)
-    for map_name in args.maps.split(","):
+    for map_name in maps:
         for fault in faults:
             for seed in seeds:
-                stem = f"{Path(map_name).stem}_s{seed}_{fault}"
+                stem = f"{map_stem(map_name)}_s{seed}_{fault}"
                 m = run_episode(
                     map_name, seed, fault, args.sync, args.max_seconds,
                     args.out / f"{stem}.mp4" if args.video else None, not args.no_progress, options, env,

@@ -3,6 +3,7 @@
 No MuJoCo here: the scene builder (``envs``) and the planner consume these plain specs.
 """
 
+from envs.maps._images import read_pgm
 from envs.maps.feasibility import (
     PairPathResult,
     PairPoses,
@@ -24,7 +25,6 @@ from envs.maps.ros import (
     RosMapCells,
     RosMapFiles,
     load_ros_map,
-    read_pgm,
     read_ros_cells,
     read_ros_map,
     save_ros_map,

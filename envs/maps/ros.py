@@ -40,6 +40,7 @@ import numpy as np
 import yaml
 
 from envs.errors import MapError
+from envs.maps._images import read_image
 from envs.maps.feasibility import pick_pair_poses
 from envs.maps.spec import BoxObstacle, MapSpec, Pose2D
 
@@ -49,108 +50,6 @@ _MODES = ("trinary", "scale", "raw")
 _IMAGE_FORMATS = ("pgm", "png", "bmp")
 _SAVED_GREY = {"occupied": 0, "free": 254, "unknown": 205}
 """The grey levels nav2's map_saver writes in trinary mode."""
-
-_PGM_WHITESPACE = b" \t\r\n\v\f"
-
-
-def _pgm_tokens(data: bytes, count: int) -> tuple[list[bytes], int]:
-    """The first ``count`` header tokens of a PGM file (comments skipped) and the end offset."""
-    tokens: list[bytes] = []
-    i = 0
-    while len(tokens) < count:
-        while i < len(data) and data[i] in _PGM_WHITESPACE:
-            i += 1
-        if i < len(data) and data[i : i + 1] == b"#":
-            while i < len(data) and data[i : i + 1] not in (b"\n", b"\r"):
-                i += 1
-            continue
-        if i >= len(data):
-            raise MapError(f"PGM header truncated: found {len(tokens)} of {count} header fields")
-        j = i
-        while j < len(data) and data[j] not in _PGM_WHITESPACE and data[j : j + 1] != b"#":
-            j += 1
-        tokens.append(data[i:j])
-        i = j
-    return tokens, i
-
-
-def read_pgm(path: str | Path) -> tuple[np.ndarray, int]:
-    """Read a binary (P5) or ASCII (P2) PGM image.
-
-    Args:
-        path: the file.
-
-    Returns:
-        ``(image, maxval)``: an ``(height, width)`` integer array, row 0 at the top, and the
-        image's maximal grey value.
-
-    Raises:
-        MapError: when the file is unreadable, not a PGM, or truncated.
-    """
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise MapError(f"{path}: cannot read the PGM image ({exc})") from exc
-    magic = data[:2]
-    if magic not in (b"P5", b"P2"):
-        raise MapError(f"{path}: not a PGM image (magic {magic!r}; valid: b'P5' binary, b'P2' ASCII)")
-    try:
-        tokens, end = _pgm_tokens(data[2:], 3)
-        width, height, maxval = (int(t) for t in tokens)
-    except ValueError as exc:
-        raise MapError(f"{path}: malformed PGM header (width, height, maxval): {exc}") from exc
-    except MapError as exc:
-        raise MapError(f"{path}: {exc}") from exc
-    if width <= 0 or height <= 0 or not 0 < maxval < 65536:
-        raise MapError(
-            f"{path}: bad PGM header: width {width} and height {height} must be > 0, "
-            f"maxval {maxval} in 1..65535"
-        )
-    body = data[2 + end + 1 :]
-    if magic == b"P5":
-        dtype = np.dtype(">u2") if maxval > 255 else np.dtype(np.uint8)
-        need = width * height * dtype.itemsize
-        if len(body) < need:
-            raise MapError(
-                f"{path}: truncated PGM: {len(body)} bytes of pixel data, expected {need} "
-                f"({width} x {height})"
-            )
-        image = np.frombuffer(body[:need], dtype=dtype).reshape(height, width).astype(np.int64)
-    else:
-        try:
-            values = [int(t) for t in body.split()]
-        except ValueError as exc:
-            raise MapError(f"{path}: non-integer pixel in ASCII PGM: {exc}") from exc
-        if len(values) < width * height:
-            raise MapError(
-                f"{path}: truncated PGM: {len(values)} pixels, expected {width * height} ({width} x {height})"
-            )
-        image = np.array(values[: width * height], dtype=np.int64).reshape(height, width)
-    if image.size and (image.min() < 0 or image.max() > maxval):
-        raise MapError(f"{path}: PGM pixel values must lie in 0..{maxval}")
-    return image, maxval
-
-
-def _read_image(path: Path) -> tuple[np.ndarray, np.ndarray | None, int]:
-    """Grey image (row 0 at the top), optional alpha and maximal value."""
-    if path.suffix.lower() in (".pgm", ".pnm"):
-        image, maxval = read_pgm(path)
-        return image, None, maxval
-    if not path.is_file():
-        raise MapError(f"{path}: map image not found")
-    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if raw is None:
-        raise MapError(f"{path}: cannot decode the map image (valid: PGM, PNG, or any cv2 format)")
-    maxval = 65535 if raw.dtype == np.uint16 else 255
-    if raw.dtype not in (np.uint8, np.uint16):
-        raise MapError(f"{path}: map image must be 8- or 16-bit, got {raw.dtype}")
-    raw = raw.astype(np.int64)
-    if raw.ndim == 2:
-        return raw, None, maxval
-    if raw.shape[2] == 4:
-        return raw[:, :, :3].mean(axis=2), raw[:, :, 3], maxval
-    return raw[:, :, :3].mean(axis=2), None, maxval
-
 
 def _num(path: Path, key: str, value: object) -> float:
     try:
@@ -246,7 +145,7 @@ def read_ros_map(yaml_path: str | Path) -> RosMapCells:
     image_name = data["image"]
     if not isinstance(image_name, str) or not image_name:
         raise MapError(f"{path}: 'image' must be a file name, got {image_name!r}")
-    image, alpha, maxval = _read_image(path.parent / image_name)
+    image, alpha, maxval = read_image(path.parent / image_name)
     if mode == "raw":
         p = image / 100.0
         occupied = (p > occ_t) & (image <= 100)
@@ -360,6 +259,40 @@ def load_ros_map(
     ):
         raise MapError(f"obstacle_height must be a positive number [m], got {obstacle_height!r}")
     cells = read_ros_map(path)
+    return spec_from_cells(
+        cells, name or path.stem, f"ROS map_server map {path.name}", obstacle_height, start, goal,
+        unknown_as_occupied, goal_distance,
+    )  # fmt: skip
+
+
+def spec_from_cells(
+    cells: RosMapCells,
+    name: str,
+    description: str,
+    obstacle_height: float = 0.5,
+    start: Pose2D | None = None,
+    goal: Pose2D | None = None,
+    unknown_as_occupied: bool = True,
+    goal_distance: float = 2.3,
+) -> MapSpec:
+    """A :class:`MapSpec` of merged boxes from classified cells, as :func:`load_ros_map` builds it.
+
+    Args:
+        cells: the classified cells (:func:`read_ros_map`, or a crop of them).
+        name: the map's name.
+        description: the map's description.
+        obstacle_height: height given to every box [m], > 0.
+        start: table-centre start pose in the world [m, rad]; None picks one.
+        goal: table-centre goal pose in the world [m, rad]; None picks one.
+        unknown_as_occupied: treat unknown cells as obstacles.
+        goal_distance: start-goal distance aimed at when choosing a pose [m].
+
+    Returns:
+        The map (see :func:`load_ros_map` for the room and the start/goal choice).
+
+    Raises:
+        MapError: when no pose fits the pair.
+    """
     blocked = cells.occupied | cells.unknown if unknown_as_occupied else cells.occupied
     res, (ox, oy, yaw), (ny, nx) = cells.resolution, cells.origin, blocked.shape
     c, s = math.cos(yaw), math.sin(yaw)
@@ -398,12 +331,7 @@ def load_ros_map(
         start = start if start is not None else in_world(picked.start)
         goal = goal if goal is not None else in_world(picked.goal)
     return MapSpec(
-        name=name or path.stem,
-        room=room,
-        obstacles=tuple(boxes),
-        start=start,
-        goal=goal,
-        description=f"ROS map_server map {path.name}",
+        name=name, room=room, obstacles=tuple(boxes), start=start, goal=goal, description=description
     )
 
 
