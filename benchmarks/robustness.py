@@ -16,7 +16,8 @@ The default run (paper maps x seeds 100-102, clean and ``realistic``: 30 episode
 a quick look of about an hour on 2 cores.
 
 ``--maps``: comma-separated names, ``paper`` (paper_1 ... paper_5), ``generated:N`` or a range
-``generated:2000-2019``. ``--seeds``: comma-separated, or ranges ``100-109``. ``--faults``:
+``generated:2000-2019``, or a region of a ROS map, ``ros:PATH[@X0,Y0,X1,Y1][@start=X,Y,YAW]
+[@goal=X,Y,YAW]`` (``envs.maps.region``). ``--seeds``: comma-separated, or ranges ``100-109``. ``--faults``:
 comma-separated named fault sets, ``none`` included. ``--compare KEY=VALUE`` runs a second policy
 variant (``ScriptedPolicyOptions`` overrides on top of ``--policy``) on the same episodes and prints
 the paired table with an exact McNemar test.
@@ -108,11 +109,15 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def parse_maps(text: str) -> list[str]:
-    """``paper``, names, ``generated:N`` and ``generated:A-B`` -> map names (checked to load)."""
+    """``paper``, names, ``generated:N``, ``generated:A-B``, ``ros:`` regions -> map names (checked to load).
+
+    A ``ros:PATH@X0,Y0,X1,Y1`` item keeps its crop's commas (``envs.maps.region.split_maps``).
+    """
     from envs.cotransport_v1 import resolve_map
+    from envs.maps.region import split_maps
 
     maps: list[str] = []
-    for part in (p.strip() for p in text.split(",") if p.strip()):
+    for part in split_maps(text):
         if part == "paper":
             maps += PAPER_MAPS
         elif part.startswith("generated:") and "-" in part:
@@ -284,10 +289,13 @@ def _print(summary: dict[str, Any]) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line entry point."""
+    from envs.maps.region import ROS_FORMS
+
     p = parser(__doc__.splitlines()[0])
     p.add_argument(
-        "--maps", default="paper", help="comma-separated: paper, names, generated:N, generated:A-B"
-    )
+        "--maps", default="paper",
+        help=f"comma-separated: paper, names, generated:N, generated:A-B, {ROS_FORMS}",
+    )  # fmt: skip
     p.add_argument("--seeds", default="100-102", help="reset seeds: 0-99 tuning, 100 and up report")
     p.add_argument("--faults", default="none,realistic", help="comma-separated named fault sets")
     p.add_argument("--compare", action="append", default=[], metavar="KEY=VALUE",
