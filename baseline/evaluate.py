@@ -1,6 +1,7 @@
 """Baseline evaluation: the scripted pipeline carries the table through maps; metrics, plots, videos.
 
-    python -m baseline.evaluate --maps paper_1 --episodes 1 --out runs/eval [--video] [--json PATH]
+    python -m baseline.evaluate --maps paper_1 --episodes 1 --out runs/eval [--json PATH]
+        [--video [--video-fps 5] [--video-size 1280x720] [--video-speed 2] [--video-still 60]]
         [--seeds 0,1] [--faults blackout,slip,moved,plain,noise] [--sync reflection+visual]
         [--max-seconds 300] [--policy KEY=VALUE ...] [--env KEY=VALUE ...]
 
@@ -9,7 +10,10 @@ collision), collisions, falls, time, table path length, mean velocity, sync erro
 (mean and std), hand oscillation (peak-to-peak lateral motion of the hands' midpoint about the
 table's path), planner statistics. Writes ``OUT/episodes.json``, ``OUT/episodes.csv``,
 ``OUT/<episode>_map.png`` (trajectories over the map), ``OUT/<episode>_sync.png`` (sync error over
-time) and, with ``--video``, ``OUT/<episode>.mp4``; prints summary tables. ``--policy`` overrides
+time) and, with ``--video``, ``OUT/<episode>.mp4`` and a still ``OUT/<episode>.png``: the demo video
+(``baseline.video``: a camera following the pair, the head cameras, the top-down map with what the
+pair planned and mapped; ``--video-fps``, ``--video-size WxH``, ``--video-speed``,
+``--video-still SECONDS``); prints summary tables. ``--policy`` overrides
 plain fields of ``ScriptedPolicyOptions`` (``ScriptedPolicyOptions.with_overrides``; ``--sync``
 sets the synchronisation mode); ``--env`` sets ``cotransport_v1`` options (``camera_rate_hz=7.5``).
 """
@@ -209,6 +213,7 @@ def run_episode(
     env_options: dict[str, Any] | None = None,
     start_jitter: tuple[float, float, float] | None = None,
     posture_jitter: float = 0.0,
+    video_options: Any = None,
 ) -> EpisodeMetrics:
     """Runs one episode of the scripted pipeline and measures it.
 
@@ -218,7 +223,7 @@ def run_episode(
         fault: a key of ``FAULTS``.
         sync: synchronisation mode (``baseline.policy.SYNC_MODES``).
         max_seconds: simulated time limit [s].
-        video: MP4 path for the overview camera, or None.
+        video: MP4 path for the demo video (``baseline.video``), or None.
         progress: show a progress bar on stderr.
         policy_options: ``ScriptedPolicyOptions`` (its ``sync`` is replaced by ``sync``).
         env_options: further ``cotransport_v1`` options (``{"camera_rate_hz": 7.5}``); the map,
@@ -226,6 +231,7 @@ def run_episode(
         start_jitter: the start pose's jitter bounds ``(dx, dy, dtheta)`` [m, m, rad] (None: off),
             drawn from ``seed`` with the fault set's noise and ranges.
         posture_jitter: the joint angles' jitter bound [rad].
+        video_options: the video's ``envs.video.VideoOptions`` (None: the defaults).
 
     Returns:
         The episode's metrics (with per-tick traces for plots).
@@ -276,10 +282,10 @@ def run_episode(
     }
     writer = None
     if video is not None:
-        import imageio.v2 as imageio
+        from baseline.video import EpisodeVideo
+        from envs.video import VideoOptions
 
-        video.parent.mkdir(parents=True, exist_ok=True)
-        writer = imageio.get_writer(video, fps=30, macro_block_size=1)
+        writer = EpisodeVideo(video, env, video_options or VideoOptions(), spec.name)
     bar = _Progress(max_cycles, f"{map_name} seed {seed} {fault}") if progress else None
     clearance = _Clearance(env)
     to_map = _MapFrame(np.array([spec.goal.x, spec.goal.y, spec.goal.theta]), obs_goal)
@@ -312,8 +318,8 @@ def run_episode(
                     true_off = _track_error(policy.plan, to_map(trace["table"][-1]), due)
                     believed_off = _track_error(policy.plan, policy.table_estimate(), due)
                     trace["track"].append((info["time"], true_off, believed_off))
-            if writer is not None and env.num_cycles % 3 == 0:
-                writer.append_data(env.render_camera("overview", 480, 480))
+            if writer is not None and writer.due(env.num_cycles) and info:
+                writer.record(env.data, obs, info, policy, to_map.origin)
             if bar is not None:
                 bar.update(1)
             if end.update(policy.status, trace):
@@ -382,6 +388,11 @@ class _MapFrame:
         from envs.sensors import compose, inverse
 
         self._origin = compose(goal_world, inverse(goal_map))
+
+    @property
+    def origin(self) -> np.ndarray:
+        """The world pose of the map frame [m, m, rad] (a copy)."""
+        return self._origin.copy()
 
     def __call__(self, pose: np.ndarray) -> np.ndarray:
         from envs.sensors import relative
@@ -577,6 +588,7 @@ def write_results(rows: list[EpisodeMetrics], out: Path, json_path: Path | None)
 def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
     """Command line entry point."""
     from baseline.policy import SYNC_MODES
+    from baseline.video import add_video_arguments, video_options
     from benchmarks.common import add_env_argument, add_policy_argument, env_options, policy_options
     from envs.cotransport_v1 import resolve_map
     from envs.errors import CotransportError
@@ -590,7 +602,8 @@ def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
     p.add_argument("--faults", default="none", help=f"comma-separated fault sets: {sorted(FAULTS)}")
     p.add_argument("--sync", default="reflection+visual", choices=SYNC_MODES)
     p.add_argument("--max-seconds", type=float, default=300.0)
-    p.add_argument("--video", action="store_true", help="write an MP4 per episode")
+    p.add_argument("--video", action="store_true", help="write a demo MP4 (and a still PNG) per episode")
+    add_video_arguments(p)
     p.add_argument("--out", type=Path, default=Path("runs/eval"))
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--no-progress", action="store_true")
@@ -599,6 +612,7 @@ def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
     args = p.parse_args(argv)
     options = policy_options(p, args)
     env = env_options(p, args)
+    video = video_options(p, args)
     seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else list(range(args.episodes))
     faults = args.faults.split(",")
     for f in faults:
@@ -619,6 +633,7 @@ def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
                 m = run_episode(
                     map_name, seed, fault, args.sync, args.max_seconds,
                     args.out / f"{stem}.mp4" if args.video else None, not args.no_progress, options, env,
+                    video_options=video,
                 )  # fmt: skip
                 plot_episode(m, args.out, map_name)
                 rows.append(m)

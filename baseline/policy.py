@@ -942,6 +942,15 @@ class ScriptedPolicy:
             return
         self._deform(costmap, index, hit.time)
 
+    def pair_estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        """Where the pair believes its robots are: robot 1's and robot 2's poses in the map frame.
+
+        Copies of what the costmap and the controllers use (``_pair_poses``), for display
+        [m, m, rad].
+        """
+        r1, r2 = self._pair_poses()
+        return np.array(r1, dtype=float), np.array(r2, dtype=float)
+
     def table_estimate(self) -> np.ndarray:
         """Where the pair believes the table centre is: ``(x, y, yaw)`` in the map frame [m, m, rad].
 

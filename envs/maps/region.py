@@ -282,4 +282,3 @@ def load_ros_region(name: str | RosRegion) -> MapSpec:
             f"needs about {length:.2f} x {width:.2f} m clear and room to move: choose a larger "
             f"or emptier crop, or give start=X,Y,YAW and goal=X,Y,YAW"
         ) from exc
-
