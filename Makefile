@@ -14,7 +14,8 @@ $(VENV)/.installed: pyproject.toml scripts/setup.sh scripts/constraints.txt
 
 venv: $(VENV)/.installed
 
-# The main job: the scripted pipeline carries the table on paper_1; video, plots and metrics.
+# The main job: the scripted pipeline carries the table on paper_1; plots, metrics and the demo video
+# (a camera following the pair, the head cameras, the top-down map with the plan and the mapped grid).
 demo: venv
 	$(PY) -m baseline.evaluate --maps paper_1 --video --out runs/demo
 

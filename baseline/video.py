@@ -82,6 +82,7 @@ class EpisodeVideo:
         self.layout = frame_layout(options.size)
         self.views = DemoViews(env.model, env.map.room, self.layout)
         self._cells = self.views.view.pixel_centres()
+        self._index: tuple[tuple, np.ndarray] | None = None  # a grid geometry and its pixels' cells
         self._every = max(1, round(1.0 / (options.fps * env.options.control_dt)))
         self._writer = imageio.get_writer(self.path, fps=options.fps * options.speed, macro_block_size=1)
         self.frames = 0
@@ -109,7 +110,8 @@ class EpisodeVideo:
         """
         follow = self.views.follow(data, np.asarray(info["table_pose"], dtype=float))
         top = self.views.top_down(data).copy()
-        draw_overlay(top, self.views.view, policy_overlay(policy, frame), self._cells)
+        overlay = policy_overlay(policy, frame)
+        draw_overlay(top, self.views.view, overlay, self._grid_index(overlay))
         blank = np.zeros((1, 1, 3), np.uint8)
         heads = tuple(np.asarray(obs[a]["rgb"]) if "rgb" in obs.get(a, {}) else blank for a in ("r1", "r2"))
         caption = (
@@ -117,6 +119,15 @@ class EpisodeVideo:
             f"plans {policy.status.plans}   {float(info['distance_to_goal']):.2f} m to goal"
         )
         return compose_frame(self.layout, follow, top, heads, caption)  # type: ignore[arg-type]
+
+    def _grid_index(self, overlay: Overlay) -> np.ndarray | None:
+        """The top-down pixels' grid cells, computed again only when the grid's geometry changes."""
+        grid = overlay.grid
+        if grid is None:
+            return None
+        if self._index is None or self._index[0] != grid.geometry:
+            self._index = (grid.geometry, grid.cell_index(*self._cells))
+        return self._index[1]
 
     def record(
         self, data: Any, obs: dict[str, Any], info: dict[str, Any], policy: Any, frame: np.ndarray

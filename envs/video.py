@@ -200,17 +200,31 @@ class MappedGrid:
     origin: tuple[float, float]
     frame: tuple[float, float, float]
 
-    def lookup(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(occupied, known)`` at world points [m]; points off the grid are neither."""
+    @property
+    def geometry(self) -> tuple:
+        """What places the cells in the world: one cell index serves every grid of one geometry."""
+        return self.occupied.shape, self.resolution, tuple(self.origin), tuple(self.frame)
+
+    def cell_index(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The flat cell index (row-major) of each world point [m]; -1 off the grid."""
         fx, fy, yaw = self.frame
         c, s = math.cos(yaw), math.sin(yaw)
         u, v = c * (x - fx) + s * (y - fy), -s * (x - fx) + c * (y - fy)
-        col = np.floor((u - self.origin[0]) / self.resolution).astype(int)
-        row = np.floor((v - self.origin[1]) / self.resolution).astype(int)
+        col = np.floor((u - self.origin[0]) / self.resolution).astype(np.int64)
+        row = np.floor((v - self.origin[1]) / self.resolution).astype(np.int64)
         ny, nx = self.occupied.shape
         on = (row >= 0) & (row < ny) & (col >= 0) & (col < nx)
-        r, k = np.where(on, row, 0), np.where(on, col, 0)
-        return on & self.occupied[r, k], on & self.known[r, k]
+        return np.where(on, row * nx + col, -1)
+
+    def classes(self, index: np.ndarray) -> np.ndarray:
+        """Per :meth:`cell_index` entry: 0 off the grid or unknown, 1 known free, 2 occupied."""
+        flat = np.where(self.occupied, 2, self.known.astype(np.uint8)).astype(np.uint8).ravel()
+        return np.append(flat, np.uint8(0))[index]  # index -1 picks the appended 0
+
+    def lookup(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(occupied, known)`` at world points [m]; points off the grid are neither."""
+        classes = self.classes(self.cell_index(x, y))
+        return classes == 2, classes >= 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -230,11 +244,17 @@ class Overlay:
     grid: MappedGrid | None = None
 
 
-def _blend(image: np.ndarray, mask: np.ndarray, colour: tuple[int, int, int], alpha: float) -> None:
-    """Blends ``colour`` into ``image`` where ``mask``, in place."""
-    if mask.any():
-        pixels = image[mask].astype(np.float32)
-        image[mask] = (pixels * (1 - alpha) + np.array(colour, np.float32) * alpha).astype(np.uint8)
+_CLASS_TINTS = {1: (_COLOURS["known"], 0.25), 2: (_COLOURS["occupied"], 0.6)}
+"""The colour and its opacity over a pixel of each grid class: known free, occupied."""
+
+
+def _blend_classes(image: np.ndarray, classes: np.ndarray) -> None:
+    """Tints each pixel by its grid class (:meth:`MappedGrid.classes`), in place."""
+    for k, (colour, alpha) in _CLASS_TINTS.items():
+        mask = (classes == k).view(np.uint8)
+        if mask.any():
+            tinted = cv2.addWeighted(image, 1.0 - alpha, np.full_like(image, colour), alpha, 0.0)
+            cv2.copyTo(tinted, mask, image)  # where the mask is set (OpenCV: ten times numpy's copyto)
 
 
 def _polylines(image: np.ndarray, view: TopDownView, polys, colour, closed: bool, width: int) -> None:
@@ -243,21 +263,23 @@ def _polylines(image: np.ndarray, view: TopDownView, polys, colour, closed: bool
         cv2.polylines(image, pts, closed, colour, width, cv2.LINE_AA, shift=2)
 
 
-def draw_overlay(image: np.ndarray, view: TopDownView, overlay: Overlay, cells: tuple | None = None) -> None:
+def draw_overlay(
+    image: np.ndarray, view: TopDownView, overlay: Overlay, index: np.ndarray | None = None
+) -> None:
     """Draws the mapped grid, the goal, the plan and the footprints over a top-down image, in place.
 
     Args:
         image: ``(side, side, 3)`` uint8 RGB, the rendered room.
         view: the panel's view.
         overlay: what to draw.
-        cells: ``view.pixel_centres()``, when the caller keeps it (it is the same every frame).
+        index: ``overlay.grid.cell_index(*view.pixel_centres())``, when the caller keeps it: it is
+            the same for every grid of one geometry (a tenth of a frame's drawing saved).
     """
     width = max(1, round(view.side / 256))
     if overlay.grid is not None:
-        xs, ys = cells if cells is not None else view.pixel_centres()
-        occupied, known = overlay.grid.lookup(xs, ys)
-        _blend(image, known & ~occupied, _COLOURS["known"], 0.25)
-        _blend(image, occupied, _COLOURS["occupied"], 0.6)
+        if index is None:
+            index = overlay.grid.cell_index(*view.pixel_centres())
+        _blend_classes(image, overlay.grid.classes(index))
     _polylines(image, view, overlay.goal, _COLOURS["goal"], True, width)
     _polylines(image, view, [overlay.plan], _COLOURS["plan"], False, 2 * width)
     _polylines(image, view, overlay.footprints, _COLOURS["footprint"], True, width)
