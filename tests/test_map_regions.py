@@ -60,7 +60,8 @@ def test_parse_the_three_forms():
 def test_malformed_names_name_the_problem_and_the_valid_forms(text, match):
     with pytest.raises(MapError, match=match) as info:
         parse_ros_region(text)
-    assert ROS_FORMS in str(info.value)
+    message = str(info.value)
+    assert message.startswith(f"map {text!r}: ") and message.count(ROS_FORMS) == 1
 
 
 def test_split_keeps_the_commas_of_crops_and_poses():

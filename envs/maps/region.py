@@ -145,8 +145,9 @@ def parse_ros_region(text: str) -> RosRegion:
             raise _bad(text, f"unknown field {key!r} (fields: a crop, start=..., goal=...)")
         else:
             key = "crop"
+            numbers = _numbers(text, field, _CROP_NUMBERS)
             try:
-                value = Crop(*_numbers(text, field, _CROP_NUMBERS))
+                value = Crop(*numbers)
             except MapError as exc:
                 raise _bad(text, str(exc)) from exc
         if key in found:
