@@ -17,7 +17,7 @@ venv: $(VENV)/.installed
 # The main job: the scripted pipeline carries the table on paper_1; plots, metrics and the demo video
 # (a camera following the pair, the head cameras, the top-down map with the plan and the mapped grid).
 demo: venv
-	$(PY) -m baseline.evaluate --maps paper_1 --video --out runs/demo
+	$(PY) -m evaluation.evaluate --maps paper_1 --video --out runs/demo
 
 # The standing pair for 10 s (MP4 + PNG): the simulation alone.
 standing: venv

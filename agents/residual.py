@@ -88,7 +88,7 @@ class ResidualEnv(gym.Env):
         """Resets the env and the base policy.
 
         A base policy whose ``reset`` takes a second argument (``ScriptedPolicy``) gets the head
-        cameras' one-off calibration with it, as ``baseline.evaluate`` gives it: each observer's
+        cameras' one-off calibration with it, as ``evaluation.evaluate`` gives it: each observer's
         mask of the other robot (``reference_segmentation``), without which the scripted
         pipeline runs without its visual feedback. It gets None when the env has no cameras.
         """

@@ -5,7 +5,7 @@
 
 ``--base hold`` holds the nominal posture (a quick sanity baseline); ``--base scripted`` uses the
 paper's scripted pipeline (``baseline.policy.ScriptedPolicy``, cameras on and calibrated as in
-``baseline.evaluate``, much slower). The model is saved as ``OUT/model.zip``; ``OUT/compare.json``
+``evaluation.evaluate``, much slower). The model is saved as ``OUT/model.zip``; ``OUT/compare.json``
 holds, for the base alone and for base + residual, the mean episode return and each evaluation
 episode's summary (``EpisodeSummary``: return, length, how it ended, the distance left to the goal,
 the mean sync error), over ``--eval-episodes`` seeded episodes (seeds 1000, 1001, ...; they differ
@@ -43,7 +43,7 @@ class TrainOptions:
         residual_scale: largest residual [rad].
         seed: seed of PPO and of the env.
         n_steps: PPO rollout length.
-        faults: a fault set of ``baseline.evaluate.FAULTS`` for training and evaluation.
+        faults: a fault set of ``evaluation.episode.FAULTS`` for training and evaluation.
     """
 
     base: str = "hold"
@@ -56,7 +56,7 @@ class TrainOptions:
     faults: str = "none"
 
     def __post_init__(self) -> None:
-        from baseline.evaluate import FAULTS
+        from evaluation.episode import FAULTS
 
         if self.base not in BASES:
             raise ConfigError(f"unknown base policy {self.base!r}; choices: {', '.join(BASES)}")
@@ -227,7 +227,7 @@ def main() -> None:
     p.add_argument("--max-cycles", type=int, default=500)
     p.add_argument("--eval-episodes", type=int, default=3)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--faults", default="none", help="a fault set of baseline.evaluate.FAULTS")
+    p.add_argument("--faults", default="none", help="a fault set of evaluation.episode.FAULTS")
     p.add_argument("--out", type=Path, default=Path("runs/agents/residual"))
     args = p.parse_args()
     options = TrainOptions(

@@ -12,67 +12,20 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from evaluation.cli import (  # noqa: F401  (the benchmarks import them from here)
+    add_env_argument,
+    add_policy_argument,
+    env_options,
+    policy_options,
+    print_table,
+)
+
 
 def parser(description: str) -> argparse.ArgumentParser:
     """An argument parser with the ``--json PATH`` option every benchmark has."""
     p = argparse.ArgumentParser(description=description)
     p.add_argument("--json", type=Path, default=None, help="write the figures to this JSON file")
     return p
-
-
-def add_policy_argument(p: argparse.ArgumentParser) -> None:
-    """Adds ``--policy KEY=VALUE`` (repeatable): overrides of ``ScriptedPolicyOptions``' fields."""
-    p.add_argument(
-        "--policy", action="append", default=[], metavar="KEY=VALUE",
-        help="override a ScriptedPolicyOptions field (repeatable), e.g. --policy mirrored_gait=true "
-        "or a stage's field, --policy walking.gait.zmp_inset=0.02",
-    )  # fmt: skip
-
-
-def add_env_argument(p: argparse.ArgumentParser) -> None:
-    """Adds ``--env KEY=VALUE`` (repeatable): ``cotransport_v1`` options for every episode."""
-    p.add_argument(
-        "--env", action="append", default=[], metavar="KEY=VALUE",
-        help="a cotransport_v1 option for every episode (repeatable, values read as YAML), "
-        "e.g. --env camera_rate_hz=7.5",
-    )  # fmt: skip
-
-
-def env_options(p: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Any]:
-    """The ``--env`` options as a dict; a malformed, unknown or invalid one exits naming it."""
-    import yaml
-
-    from baseline.evaluate import EPISODE_ENV_OPTIONS
-    from envs.config import CotransportOptions
-    from envs.errors import ConfigError
-
-    values: dict[str, Any] = {}
-    for pair in args.env:
-        key, sep, text = pair.partition("=")
-        if not sep or not key.strip():
-            p.error(f"--env {pair!r} is not KEY=VALUE")
-        if key.strip() in EPISODE_ENV_OPTIONS:
-            p.error(f"--env {key.strip()}: set by the benchmark (its maps, faults and time limit)")
-        try:
-            values[key.strip()] = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            p.error(f"--env {pair!r}: {exc}")
-    try:
-        CotransportOptions.from_dict(values)
-    except ConfigError as exc:
-        p.error(f"--env: {exc}")
-    return values
-
-
-def policy_options(p: argparse.ArgumentParser, args: argparse.Namespace) -> Any:
-    """The ``ScriptedPolicyOptions`` of ``--policy``; a bad override exits with the parser's error."""
-    from baseline.errors import OptionsError
-    from baseline.policy import ScriptedPolicyOptions
-
-    try:
-        return ScriptedPolicyOptions().with_overrides(args.policy)
-    except OptionsError as exc:
-        p.error(str(exc))
 
 
 def use_one_core(core: int | None = None) -> int:
@@ -138,29 +91,6 @@ def map_jobs(
     if one_core:
         use_one_core()
     return [function(j) for j in jobs]
-
-
-def print_table(title: str, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
-    """Prints a fixed-width table to stdout.
-
-    Args:
-        title: a line printed above the table.
-        header: column names.
-        rows: table rows (numbers are formatted with 4 significant digits).
-    """
-
-    def cell(v: Any) -> str:
-        if isinstance(v, float):
-            return f"{v:.4g}"
-        return str(v)
-
-    text = [[cell(v) for v in row] for row in rows]
-    widths = [max(len(h), *(len(r[i]) for r in text)) for i, h in enumerate(header)]
-    print(f"\n{title}")
-    print("  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)))
-    print("  ".join("-" * w for w in widths))
-    for r in text:
-        print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
 
 
 #: The packages whose versions change the figures (a simulated episode is chaotic).

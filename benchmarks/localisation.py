@@ -11,7 +11,7 @@ frames, the stance feet's ground-truth slide along the heading during single sup
 odometry's own camera heading against the true camera's (``VO cam yaw``: the heading of the camera's
 optical axis, the odometry's segment aligned with the truth at its first frame; the error the
 odometry hands the fusion, before the innovation gate and the encoders). The
-episode's metrics stay with ``baseline.evaluate``; this script looks at where the fused
+episode's metrics stay with ``evaluation.evaluate``; this script looks at where the fused
 pose goes wrong.
 """
 

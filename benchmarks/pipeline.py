@@ -4,7 +4,7 @@
         [--max-seconds 300] [--skip-paper] [--jobs 1] [--generated-start 0] [--policy KEY=VALUE ...]
         [--paper-faults none] [--seeds 0] [--env KEY=VALUE ...]
 
-Runs ``baseline.evaluate.run_episode`` (the scripted pipeline, cameras on) on
+Runs ``evaluation.episode.run_episode`` (the scripted pipeline, cameras on) on
 ``paper_1`` ... ``paper_5``, on ``generated:SEED`` for the fixed seeds 1000 ... 1000 + N - 1 (or a later
 slice of them with ``--generated-start``, to split the 50 maps over runs), and on
 ``paper_1`` with each fault set; prints success, end cause, time, path length, mean velocity, the
@@ -30,7 +30,6 @@ from typing import Any
 
 import numpy as np
 
-from baseline.evaluate import FAULTS, run_episode
 from benchmarks.common import (
     add_env_argument,
     add_policy_argument,
@@ -41,6 +40,7 @@ from benchmarks.common import (
     print_table,
     write_json,
 )
+from evaluation.episode import FAULTS, run_episode
 
 HEADER = ["group", "map", "faults", "seed", "success", "end", "time [s]", "path [m]", "v [m/s]", "left [m]",
           "est err [m]", "clear [cm]", "track [cm]", "RTF"]  # fmt: skip
@@ -59,7 +59,7 @@ def _episode(job: tuple[str, int, str, float, Any, dict[str, Any]]):
     map_name, seed, fault, max_seconds, options, env = job
     m = run_episode(map_name, seed, fault, options.sync, max_seconds, progress=False, policy_options=options,
                     env_options=env)  # fmt: skip
-    m.trace = {}  # the per-tick traces stay in the worker (plots are ``baseline.evaluate``'s)
+    m.trace = {}  # the per-tick traces stay in the worker (plots are ``evaluation.evaluate``'s)
     return m
 
 

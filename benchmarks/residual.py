@@ -5,7 +5,7 @@
         [--base scripted] [--out runs/agents/residual_bench]
 
 ``agents.train.train`` on ``agents.residual.ResidualEnv``: the base policy (``--base scripted``,
-the paper's pipeline with its cameras, calibrated as ``baseline.evaluate`` does it) proposes both
+the paper's pipeline with its cameras, calibrated as ``evaluation.evaluate`` does it) proposes both
 robots' joint targets every 10 ms tick and PPO adds a residual of at most ``--residual-scale`` rad
 per joint, learning from the env's shared reward. Then both are evaluated on the same seeded
 episodes: the pipeline alone (a zero residual) and the pipeline with the trained residual (PPO's
@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--base", default="scripted", choices=list(BASES))
     p.add_argument("--timesteps", type=int, default=20000)
     p.add_argument("--max-cycles", type=int, default=2500)
-    p.add_argument("--faults", default="none", help="a fault set of baseline.evaluate.FAULTS")
+    p.add_argument("--faults", default="none", help="a fault set of evaluation.episode.FAULTS")
     p.add_argument("--eval-episodes", type=int, default=1)
     p.add_argument("--residual-scale", type=float, default=0.05)
     p.add_argument("--seed", type=int, default=0)

@@ -4,7 +4,7 @@
         [--policy KEY=VALUE ...] [--env KEY=VALUE ...] [--compare KEY=VALUE ...] [--jobs 2]
         [--max-seconds 300] [--json PATH]
 
-Each episode is ``baseline.evaluate.run_episode`` (cameras on, one core) on a map, a reset seed and a
+Each episode is ``evaluation.episode.run_episode`` (cameras on, one core) on a map, a reset seed and a
 named fault set (``envs.fault_sets``), with the frozen protocol's start jitter (+-5 cm, +-5 cm,
 +-0.05 rad) and posture jitter (0.01 rad), all drawn from the reset seed. An episode succeeds when
 the env delivers the table: settled within 10 cm and 0.25 rad of the goal for 2 s, with no fall,
@@ -149,7 +149,7 @@ def episode_key(variant: str, map_name: str, seed: int, faults: str) -> str:
 
 def run_one(job: tuple[str, str, int, str, float, Any, dict[str, Any], str, str]) -> dict[str, Any]:
     """One episode (in a worker process): its record."""
-    from baseline.evaluate import run_episode
+    from evaluation.episode import run_episode
 
     variant, map_name, seed, fault, seconds, options, env, version, cpu = job
     m = run_episode(map_name, seed, fault, options.sync, seconds, progress=False, policy_options=options,

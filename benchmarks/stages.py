@@ -3,7 +3,7 @@
     python -m benchmarks.stages [--json PATH] [--map paper_1] [--max-seconds 300]
         [--policy KEY=VALUE ...] [--env KEY=VALUE ...]
 
-Runs one ``baseline.evaluate.run_episode`` (the scripted pipeline, cameras on, reset seed 0) on one
+Runs one ``evaluation.episode.run_episode`` (the scripted pipeline, cameras on, reset seed 0) on one
 core (``benchmarks.common.use_one_core``) with a wall-clock timer around each stage's method, and
 prints per stage: its calls, its wall-clock seconds, its share of the episode, its cost per
 simulated second, and the real-time factor the episode would have were that stage free. Nested
@@ -197,7 +197,7 @@ def run(
         ``rows`` (:func:`stage_rows`), ``wall_s``, ``sim_s``, ``real_time_factor``, ``success``
         and ``end`` (the episode's end cause or phase).
     """
-    from baseline.evaluate import run_episode
+    from evaluation.episode import run_episode
 
     with timed_stages() as clock:
         t0 = time.perf_counter()

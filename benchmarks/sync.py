@@ -24,9 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from baseline.evaluate import run_episode
 from baseline.policy import SYNC_MODES
 from benchmarks.common import add_policy_argument, map_jobs, parser, policy_options, print_table, write_json
+from evaluation.episode import run_episode
 
 PAPER = {
     "reflection": {"x": (5.14e-2, 6.51e-2), "y": (-2.44e-2, 3.21e-2), "yaw": (4.10e-4, 3.43e-2)},

@@ -1,6 +1,6 @@
 """Prints the project's size and layering checks: long modules, import cycles, long functions.
 
-    python scripts/check_sizes.py [--strict] [--root DIR] [--packages envs,baseline,agents,benchmarks]
+    python scripts/check_sizes.py [--strict] [--root DIR] [--packages envs,baseline,...]
 
 Three checks over the Python files of the packages (``ast`` only: nothing is imported):
 
@@ -34,7 +34,7 @@ MODULE_LIMIT = 700
 """Lines above which a module is too long (numba kernel modules exempt)."""
 FUNCTION_LIMIT = 60
 """Lines (docstring excluded) above which a function needs a ``# long:`` reason."""
-PACKAGES = ("envs", "baseline", "agents", "benchmarks")
+PACKAGES = ("envs", "baseline", "evaluation", "agents", "benchmarks")
 """The project's top-level packages whose modules are checked."""
 EXEMPT_MARKER = "numba kernels"
 """The value of a module-level ``SIZE_EXEMPT`` that exempts a numba module from the module limit."""

@@ -150,7 +150,7 @@ def test_a_missing_file_is_named(tmp_path):
 def test_robustness_and_evaluate_take_ros_regions(tmp_path, capsys):
     name = f"ros:{_room_map(tmp_path)}@10.2,20.2,15.8,23.8"
     assert robustness.parse_maps(f"paper_1,{name},generated:5") == ["paper_1", name, "generated:5"]
-    from baseline import evaluate
+    from evaluation import evaluate
 
     with pytest.raises(SystemExit):
         evaluate.main(["--maps", f"ros:{tmp_path}/nope.yaml", "--out", str(tmp_path / "out")])

@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from baseline.errors import OptionsError
-from baseline.evaluate import FAULTS, main, run_episode
 from baseline.policy import ScriptedPolicy, ScriptedPolicyOptions
 from envs import cotransport_v1
+from evaluation.episode import FAULTS, run_episode
+from evaluation.evaluate import main
 
 
 @pytest.mark.slow
@@ -26,7 +27,7 @@ def test_policy_delivers_the_table_on_a_short_straight_map():
 def test_clearance_is_the_smallest_geom_distance_and_goes_negative_on_contact():
     import mujoco
 
-    from baseline.evaluate import CLEARANCE_RANGE, _Clearance
+    from evaluation.episode import CLEARANCE_RANGE, _Clearance
 
     env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml", cameras=False)
     env.reset(seed=0)
@@ -68,7 +69,7 @@ def test_an_episode_ended_by_a_collision_has_no_clearance_left(tmp_path):
 def test_track_error_is_the_distance_to_the_nearest_planned_table_pose():
     from types import SimpleNamespace
 
-    from baseline.evaluate import _track_error
+    from evaluation.episode import _track_error
 
     # 1 m along x in 100 s (1 cm/s), then the same way back in the next 100 s.
     x = np.concatenate([np.linspace(0.0, 1.0, 101), np.linspace(1.0, 0.0, 101)[1:]])
@@ -607,7 +608,7 @@ def test_pipeline_benchmark_runs_the_paper_maps_per_fault_set_and_seed(monkeypat
 
     import benchmarks.common
     import benchmarks.pipeline as pipeline
-    from baseline.evaluate import EpisodeMetrics
+    from evaluation.episode import EpisodeMetrics
 
     monkeypatch.setattr(benchmarks.common, "use_one_core", lambda core=None: 0)  # keep pytest unpinned
 
@@ -682,7 +683,7 @@ def test_depth_median_filters_what_the_policy_maps_and_keeps_the_noisy_start_pla
 def test_an_episode_ends_only_after_the_policy_has_checked_its_arrival():
     from types import SimpleNamespace
 
-    from baseline.evaluate import _EpisodeEnd
+    from evaluation.episode import _EpisodeEnd
 
     still = {"table": [np.zeros(3)] * 600}  # the table has not moved for 6 s
     status = SimpleNamespace(phase="walking", repositions=0, head_scans=0)
@@ -709,7 +710,7 @@ def test_an_episode_ends_only_after_the_policy_has_checked_its_arrival():
 
 
 def test_the_estimate_error_compares_the_policys_belief_with_the_truth_in_the_map_frame():
-    from baseline.evaluate import _MapFrame, _pose_error
+    from evaluation.episode import _MapFrame, _pose_error
 
     goal_world, goal_map = np.array([2.0, 1.0, 0.5]), np.array([1.0, -0.5, -0.3])
     np.testing.assert_allclose(_MapFrame(goal_world, goal_map)(goal_world), goal_map, atol=1e-12)

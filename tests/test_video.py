@@ -175,7 +175,7 @@ def test_the_views_colour_obstacles_and_leave_the_head_cameras_alone(paper_env):
 
 def test_an_episode_video_draws_the_policy_state_and_changes_none_of_it(tmp_path, paper_env):
     from baseline.policy import ScriptedPolicy, ScriptedPolicyOptions
-    from baseline.video import EpisodeVideo, policy_overlay
+    from evaluation.video import EpisodeVideo, policy_overlay
 
     env, obs, infos = paper_env
     policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(initial_head_scan=False))
@@ -206,7 +206,7 @@ def test_an_episode_video_draws_the_policy_state_and_changes_none_of_it(tmp_path
 def test_run_episode_writes_the_video_at_its_frame_rate(tmp_path):
     import imageio.v2 as imageio
 
-    from baseline.evaluate import run_episode
+    from evaluation.episode import run_episode
 
     path = tmp_path / "straight.mp4"
     options = VideoOptions(fps=10, size=(320, 240), still_s=1.0)

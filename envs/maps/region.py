@@ -1,6 +1,6 @@
 """A region of a ROS map as a map name: ``ros:PATH[@X0,Y0,X1,Y1][@start=X,Y,YAW][@goal=X,Y,YAW]``.
 
-The maps' command-line options (``baseline.evaluate --maps``, ``benchmarks.robustness --maps``) and
+The maps' command-line options (``evaluation.evaluate --maps``, ``benchmarks.robustness --maps``) and
 the env's ``map`` option take a ROS map_server YAML file this way, so that an episode can run in a
 few metres of a real building's map rather than in all of it:
 

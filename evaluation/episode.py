@@ -1,32 +1,17 @@
-"""Baseline evaluation: the scripted pipeline carries the table through maps; metrics, plots, videos.
+"""One episode of the scripted pipeline, measured: ``run_episode`` and ``EpisodeMetrics``.
 
-    python -m baseline.evaluate --maps paper_1 --episodes 1 --out runs/eval [--json PATH]
-        [--video [--video-fps 5] [--video-size 1280x720] [--video-speed 2] [--video-still 60]]
-        [--seeds 0,1] [--faults blackout,slip,moved,plain,noise] [--sync reflection+visual]
-        [--max-seconds 300] [--policy KEY=VALUE ...] [--env KEY=VALUE ...]
-
-Per episode (ground truth from ``infos``, for metrics only): success (table delivered, no fall, no
-collision), collisions, falls, time, table path length, mean velocity, sync error in X, Y and yaw
-(mean and std), hand oscillation (peak-to-peak lateral motion of the hands' midpoint about the
-table's path), planner statistics. Writes ``OUT/episodes.json``, ``OUT/episodes.csv``,
-``OUT/<episode>_map.png`` (trajectories over the map), ``OUT/<episode>_sync.png`` (sync error over
-time) and, with ``--video``, ``OUT/<episode>.mp4`` and a still ``OUT/<episode>.png``: the demo video
-(``baseline.video``: a camera following the pair, the head cameras, the top-down map with what the
-pair planned and mapped; ``--video-fps``, ``--video-size WxH``, ``--video-speed``,
-``--video-still SECONDS``); prints summary tables. ``--policy`` overrides
-plain fields of ``ScriptedPolicyOptions`` (``ScriptedPolicyOptions.with_overrides``; ``--sync``
-sets the synchronisation mode); ``--env`` sets ``cotransport_v1`` options (``camera_rate_hz=7.5``).
+Per episode (ground truth from ``infos``, for metrics only): success (table delivered and settled,
+no fall, no collision), collisions, falls, time, table path length, mean velocity, sync error in X,
+Y and yaw (mean and std), hand oscillation, clearance, the table's deviation from its plan (true and
+believed), planner statistics; per-tick traces for the plots.
 """
 
 from __future__ import annotations
 
-import argparse
-import csv
-import json
 import math
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -282,8 +267,8 @@ def run_episode(
     }
     writer = None
     if video is not None:
-        from baseline.video import EpisodeVideo
         from envs.video import VideoOptions
+        from evaluation.video import EpisodeVideo
 
         writer = EpisodeVideo(video, env, video_options or VideoOptions(), spec.name)
     bar = _Progress(max_cycles, f"{map_name} seed {seed} {fault}") if progress else None
@@ -471,177 +456,3 @@ class _Progress:
     def close(self) -> None:
         if self._bar is not None:
             self._bar.close()
-
-
-def plot_episode(m: EpisodeMetrics, out: Path, map_name: str) -> list[Path]:
-    """Draws the trajectories over the map, the sync error, and the clearance and tracking error.
-
-    Returns:
-        The PNG paths.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from envs.cotransport_v1 import resolve_map
-    from envs.maps.region import map_stem
-
-    spec = resolve_map(map_name)
-    stem = f"{map_stem(str(m.map))}_s{m.seed}_{m.faults}_{m.sync.replace('+', '_')}"
-    paths = []
-    fig, ax = plt.subplots(figsize=(6, 6))
-    grid = spec.occupancy_grid(0.025)
-    x0, y0 = grid.origin
-    ny, nx = grid.occupied.shape
-    ax.imshow(grid.occupied, origin="lower", cmap="Greys", extent=(x0, x0 + nx * 0.025, y0, y0 + ny * 0.025))
-    for key, style in (("table", "k-"), ("r1", "b-"), ("r2", "r-")):
-        if m.trace.get(key):
-            p = np.array(m.trace[key])
-            ax.plot(p[:, 0], p[:, 1], style, lw=1, label=key)
-    ax.plot(spec.goal.x, spec.goal.y, "g*", ms=14, label="goal")
-    ax.set_title(
-        f"{m.map} seed {m.seed} ({m.faults}): {'success' if m.success else m.termination or m.phase}"
-    )
-    ax.legend(loc="upper left", fontsize=8)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    paths.append(out / f"{stem}_map.png")
-    fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
-    if m.trace.get("sync"):
-        t = np.array(m.trace["t"])
-        s = np.array(m.trace["sync"])
-        fig, axes = plt.subplots(3, 1, figsize=(7, 6), sharex=True)
-        for j, (name, unit) in enumerate((("X", "mm"), ("Y", "mm"), ("yaw", "mrad"))):
-            axes[j].plot(t, 1000 * s[:, j])
-            axes[j].set_ylabel(f"{name} [{unit}]")
-        axes[-1].set_xlabel("time [s]")
-        axes[0].set_title(f"sync error (ground truth), {m.sync}")
-        paths.append(out / f"{stem}_sync.png")
-        fig.savefig(paths[-1], dpi=100)
-        plt.close(fig)
-    if m.trace.get("clearance"):
-        fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-        c = np.array(m.trace["clearance"])
-        axes[0].plot(c[:, 0], 100 * c[:, 1], "k-", lw=1)
-        axes[0].axhline(0.0, color="r", lw=0.8)
-        axes[0].set_ylabel("clearance [cm]")
-        axes[0].set_title("closest approach to obstacles and walls; table off its plan (ground truth)")
-        if m.trace.get("track"):
-            k = np.array(m.trace["track"])
-            axes[1].plot(k[:, 0], 100 * k[:, 1], "k.", ms=2, label="true")
-            axes[1].plot(k[:, 0], 100 * k[:, 2], "m.", ms=2, label="believed")
-            axes[1].legend(loc="upper left", fontsize=8)
-        axes[1].set_ylabel("off the plan [cm]")
-        axes[1].set_xlabel("time [s]")
-        paths.append(out / f"{stem}_margins.png")
-        fig.savefig(paths[-1], dpi=100)
-        plt.close(fig)
-    return paths
-
-
-def print_summary(rows: list[EpisodeMetrics]) -> None:
-    """Prints the per-episode table and the success summary."""
-    from benchmarks.common import print_table
-
-    print_table(
-        "Episodes (ground-truth metrics)",
-        ["map", "seed", "faults", "sync", "success", "end", "time [s]", "path [m]", "v [m/s]",
-         "sync X [mm]", "sync Y [mm]", "sync yaw [mrad]", "clear [cm]", "track [cm]", "believed [cm]",
-         "RTF"],
-        [
-            [m.map, m.seed, m.faults, m.sync, m.success, m.termination or m.phase, m.time_s, m.path_length_m,
-             m.mean_velocity, 1000 * m.sync_x_mean, 1000 * m.sync_y_mean, 1000 * m.sync_yaw_mean,
-             100 * m.min_clearance_m, 100 * m.track_error_max_m, 100 * m.belief_track_error_max_m,
-             m.real_time_factor]
-            for m in rows
-        ],
-    )  # fmt: skip
-    n = len(rows)
-    ok = sum(m.success for m in rows)
-    print(f"\nsuccess: {ok}/{n}")
-
-
-def write_results(rows: list[EpisodeMetrics], out: Path, json_path: Path | None) -> None:
-    """Writes the episodes as JSON and CSV."""
-    out.mkdir(parents=True, exist_ok=True)
-    records = []
-    for m in rows:
-        d = asdict(m)
-        d.pop("trace")
-        records.append(d)
-    payload = {
-        "episodes": records,
-        "success_rate": float(np.mean([m.success for m in rows])) if rows else 0.0,
-    }
-    (out / "episodes.json").write_text(json.dumps(payload, indent=2, default=float))
-    if json_path is not None:
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(payload, indent=2, default=float))
-    with (out / "episodes.csv").open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(records[0]) if records else [])
-        w.writeheader()
-        w.writerows(records)
-
-
-def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
-    """Command line entry point."""
-    from baseline.policy import SYNC_MODES
-    from baseline.video import add_video_arguments, video_options
-    from benchmarks.common import add_env_argument, add_policy_argument, env_options, policy_options
-    from envs.cotransport_v1 import resolve_map
-    from envs.errors import CotransportError
-    from envs.maps.region import ROS_FORMS, map_stem, split_maps
-
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--maps", default="paper_1", help=f"comma-separated maps: names, generated:SEED, YAML "
-                   f"files, {ROS_FORMS}")  # fmt: skip
-    p.add_argument("--episodes", type=int, default=1, help="episodes per map and fault (seeds 0..N-1)")
-    p.add_argument("--seeds", default=None, help="comma-separated seeds (overrides --episodes)")
-    p.add_argument("--faults", default="none", help=f"comma-separated fault sets: {sorted(FAULTS)}")
-    p.add_argument("--sync", default="reflection+visual", choices=SYNC_MODES)
-    p.add_argument("--max-seconds", type=float, default=300.0)
-    p.add_argument("--video", action="store_true", help="write a demo MP4 (and a still PNG) per episode")
-    add_video_arguments(p)
-    p.add_argument("--out", type=Path, default=Path("runs/eval"))
-    p.add_argument("--json", type=Path, default=None)
-    p.add_argument("--no-progress", action="store_true")
-    add_policy_argument(p)
-    add_env_argument(p)
-    args = p.parse_args(argv)
-    options = policy_options(p, args)
-    env = env_options(p, args)
-    video = video_options(p, args)
-    seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else list(range(args.episodes))
-    faults = args.faults.split(",")
-    for f in faults:
-        if f not in FAULTS:
-            p.error(f"unknown fault {f!r}; choices: {', '.join(sorted(FAULTS))}")
-    maps = split_maps(args.maps)
-    try:
-        for map_name in dict.fromkeys(maps):
-            resolve_map(map_name)  # a map that does not load stops the run before any episode
-    except CotransportError as exc:
-        p.error(str(exc))
-    rows = []
-    args.out.mkdir(parents=True, exist_ok=True)
-    for map_name in maps:
-        for fault in faults:
-            for seed in seeds:
-                stem = f"{map_stem(map_name)}_s{seed}_{fault}"
-                m = run_episode(
-                    map_name, seed, fault, args.sync, args.max_seconds,
-                    args.out / f"{stem}.mp4" if args.video else None, not args.no_progress, options, env,
-                    video_options=video,
-                )  # fmt: skip
-                plot_episode(m, args.out, map_name)
-                rows.append(m)
-    print_summary(rows)
-    write_results(rows, args.out, args.json)
-    print(f"\nwrote {args.out}/episodes.json, episodes.csv and plots")
-    return rows
-
-
-if __name__ == "__main__":
-    main()
