@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.common import add_policy_argument, parser, policy_options, print_table, write_json
+from envs.se2 import wrap_angle
 
 AGENTS = ("r1", "r2")
 
@@ -63,10 +64,6 @@ class _StanceSlip:
         return out
 
 
-def _wrap(a: float) -> float:
-    return float((a + np.pi) % (2.0 * np.pi) - np.pi)
-
-
 class _CameraHeading:
     """The visual odometry's camera heading against the true camera's, per robot [mrad]."""
 
@@ -99,12 +96,12 @@ class _CameraHeading:
                 self.base[a] = (res.segment, truth @ invert(res.pose))
             est = self.base[a][1] @ res.pose
             heading = [float(np.arctan2(T[1, 2], T[0, 2])) for T in (est, truth)]
-            self.error[a] = 1000.0 * _wrap(heading[0] - heading[1])
+            self.error[a] = 1000.0 * wrap_angle(heading[0] - heading[1])
 
 
 def _window(policy, infos, to_map, last, valid, slip, camera) -> list[dict[str, float | str]]:
     """The rows of one window (see :func:`run`); updates ``last`` and empties ``valid`` and ``slip``."""
-    from envs.sensors import compose, inverse
+    from envs.se2 import compose, inverse
 
     rows = []
     for a in AGENTS:
@@ -116,7 +113,7 @@ def _window(policy, infos, to_map, last, valid, slip, camera) -> list[dict[str, 
             d_leg = compose(inverse(last[a][0]), leg)
             d_true = compose(inverse(last[a][1]), truth)
             fwd, lat = (1000.0 * float(d_leg[i] - d_true[i]) for i in (0, 1))
-            leg_yaw = 1000.0 * _wrap(float(d_leg[2] - d_true[2]))
+            leg_yaw = 1000.0 * wrap_angle(float(d_leg[2] - d_true[2]))
         last[a] = (leg, truth)
         frames = valid[a]
         rows.append(
@@ -125,7 +122,7 @@ def _window(policy, infos, to_map, last, valid, slip, camera) -> list[dict[str, 
                 "robot": a,
                 "phase": policy.status.phase,
                 "fused_xy_mm": 1000.0 * float(np.hypot(err[0], err[1])),
-                "fused_yaw_mrad": 1000.0 * _wrap(float(err[2])),
+                "fused_yaw_mrad": 1000.0 * wrap_angle(float(err[2])),
                 "leg_forward_mm": fwd,
                 "leg_lateral_mm": lat,
                 "leg_yaw_mrad": leg_yaw,
@@ -158,7 +155,7 @@ def run(map_name: str, seconds: float, every: float, options=None) -> list[dict[
     from baseline.policy import ScriptedPolicy
     from envs import cotransport_v1
     from envs.cotransport_v1 import resolve_map
-    from envs.sensors import inverse
+    from envs.se2 import inverse
 
     env = cotransport_v1.parallel_env(map=resolve_map(map_name), max_cycles=int(round(seconds * 100)))
     policy = ScriptedPolicy.for_env(env, options)

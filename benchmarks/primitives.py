@@ -26,6 +26,7 @@ from baseline.locomotion.walking import WalkingController, WalkingOptions, with_
 from baseline.planning import FootprintOptions, LatticeOptions, build_primitive_table
 from baseline.planning.trajectory import DiscreteState, Trajectory, time_path
 from benchmarks.walking import EnvRobots, _quat_rp
+from envs.se2 import wrap_angle
 
 REVERSE = {
     "pivot_object_ccw": "pivot_object_cw",
@@ -77,17 +78,15 @@ class PrimitiveResult:
 
 
 def _compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``envs.se2.compose`` with the yaw left unwrapped (a path's heading accumulates)."""
     c, s = math.cos(a[2]), math.sin(a[2])
     return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2]])
 
 
 def _inverse(a: np.ndarray) -> np.ndarray:
+    """``envs.se2.inverse`` with the yaw left unwrapped."""
     c, s = math.cos(a[2]), math.sin(a[2])
     return np.array([-c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2]])
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 def primitive_trajectory(labels: list[str], lattice: LatticeOptions | None = None) -> Trajectory:
@@ -197,7 +196,7 @@ def run_case(
         zaxis = sim.data.xmat[table_id].reshape(3, 3)[:, 2]
         max_tilt = max(max_tilt, float(math.acos(min(1.0, zaxis[2]))))
         planned = world_from_map[2] + np.interp(t - delay, traj.times, plan_yaw)
-        max_dev = max(max_dev, abs(_wrap(float(table_pose()[2] - planned))))
+        max_dev = max(max_dev, abs(wrap_angle(float(table_pose()[2] - planned))))
         if sim.fallen(0) or sim.fallen(1):
             fell = True
             break
@@ -213,7 +212,7 @@ def run_case(
         termination=sim.termination,
         time=t,
         position_error=float(np.hypot(*(got[:2] - want[:2]))),
-        yaw_error=abs(_wrap(float(got[2] - want[2]))),
+        yaw_error=abs(wrap_angle(float(got[2] - want[2]))),
         max_weld_gap=max_gap,
         max_tilt=max_tilt,
         wall_time=wall,

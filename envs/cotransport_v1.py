@@ -131,6 +131,7 @@ from envs.errors import ActionError, ConfigError
 from envs.randomisation import draw_faults, draw_posture_offset, draw_start_offset, rotate_about
 from envs.robot import ACTUATED_JOINT_NAMES, CAMERA_WIDTH, joint_limits
 from envs.scene import Scene, SceneOptions, build_scene, robot_start_poses, weld_gap_sensors
+from envs.se2 import relative
 from envs.sensors import (
     ODOMETRY_STATE,
     SWITCH_RATIO,
@@ -139,7 +140,6 @@ from envs.sensors import (
     leg_chains,
     planar_from_matrix,
     proprio_kernel,
-    relative,
 )
 
 AGENTS = ("r1", "r2")

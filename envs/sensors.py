@@ -16,14 +16,7 @@ import numpy as np
 from numba import njit
 
 from envs.robot import JOINT_NAMES, standalone_robot_mjcf
-
-
-def wrap_angle(a: float | np.ndarray) -> Any:
-    """Wraps an angle to ``[-pi, pi)`` [rad] (floats stay floats, arrays stay arrays)."""
-    if isinstance(a, float | int):
-        return (a + math.pi) % _TWO_PI - math.pi
-    return (np.asarray(a) + np.pi) % _TWO_PI - np.pi
-
+from envs.se2 import compose_floats, inverse_floats
 
 _TWO_PI = 2.0 * math.pi
 _CAT_ALL = mujoco.mjtCatBit.mjCAT_ALL
@@ -34,26 +27,6 @@ _CULL_GROUP = 5  # a geom group the head-camera views never show
 CULL_MARGIN = 0.01
 """Margin added to a geom's bounding radius before it is culled from a head view [m]."""
 _RND = mujoco.mjtRndFlag
-
-
-def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Planar pose composition ``a * b`` (``b`` expressed in ``a``'s frame)."""
-    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
-    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
-    c, s = math.cos(a2), math.sin(a2)
-    return np.array([a0 + c * b0 - s * b1, a1 + s * b0 + c * b1, wrap_angle(a2 + b2)])
-
-
-def inverse(a: np.ndarray) -> np.ndarray:
-    """Inverse of a planar pose."""
-    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
-    c, s = math.cos(a2), math.sin(a2)
-    return np.array([-c * a0 - s * a1, s * a0 - c * a1, wrap_angle(-a2)])
-
-
-def relative(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Pose of ``b`` in ``a``'s frame: ``a^-1 * b``."""
-    return compose(inverse(a), b)
 
 
 def planar_from_matrix(pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
@@ -99,25 +72,6 @@ class LegKinematics:
             inverse_floats(lx, ly, math.atan2(lrot[3], lrot[0])),
             inverse_floats(rx, ry, math.atan2(rrot[3], rrot[0])),
         )
-
-
-def wrap_float(a: float) -> float:
-    """``wrap_angle`` of a float (the same operations, so the same bits)."""
-    return (a + math.pi) % _TWO_PI - math.pi
-
-
-def inverse_floats(a0: float, a1: float, a2: float) -> tuple[float, float, float]:
-    """``inverse`` of the planar pose ``(a0, a1, a2)`` on floats (the same operations, so the same bits)."""
-    c, s = math.cos(a2), math.sin(a2)
-    return (-c * a0 - s * a1, s * a0 - c * a1, wrap_float(-a2))
-
-
-def compose_floats(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, float, float]:
-    """``compose`` on float triples (the same operations, so the same bits)."""
-    a0, a1, a2 = a
-    b0, b1, b2 = b
-    c, s = math.cos(a2), math.sin(a2)
-    return (a0 + c * b0 - s * b1, a1 + s * b0 + c * b1, wrap_float(a2 + b2))
 
 
 _KIN_MODEL: list[Any] = []

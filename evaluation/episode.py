@@ -370,7 +370,7 @@ class _MapFrame:
     """World poses into the policy's map frame, the one that puts the goal at ``goal_map`` [m, m, rad]."""
 
     def __init__(self, goal_world: np.ndarray, goal_map: np.ndarray) -> None:
-        from envs.sensors import compose, inverse
+        from envs.se2 import compose, inverse
 
         self._origin = compose(goal_world, inverse(goal_map))
 
@@ -380,14 +380,14 @@ class _MapFrame:
         return self._origin.copy()
 
     def __call__(self, pose: np.ndarray) -> np.ndarray:
-        from envs.sensors import relative
+        from envs.se2 import relative
 
         return relative(self._origin, pose)
 
 
 def _pose_error(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """``estimate - truth`` with the yaw wrapped to [-pi, pi) [m, m, rad]."""
-    from envs.sensors import wrap_angle
+    from envs.se2 import wrap_angle
 
     e = np.asarray(estimate, dtype=float) - np.asarray(truth, dtype=float)
     e[2] = wrap_angle(float(e[2]))

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from envs.sensors import compose
+from envs.se2 import compose
 from envs.video import MappedGrid, Overlay, VideoOptions, draw_overlay, frame_layout
 from envs.video import compose as compose_frame
 

@@ -7,9 +7,9 @@ from baseline.locomotion.footsteps import (
     RIGHT,
     FootstepOptions,
     FootstepPlanner,
-    wrap_angle,
 )
 from baseline.locomotion.gait import GaitOptions, GaitTimeline
+from envs.se2 import wrap_angle
 
 
 def _line(goal, duration=6.0):

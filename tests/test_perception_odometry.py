@@ -10,13 +10,13 @@ from baseline.perception.transforms import (
     make_transform,
     rot_z,
     transform_from_pose2d,
-    wrap_angle,
 )
 from baseline.perception.visual_odometry import (
     VisualOdometry,
     VisualOdometryOptions,
     VisualOdometryResult,
 )
+from envs.se2 import wrap_angle
 
 # OpenCV camera in the chest frame: 5 cm ahead, 0.3 m up, looking forward and 0.6 rad down
 CAM_IN_CHEST = invert(transform_from_pose2d((0, 0, 0))) @ camera_pose(0.05, 0.0, 0.0, 0.3, 0.6)

@@ -186,7 +186,7 @@ def test_the_true_head_camera_looks_along_the_robots_heading_in_opencv_axes():
 
 def test_an_arrived_pair_off_the_goal_walks_the_rest_straight_and_no_further():
     from envs import geometry as geo
-    from envs.sensors import compose
+    from envs.se2 import compose
 
     env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
@@ -219,7 +219,7 @@ def test_an_arrived_pair_off_the_goal_walks_the_rest_straight_and_no_further():
 def test_robot2_yaw_source_places_robot_2_by_the_visual_feedback_with_the_chosen_yaw():
     from types import SimpleNamespace
 
-    from envs.sensors import compose, wrap_angle
+    from envs.se2 import compose, wrap_angle
 
     env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
@@ -264,7 +264,7 @@ def test_the_mean_pair_estimate_places_robot_1_midway_between_its_own_and_robot_
     from types import SimpleNamespace
 
     from envs import geometry as geo
-    from envs.sensors import compose, inverse
+    from envs.se2 import compose, inverse
 
     env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)

@@ -14,14 +14,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from baseline.errors import OptionsError, TrajectoryError
+from envs.se2 import wrap_angles
 
 LEFT = "left"
 RIGHT = "right"
-
-
-def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
-    """Wrap an angle to [-pi, pi) [rad]."""
-    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def side_sign(side: str) -> float:
@@ -182,7 +178,7 @@ def _check_trajectory(times: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray,
 def _moving_until(times: np.ndarray, poses: np.ndarray, tolerance: float) -> float:
     """Time of the last sample that differs from the final pose (``times[0]`` for a hold) [s]."""
     err = np.abs(poses - poses[-1])
-    err[:, 2] = np.abs(wrap_angle(poses[:, 2] - poses[-1, 2]))
+    err[:, 2] = np.abs(wrap_angles(poses[:, 2] - poses[-1, 2]))
     moving = np.flatnonzero(np.max(err, axis=1) > tolerance)
     return float(times[min(moving[-1] + 1, len(times) - 1)]) if moving.size else float(times[0])
 
@@ -207,7 +203,7 @@ class FootstepPlanner:
         """Clip a swing-foot target ``(x, y, yaw)`` to the step limits around the stance foot."""
         o = self.options
         sign = side_sign(side)
-        dyaw = float(wrap_angle(target[2] - stance.yaw))
+        dyaw = float(wrap_angles(target[2] - stance.yaw))
         # Outward turns (left foot to the left) are the easy ones for the Nao's hip yaw-pitch.
         dyaw = min(max(float(dyaw * sign), -o.max_turn_inward), o.max_turn) * sign
         c, s = np.cos(stance.yaw), np.sin(stance.yaw)
@@ -323,7 +319,7 @@ class FootstepPlanner:
         p1 = _interp_pose(times, poses, times[0] + self.options.initial_wait + 2.0 * self.options.step_time)
         c, s = np.cos(p0[2]), np.sin(p0[2])
         lateral = -s * (p1[0] - p0[0]) + c * (p1[1] - p0[1])
-        turn = float(wrap_angle(p1[2] - p0[2]))
+        turn = float(wrap_angles(p1[2] - p0[2]))
         if abs(turn) > 1e-3:
             return LEFT if turn > 0 else RIGHT
         if abs(lateral) > 1e-4:
@@ -339,7 +335,7 @@ class FootstepPlanner:
         for side, target in final.items():
             last = next(fp for fp in reversed(footprints) if fp.side == side)
             err = last.pose - target
-            err[2] = float(wrap_angle(err[2]))
+            err[2] = float(wrap_angles(err[2]))
             if np.max(np.abs(err)) > self.options.tolerance:
                 return False
         return True

@@ -38,11 +38,11 @@ from baseline.locomotion.footsteps import (
     FootstepOptions,
     FootstepPlan,
     FootstepPlanner,
-    wrap_angle,
 )
 from baseline.locomotion.gait import GaitOptions, GaitState, GaitTimeline
 from baseline.locomotion.preview import PreviewOptions, ZmpPreviewController
 from envs.robot import JOINT_NAMES, NaoModelOptions, joint_group
+from envs.se2 import wrap_angles
 
 N_JOINTS = 26
 COUPLED_INDEX = 8  # RHipYawPitch in JOINT_NAMES: not in the action (one motor with LHipYawPitch)
@@ -401,7 +401,7 @@ class WalkingController:
                 self._delay = self.options.footsteps.initial_wait if self.options.delay_start else 0.0
             # A hold (a stop) applies at once: executing the old path first would walk past it.
             dev = np.abs(poses - poses[-1])
-            dev[:, 2] = np.abs(wrap_angle(dev[:, 2]))
+            dev[:, 2] = np.abs(wrap_angles(dev[:, 2]))
             delay = 0.0 if float(dev.max()) < 1e-6 else self._delay
             absolute = np.concatenate([[self.time], times - times[0] + self.time + delay])
             poses = np.concatenate([poses[:1], poses])
@@ -437,9 +437,9 @@ class WalkingController:
         table = np.asarray(table, dtype=float)
         if table.shape != poses.shape:
             raise TrajectoryError(f"table poses {table.shape} must match the pelvis poses {poses.shape}")
-        rel = np.asarray(wrap_angle(table[:, 2] - poses[:, 2]), dtype=float)
+        rel = np.asarray(wrap_angles(table[:, 2] - poses[:, 2]), dtype=float)
         nominal = np.pi if abs(float(rel[0])) > 0.5 * np.pi else 0.0
-        return np.asarray(wrap_angle(rel - nominal), dtype=float)
+        return np.asarray(wrap_angles(rel - nominal), dtype=float)
 
     def _pelvis_ahead(self, frame: pin.SE3) -> pin.SE3:
         """The commanded pelvis's offset along ``frame``'s heading beyond its start value, as a shift."""

@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from baseline.perception.errors import PerceptionInputError
+from envs.se2 import wrap_angle
 
 MUJOCO_FROM_OPENCV = np.diag([1.0, -1.0, -1.0, 1.0])
 """Pose of an OpenCV camera frame in the MuJoCo camera frame at the same place (4 x 4)."""
@@ -48,11 +49,6 @@ class ChestVelocity(NamedTuple):
     def scaled(self, factor: float) -> ChestVelocity:
         """Return the velocity multiplied by ``factor``."""
         return ChestVelocity(self.vx * factor, self.vy * factor, self.wz * factor)
-
-
-def wrap_angle(angle: float) -> float:
-    """Wrap an angle to [-pi, pi) [rad]."""
-    return float((angle + np.pi) % (2.0 * np.pi) - np.pi)
 
 
 def check_transform(T: np.ndarray, name: str) -> np.ndarray:

@@ -26,6 +26,7 @@ import numpy as np
 
 from baseline.planning.errors import InvalidOptions
 from envs import geometry
+from envs.se2 import wrap_angles
 
 
 @dataclass(frozen=True)
@@ -78,11 +79,6 @@ class SystemPoses(NamedTuple):
     pivot2: np.ndarray
 
 
-def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
-    """Wrap angles to [-pi, pi) [rad]."""
-    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def system_poses(config: np.ndarray, options: FootprintOptions) -> SystemPoses:
     """Forward kinematics of the pivot model.
 
@@ -105,9 +101,9 @@ def system_poses(config: np.ndarray, options: FootprintOptions) -> SystemPoses:
     p2 = centre + g * u_ob
     r2 = p2 + d * np.stack([np.cos(phi), np.sin(phi)], axis=-1)
     return SystemPoses(
-        robot1=np.stack([x, y, wrap_angle(th1)], axis=-1),
-        table=np.concatenate([centre, wrap_angle(th_ob)[..., None]], axis=-1),
-        robot2=np.concatenate([r2, wrap_angle(phi + np.pi)[..., None]], axis=-1),
+        robot1=np.stack([x, y, wrap_angles(th1)], axis=-1),
+        table=np.concatenate([centre, wrap_angles(th_ob)[..., None]], axis=-1),
+        robot2=np.concatenate([r2, wrap_angles(phi + np.pi)[..., None]], axis=-1),
         pivot1=p1,
         pivot2=p2,
     )
@@ -128,7 +124,7 @@ def config_to_state5(config: np.ndarray, options: FootprintOptions) -> np.ndarra
     th_ob = th1 + config[..., 3]
     th_r2 = th_ob + config[..., 4] + np.pi
     return np.stack(
-        [config[..., 0], config[..., 1], wrap_angle(th1), wrap_angle(th_ob), wrap_angle(th_r2)],
+        [config[..., 0], config[..., 1], wrap_angles(th1), wrap_angles(th_ob), wrap_angles(th_r2)],
         axis=-1,
     )
 

@@ -14,9 +14,9 @@ from baseline.planning.footprint import (
     config_from_pair_pose,
     config_to_state5,
     system_poses,
-    wrap_angle,
 )
 from baseline.planning.lattice import PrimitiveTable
+from envs.se2 import wrap_angles
 
 
 class DiscreteState(NamedTuple):
@@ -227,7 +227,7 @@ def direct_trajectory(
     options = options if options is not None else TrajectoryOptions()
     a = np.asarray(start, dtype=float)
     b = np.asarray(goal, dtype=float).copy()
-    b[2] = a[2] + float(wrap_angle(b[2] - a[2]))
+    b[2] = a[2] + float(wrap_angles(b[2] - a[2]))
 
     def configs_at(phase: np.ndarray) -> np.ndarray:
         tables = a + phase[:, None] * (b - a)

@@ -13,16 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from envs.sensors import compose, inverse, wrap_angle
+from envs.se2 import compose, compose_rows, inverse
 
 AGENTS = ("r1", "r2")
-
-
-def compose_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``compose(a[i], b[i])`` of every row of two (N, 3) pose arrays."""
-    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
-    x, y = a[:, 0] + c * b[:, 0] - s * b[:, 1], a[:, 1] + s * b[:, 0] + c * b[:, 1]
-    return np.stack([x, y, wrap_angle(a[:, 2] + b[:, 2])], axis=1)
 
 
 def pose_step(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from envs.sensors import compose, inverse, wrap_angle
+from envs.se2 import compose, inverse, wrap_angle
 
 
 def mean_pose(a: np.ndarray, b: np.ndarray) -> np.ndarray:

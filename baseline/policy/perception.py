@@ -21,7 +21,7 @@ from baseline.policy.options import ScriptedPolicyOptions
 from baseline.policy.pair_estimate import PairEstimate
 from baseline.policy.pair_map import PairMap
 from baseline.policy.status import PolicyStatus
-from envs.sensors import compose, inverse
+from envs.se2 import compose, inverse
 
 AGENTS = ("r1", "r2")
 

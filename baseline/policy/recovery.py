@@ -14,7 +14,7 @@ import numpy as np
 
 from baseline.planning import first_collision
 from baseline.planning.trajectory import direct_trajectory
-from envs.sensors import compose
+from envs.se2 import compose
 
 
 def arrival_error(table: np.ndarray, goal: np.ndarray) -> tuple[float, float]:

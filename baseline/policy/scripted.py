@@ -39,7 +39,8 @@ from baseline.policy.status import Phase, PolicyStatus
 from baseline.policy.synchronisation import PairSync
 from envs import geometry as geo
 from envs.robot import camera_intrinsics
-from envs.sensors import compose, joints_to_full
+from envs.se2 import compose
+from envs.sensors import joints_to_full
 
 AGENTS = ("r1", "r2")
 """The robots, in the env's order."""
