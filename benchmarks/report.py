@@ -25,7 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from benchmarks.stats import mcnemar_exact, wilson_interval
+from benchmarks.paper_figures import TABLE4
+from benchmarks.stats import mcnemar_exact, pooled_moments, wilson_interval
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIDENCE = 0.95
@@ -268,6 +269,44 @@ def soak_table(payload: Mapping[str, Any]) -> list[str]:
     return _table(header, ["---:"] * len(header), [row])
 
 
+_SYNC_AXES = (("x", "X [mm]", 1e3), ("y", "Y [mm]", 1e3), ("yaw", "yaw [mrad]", 1e3))
+
+
+def sync_table(episodes: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Table 4 over the episodes: the sync error's mean and std per axis, beside the paper's.
+
+    Each episode's mean and std (ground truth, ``sync_x_mean`` ...) are pooled with equal weight
+    per episode (:func:`benchmarks.stats.pooled_moments`), per variant and fault set.
+
+    Args:
+        episodes: the results' episode records.
+
+    Returns:
+        The table's lines (empty when no episode has a sync error).
+    """
+    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for e in episodes:
+        groups.setdefault((str(e.get("variant", "base")), str(e.get("faults", ""))), []).append(e)
+    header = ["variant", "faults", "episodes"] + [f"{label} mean / std" for _, label, _ in _SYNC_AXES]
+    rows = []
+    for (variant, faults), group in groups.items():
+        cells = []
+        for axis, _, scale in _SYNC_AXES:
+            pooled = pooled_moments((e.get(f"sync_{axis}_mean"), e.get(f"sync_{axis}_std")) for e in group)
+            text = MISSING if pooled is None else f"{pooled.mean * scale:.2f} / {pooled.std * scale:.2f}"
+            cells.append(text)
+        if all(c == MISSING for c in cells):
+            continue
+        rows.append([variant, faults, str(len(group)), *cells])
+    if not rows:
+        return []
+    paper = TABLE4["reflection+visual"]
+    rows.append(["paper, Table 4", "real robots", "—", *(f"{paper[a][0] * k:.2f} / {paper[a][1] * k:.2f}"
+                                                        for a, _, k in _SYNC_AXES)])  # fmt: skip
+    intro = "Synchronisation error against ground truth (Table 4), pooled over the episodes:"
+    return [intro, "", *_table(header, ["---", "---", "---:", "---:", "---:", "---:"], rows)]
+
+
 def _provenance(payload: Mapping[str, Any]) -> str:
     """The line naming the command, the commit and the CPU that produced the results."""
     machine = payload.get("machine") or {}
@@ -302,6 +341,9 @@ def render_block(payload: Mapping[str, Any]) -> str:
     lines = [_provenance(payload), "", *summary_table(summary["rows"])]
     if summary.get("paired"):
         lines += ["", *paired_table(summary["paired"])]
+    sync = sync_table(payload.get("episodes") or [])
+    if sync:
+        lines += ["", *sync]
     return "\n".join(lines)
 
 

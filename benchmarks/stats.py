@@ -195,3 +195,38 @@ def quantile(values: Iterable[float | None], q: float) -> float | None:
     below = math.floor(rank)
     above = min(below + 1, len(data) - 1)
     return data[below] + (rank - below) * (data[above] - data[below])
+
+
+class PooledMoments(NamedTuple):
+    """The mean and standard deviation of samples pooled over groups of equal weight.
+
+    Attributes:
+        mean: The mean of the groups' means.
+        std: The standard deviation of the pooled distribution (within and between groups).
+        groups: How many groups entered.
+    """
+
+    mean: float
+    std: float
+    groups: int
+
+
+def pooled_moments(groups: Iterable[tuple[float | None, float | None]]) -> PooledMoments | None:
+    """Pools per-group ``(mean, std)`` pairs, each group weighted equally (an episode each).
+
+    The pooled variance is the mean of ``std_i^2 + mean_i^2`` less the squared pooled mean: the
+    spread within the groups and between their means.
+
+    Args:
+        groups: ``(mean, std)`` per group; a pair with a None or non-finite member is left out.
+
+    Returns:
+        The pooled moments, or None without a usable group.
+    """
+    pairs = [(float(m), float(s)) for m, s in groups
+             if m is not None and s is not None and math.isfinite(m) and math.isfinite(s)]  # fmt: skip
+    if not pairs:
+        return None
+    mean = sum(m for m, _ in pairs) / len(pairs)
+    second = sum(s * s + m * m for m, s in pairs) / len(pairs)
+    return PooledMoments(mean, math.sqrt(max(second - mean * mean, 0.0)), len(pairs))

@@ -26,12 +26,10 @@ import numpy as np
 
 from baseline.policy import SYNC_MODES
 from benchmarks.common import add_policy_argument, map_jobs, parser, policy_options, print_table, write_json
+from benchmarks.paper_figures import TABLE4
 from evaluation.episode import run_episode
 
-PAPER = {
-    "reflection": {"x": (5.14e-2, 6.51e-2), "y": (-2.44e-2, 3.21e-2), "yaw": (4.10e-4, 3.43e-2)},
-    "reflection+visual": {"x": (7.34e-3, 1.21e-2), "y": (-1.14e-3, 1.09e-2), "yaw": (3.81e-4, 2.03e-3)},
-}
+PAPER = TABLE4
 
 
 def _stats(err: np.ndarray) -> dict[str, float]:

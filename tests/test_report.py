@@ -257,3 +257,20 @@ def test_a_soak_result_renders_its_exceptions_nans_and_memory_growth():
     text = render_block(payload)
     assert "python -m benchmarks.soak" in text and "Test CPU" in text
     assert "| 31 | 1.02 | 0 | 0 | 610 -> 641 | 12.3 |" in text
+
+
+def test_the_sync_table_pools_the_episodes_beside_the_papers_table_4():
+    from benchmarks.report import sync_table
+
+    episodes = [
+        {"faults": "none", "sync_x_mean": 0.001, "sync_x_std": 0.0, "sync_y_mean": 0.0, "sync_y_std": 0.002,
+         "sync_yaw_mean": None, "sync_yaw_std": None},
+        {"faults": "none", "sync_x_mean": 0.003, "sync_x_std": 0.0, "sync_y_mean": 0.0, "sync_y_std": 0.002,
+         "sync_yaw_mean": None, "sync_yaw_std": None},
+    ]  # fmt: skip
+    lines = sync_table(episodes)
+    base = next(line for line in lines if line.startswith("| base"))
+    # X: means 1 and 3 mm, no spread within: pooled 2 / 1 mm; Y: 0 / 2 mm; yaw: none measured.
+    assert base == "| base | none | 2 | 2.00 / 1.00 | 0.00 / 2.00 | — |"
+    assert any(line.startswith("| paper, Table 4 | real robots | — | 7.34 / 12.10") for line in lines)
+    assert sync_table([{"faults": "none", "sync_x_mean": None}]) == []

@@ -1,6 +1,7 @@
 """benchmarks.stats: Wilson intervals and exact McNemar tests against first-principles derivations."""
 
 import math
+import statistics
 from fractions import Fraction
 from statistics import NormalDist
 
@@ -160,3 +161,16 @@ def test_quantile_of_nothing_is_none_and_q_must_be_a_fraction():
     assert quantile([float("nan"), None], 0.5) is None
     with pytest.raises(ValueError, match="q must"):
         quantile([1.0], 1.5)
+
+
+def test_pooled_moments_equal_the_moments_of_the_pooled_samples():
+    from benchmarks.stats import pooled_moments
+
+    groups = [[1.0, 2.0, 3.0, 4.0], [10.0, 12.0, 14.0, 16.0], [-3.0, -1.0, -2.0, 0.0]]
+    pairs = [(statistics.fmean(g), statistics.pstdev(g)) for g in groups]
+    pooled = pooled_moments([*pairs, (None, 1.0), (float("nan"), 0.0)])
+    every = [v for g in groups for v in g]
+    assert pooled.groups == 3
+    assert pooled.mean == pytest.approx(statistics.fmean(every))
+    assert pooled.std == pytest.approx(statistics.pstdev(every))
+    assert pooled_moments([(None, None)]) is None
