@@ -481,6 +481,7 @@ def test_growing_search_arrays_change_nothing(planners, monkeypatch):
 def test_bucket_dijkstra_equals_heap_dijkstra(horizon):
     """The heading heuristic's bucket-queue Dijkstra returns exactly the heap Dijkstra's distances
     (the same floating-point values), whole or truncated at a horizon."""
+    from baseline.planning._tables import _bucket_queue_size
     from baseline.planning.heading_heuristic import (
         bucket_dijkstra,
         build_relaxation,
@@ -488,7 +489,6 @@ def test_bucket_dijkstra_equals_heap_dijkstra(horizon):
         footprint_bounds,
         relaxed_dijkstra,
     )
-    from baseline.planning.planner import _bucket_queue_size
 
     occ = np.zeros((72, 88), dtype=bool)
     occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True

@@ -23,16 +23,10 @@ from baseline.planning.errors import (
 )
 from baseline.planning.footprint import FootprintOptions
 from baseline.planning.lattice import DifficultyFactors, LatticeOptions, build_primitive_table
-from baseline.planning.planner import (
-    IterationStats,
-    LatticePlanner,
-    PlannerOptions,
-    PlanResult,
-    PlanStatus,
-    warm_up,
-)
+from baseline.planning.planner import LatticePlanner, PlannerOptions, warm_up
 from baseline.planning.plotting import plot_plan
 from baseline.planning.replanning import CollisionReport, ReplanResult, first_collision
+from baseline.planning.results import IterationStats, PlanResult, PlanStatus
 from baseline.planning.search import AraOptions, SearchResult, SearchStatus, ara_star, dijkstra
 from baseline.planning.trajectory import DiscreteState, Trajectory, TrajectoryOptions
 

@@ -19,18 +19,22 @@ touching a lethal cell, or leaving the map, does not exist.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from enum import Enum
 from typing import Any
 
 import numpy as np
-from scipy import ndimage
 
 from baseline.planning import _kernel as kern
+from baseline.planning._tables import (
+    _bucket_queue_size,
+    _heading_costs,
+    _max_within,
+    _part_offsets,
+    _run_tables,
+)
 from baseline.planning.costmap import Costmap
 from baseline.planning.errors import (
     GoalInCollision,
@@ -38,7 +42,7 @@ from baseline.planning.errors import (
     OutOfMap,
     StartInCollision,
 )
-from baseline.planning.footprint import FootprintOptions, config_from_pair_pose, system_poses
+from baseline.planning.footprint import FootprintOptions, config_from_pair_pose
 from baseline.planning.heading_heuristic import (
     bucket_dijkstra,
     build_relaxation,
@@ -50,6 +54,7 @@ from baseline.planning.heading_heuristic import (
 from baseline.planning.heuristic import OCTILE_OVER_EUCLID, grid_dijkstra
 from baseline.planning.lattice import LatticeOptions, PrimitiveTable, build_primitive_table
 from baseline.planning.replanning import ReplanResult, first_collision
+from baseline.planning.results import IterationStats, PlanResult, PlanStatus
 from baseline.planning.search import AraOptions
 from baseline.planning.trajectory import (
     DiscreteState,
@@ -58,20 +63,6 @@ from baseline.planning.trajectory import (
     concatenate,
     time_path,
 )
-
-
-class PlanStatus(str, Enum):
-    """Outcome of :meth:`LatticePlanner.plan`.
-
-    FOUND: a path was found (``epsilon`` tells how close to optimal it is proven to be, ``inf``
-        when nothing is proven: see :attr:`PlanResult.heuristic_exact`).
-    NO_PATH: the reachable lattice holds no goal state.
-    TIMEOUT: the time limit (or the expansion budget) ran out before a first solution.
-    """
-
-    FOUND = "found"
-    NO_PATH = "no_path"
-    TIMEOUT = "timeout"
 
 
 @dataclass(frozen=True)
@@ -146,104 +137,6 @@ class PlannerOptions:
             raise InvalidOptions("heading_heuristic_horizon must be >= 1")
         if self.max_expansions is not None and self.max_expansions < 1:
             raise InvalidOptions(f"max_expansions must be >= 1 or None, got {self.max_expansions}")
-
-
-@dataclass(frozen=True)
-class IterationStats:
-    """Statistics of one ARA* iteration.
-
-    Attributes:
-        epsilon: heuristic inflation of the iteration.
-        bound: proven suboptimality bound of the solution after it (<= epsilon; ``inf``, i.e.
-            unknown, when the search ran on an inexact heuristic: see
-            :attr:`PlanResult.heuristic_exact`).
-        cost: cost of the solution after it [s].
-        expansions: expansions during the iteration.
-        total_expansions: expansions since the start of the plan.
-        time: search time at the end of the iteration, heuristic excluded [s].
-    """
-
-    epsilon: float
-    bound: float
-    cost: float
-    expansions: int
-    total_expansions: int
-    time: float
-
-
-@dataclass(frozen=True, eq=False)
-class PlanResult:
-    """Result of a plan.
-
-    Attributes:
-        status: FOUND, NO_PATH or TIMEOUT.
-        path: lattice states from start to goal (empty unless FOUND).
-        primitives: primitive indices between consecutive states.
-        labels: primitive labels between consecutive states.
-        cost: path cost of Eq. 4 [s] (``inf`` unless FOUND).
-        epsilon: proven suboptimality bound of the path: its cost is at most ``epsilon`` times
-            the optimal lattice cost (1 means optimal). ``inf`` unless FOUND, and ``inf``
-            (unknown) when the heuristic was not exact (``heuristic_exact`` False), whatever
-            inflation the last iteration ran at (that one is in ``iterations[-1].epsilon``).
-        iterations: per-iteration statistics.
-        expansions: total expansions.
-        states_created: lattice states created.
-        search_time: search time, heuristic excluded [s].
-        heuristic_time: time spent computing the Dijkstra grid (0 when reused) [s].
-        heuristic_reused: whether the grid came from the cache.
-        heuristic_exact: whether the heuristic was a consistent lower bound of the cost-to-go on
-            this costmap, so that ``epsilon`` and the iterations' bounds hold. False when it was
-            kept from a costmap on which some cells cost more (``heuristic_shrink_tolerance``):
-            it may overestimate, and no bound is reported then.
-        start: the start lattice state.
-        goal: the goal lattice state.
-        trajectory: the timed trajectory (None unless FOUND).
-    """
-
-    status: PlanStatus
-    path: tuple[DiscreteState, ...]
-    primitives: tuple[int, ...]
-    labels: tuple[str, ...]
-    cost: float
-    epsilon: float
-    iterations: tuple[IterationStats, ...]
-    expansions: int
-    states_created: int
-    search_time: float
-    heuristic_time: float
-    heuristic_reused: bool
-    heuristic_exact: bool
-    start: DiscreteState
-    goal: DiscreteState
-    trajectory: Trajectory | None
-
-    @property
-    def found(self) -> bool:
-        """Whether a path was found."""
-        return self.status is PlanStatus.FOUND
-
-    @property
-    def optimal(self) -> bool:
-        """Whether the path is proven optimal on the lattice (epsilon = 1; never on an inexact heuristic)."""
-        return self.found and self.epsilon <= 1.0 + 1e-12
-
-    @property
-    def first_solution_time(self) -> float:
-        """Search time to the first solution [s] (``nan`` if none)."""
-        return self.iterations[0].time if self.iterations else float("nan")
-
-    @property
-    def first_solution_expansions(self) -> int:
-        """Expansions to the first solution (``-1`` if none)."""
-        return self.iterations[0].total_expansions if self.iterations else -1
-
-    @property
-    def optimal_time(self) -> float:
-        """Search time until the bound reached 1 [s] (``nan`` if not reached, or not proven)."""
-        for it in self.iterations:
-            if it.bound <= 1.0 + 1e-12:
-                return it.time
-        return float("nan")
 
 
 PoseLike = Any
@@ -323,15 +216,29 @@ class _SearchArrays:
 
 @dataclass(frozen=True, eq=False)
 class _Heuristic:
+    """The cost-to-go grids of one goal (cached per goal state).
+
+    Attributes:
+        grid: robot 1's cell term [s] (padded grid).
+        robot2_grid: robot 2's pelvis term [s].
+        table_grid: the table centre's term [s].
+        goal_mask: per cell, whether robot 1's cell satisfies the goal.
+        sources: the goal cells the Dijkstra grids start from.
+        heading_cost: the heading-aware term per (cell, heading) [s] (zeros when off).
+        heading_stride: headings per cell in ``heading_cost`` (0 when off).
+        heading_limit: where a truncated heading search stopped [s] (inf: complete).
+        base_cost: the padded cell costs it was computed on (their maximum, if parts differ).
+    """
+
     grid: np.ndarray
-    grid2: np.ndarray
-    gridc: np.ndarray
+    robot2_grid: np.ndarray
+    table_grid: np.ndarray
     goal_mask: np.ndarray
     sources: np.ndarray
-    h3: np.ndarray
-    h3_stride: int
-    h3_limit: float
-    base_cost: np.ndarray  # the padded cell costs it was computed on (their maximum, if parts differ)
+    heading_cost: np.ndarray
+    heading_stride: int
+    heading_limit: float
+    base_cost: np.ndarray
 
 
 class LatticePlanner:
@@ -350,7 +257,8 @@ class LatticePlanner:
         self.table: PrimitiveTable = build_primitive_table(self.options.lattice, self.options.footprint)
         self._pad = self.table.max_reach + 2
         self._c_add, self._c_max = _heading_costs(self.table)
-        self._o2, self._oc, self._s2, self._sc = _part_offsets(self.table)
+        offsets = _part_offsets(self.table)
+        self._robot2_offsets, self._table_offsets, self._robot2_scale, self._table_scale = offsets
         self._relax = build_relaxation(self.table) if self.options.heading_heuristic else None
         self.set_costmap(costmap)
 
@@ -413,8 +321,8 @@ class LatticePlanner:
         self._fp_run_off = runs.flat_offsets(runs.fp, w, n).astype(off_type)
         self._sw_run_ptr = runs.sw_ptr
         self._sw_run_off = runs.flat_offsets(runs.sw, w, n).astype(off_type)
-        self._o2_off = self._o2[:, 1] * w + self._o2[:, 0]
-        self._oc_off = self._oc[:, 1] * w + self._oc[:, 0]
+        self._robot2_cell_offsets = self._robot2_offsets[:, 1] * w + self._robot2_offsets[:, 0]
+        self._table_cell_offsets = self._table_offsets[:, 1] * w + self._table_offsets[:, 0]
         margin = self.options.heuristic_clearance_margin
         fopts = self.options.footprint
         self._weights = _max_within(cost, fopts.pelvis_clearance - margin, costmap.resolution)
@@ -546,7 +454,7 @@ class LatticePlanner:
         # Robot 2's and the table's grids and the heading term depend on the goal's angles too.
         key = DiscreteState(*goal)
         heur = self._heuristics.get(key)
-        if heur is not None and not self._h3_short(heur, start):
+        if heur is not None and not self._heading_term_short(heur, start):
             return heur, 0.0, True
         t0 = time.perf_counter()
         if heur is None:
@@ -554,21 +462,24 @@ class LatticePlanner:
             self._inexact.discard(key)
         if self._relax is not None:
             base = np.maximum(heur.base_cost, self._cost)
-            heur = dataclasses.replace(heur, **self._h3(heur, goal, start), base_cost=base)
+            heur = dataclasses.replace(heur, **self._heading_term(heur, goal, start), base_cost=base)
         self._heuristics.pop(key, None)
         if len(self._heuristics) >= 4:
             self._heuristics.pop(next(iter(self._heuristics)))
         self._heuristics[key] = heur
         return heur, time.perf_counter() - t0, False
 
-    def _h3_short(self, heur: _Heuristic, start: DiscreteState | None) -> bool:
+    def _heading_term_short(self, heur: _Heuristic, start: DiscreteState | None) -> bool:
         """Whether a truncated heading heuristic does not reach ``start`` (recompute it)."""
-        if start is None or not np.isfinite(heur.h3_limit):
+        if start is None or not np.isfinite(heur.heading_limit):
             return False
-        node = self._cell(start.col, start.row) * heur.h3_stride + start.heading
-        return bool(heur.h3[node] >= heur.h3_limit)
+        node = self._cell(start.col, start.row) * heur.heading_stride + start.heading
+        return bool(heur.heading_cost[node] >= heur.heading_limit)
 
-    def _h3(self, heur: _Heuristic, goal: DiscreteState, start: DiscreteState | None) -> dict[str, Any]:
+    def _heading_term(
+        self, heur: _Heuristic, goal: DiscreteState, start: DiscreteState | None
+    ) -> dict[str, Any]:
+        """The heading-aware term toward ``goal`` (truncated short of ``start`` past its horizon)."""
         nh = self.options.lattice.num_headings
         if self._fbound is None:
             self._fbound = footprint_bounds(
@@ -583,10 +494,10 @@ class LatticePlanner:
         args = dijkstra_args(rel, self._fbound, nh, seeds, self._width, stop, horizon)
         buckets = _bucket_queue_size(rel.move_cost, self._fbound)
         if buckets is None:
-            h3, limit = relaxed_dijkstra(*args)
+            heading_cost, limit = relaxed_dijkstra(*args)
         else:
-            h3, limit = bucket_dijkstra(*args, *buckets)
-        return {"h3": h3, "h3_stride": nh, "h3_limit": float(limit)}
+            heading_cost, limit = bucket_dijkstra(*args, *buckets)
+        return {"heading_cost": heading_cost, "heading_stride": nh, "heading_limit": float(limit)}
 
     def _grids(self, goal: DiscreteState) -> _Heuristic:
         tol = int(np.floor(self.options.goal_tolerance / self.costmap.resolution + 1e-9))
@@ -602,19 +513,21 @@ class LatticePlanner:
         grid = self._grid(self._weights, sources) * (min_df / (lat.v1_max * OCTILE_OVER_EUCLID))
         gc = self.table.combo(goal.heading, lat.joint_combo(goal.rel_ob, goal.rel_r2))
         if self.options.part_heuristics:
-            grid2 = self._grid(self._weights, sources + self._o2_off[gc]) * self._s2
-            gridc = self._grid(self._weights_c, sources + self._oc_off[gc]) * self._sc
+            robot2_sources = sources + self._robot2_cell_offsets[gc]
+            table_sources = sources + self._table_cell_offsets[gc]
+            robot2_grid = self._grid(self._weights, robot2_sources) * self._robot2_scale
+            table_grid = self._grid(self._weights_c, table_sources) * self._table_scale
         else:
-            grid2 = gridc = np.zeros_like(grid)
+            robot2_grid = table_grid = np.zeros_like(grid)
         return _Heuristic(
             grid=grid,
-            grid2=grid2,
-            gridc=gridc,
+            robot2_grid=robot2_grid,
+            table_grid=table_grid,
             goal_mask=mask.ravel(),
             sources=sources,
-            h3=np.zeros(lat.num_headings),
-            h3_stride=0,
-            h3_limit=np.inf,
+            heading_cost=np.zeros(lat.num_headings),
+            heading_stride=0,
+            heading_limit=np.inf,
             base_cost=self._cost,
         )
 
@@ -637,13 +550,13 @@ class LatticePlanner:
                 self._c_add,
                 self._c_max,
                 heur.grid,
-                heur.grid2,
-                heur.gridc,
-                self._o2_off,
-                self._oc_off,
+                heur.robot2_grid,
+                heur.table_grid,
+                self._robot2_cell_offsets,
+                self._table_cell_offsets,
                 self.options.part_heuristics,
-                heur.h3,
-                heur.h3_stride,
+                heur.heading_cost,
+                heur.heading_stride,
             )
         )
 
@@ -744,13 +657,13 @@ class LatticePlanner:
                     goal.heading,
                     goal_ab,
                     heur.grid,
-                    heur.grid2,
-                    heur.gridc,
-                    self._o2_off,
-                    self._oc_off,
+                    heur.robot2_grid,
+                    heur.table_grid,
+                    self._robot2_cell_offsets,
+                    self._table_cell_offsets,
                     opts.part_heuristics,
-                    heur.h3,
-                    heur.h3_stride,
+                    heur.heading_cost,
+                    heur.heading_stride,
                     self._c_add,
                     self._c_max,
                     lat.num_headings,
@@ -975,146 +888,6 @@ class LatticePlanner:
         )
 
 
-@dataclass(frozen=True, eq=False)
-class _Runs:
-    """Cell sets as horizontal runs ``(dj, i0, length)``.
-
-    One set per combo (its footprint) and one per primitive (its start footprint plus sweep).
-    """
-
-    levels: int
-    fp_ptr: np.ndarray
-    fp: np.ndarray
-    sw_ptr: np.ndarray
-    sw: np.ndarray
-
-    @staticmethod
-    def flat_offsets(runs: np.ndarray, width: int, n: int) -> np.ndarray:
-        """Two reads per run into the flat sparse table (level ``m`` starts at ``m * n``)."""
-        lev = np.floor(np.log2(runs[:, 2])).astype(np.int64)
-        first = lev * n + runs[:, 0] * width + runs[:, 1]
-        second = first + runs[:, 2] - (1 << lev)
-        return np.stack([first, second], axis=-1).ravel()
-
-
-_RUN_KEY = 1 << 21
-"""Cell offsets ``(i, j)`` (|i|, |j| < 2**20) pack into ``(j + 2**20) * 2**21 + i + 2**20``."""
-
-
-def _cell_runs(cells: np.ndarray) -> np.ndarray:
-    # Distinct cells sorted by row, then column: one sort of packed int64 keys (np.unique over
-    # rows sorts void views, ten times slower).
-    c = np.asarray(cells, dtype=np.int64)
-    half = _RUN_KEY // 2
-    keys = np.unique((c[:, 1] + half) * _RUN_KEY + (c[:, 0] + half))
-    cells = np.stack([keys % _RUN_KEY - half, keys // _RUN_KEY - half], axis=-1)
-    brk = np.ones(len(cells), dtype=bool)
-    brk[1:] = (cells[1:, 1] != cells[:-1, 1]) | (cells[1:, 0] != cells[:-1, 0] + 1)
-    starts = np.flatnonzero(brk)
-    lengths = np.diff(np.append(starts, len(cells)))
-    return np.stack([cells[starts, 1], cells[starts, 0], lengths], axis=-1)
-
-
-@functools.lru_cache(maxsize=8)
-def _run_tables(table: PrimitiveTable) -> _Runs:
-    fp_runs, sw_runs = [], []
-    ncomb = table.fp_ptr.size - 1
-    for c in range(ncomb):
-        fp = table.fp[table.fp_ptr[c] : table.fp_ptr[c + 1]]
-        fp_runs.append(_cell_runs(fp))
-        for p in range(int(table.comb_ptr[c]), int(table.comb_ptr[c + 1])):
-            sw = table.swept[table.swept_ptr[p] : table.swept_ptr[p + 1]]
-            sw_runs.append(_cell_runs(np.concatenate([fp, sw])))
-
-    def pack(parts: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        ptr = np.zeros(len(parts) + 1, dtype=np.int64)
-        ptr[1:] = 2 * np.cumsum([len(x) for x in parts])
-        return ptr, np.concatenate(parts).astype(np.int64).reshape(-1, 3)
-
-    fp_ptr, fp = pack(fp_runs)
-    sw_ptr, sw = pack(sw_runs)
-    longest = int(max(fp[:, 2].max(), sw[:, 2].max()))
-    return _Runs(int(np.floor(np.log2(longest))) + 1, fp_ptr, fp, sw_ptr, sw)
-
-
-def _bucket_queue_size(move_cost: np.ndarray, f_bound: np.ndarray) -> tuple[float, int] | None:
-    """Bucket width [s] and count of :func:`bucket_dijkstra` for these bounds (None: use the heap).
-
-    The width is a hair below the smallest relaxed edge cost (smallest move cost times the smallest
-    finite bound); the count, a power of two, exceeds the largest edge cost over the width plus 1.
-    """
-    finite = f_bound[np.isfinite(f_bound)]
-    if finite.size == 0 or not finite.min() > 0.0:
-        return None
-    width = float(move_cost.min() * finite.min()) * (1.0 - 1e-6)
-    span = float(move_cost.max() * finite.max()) / width + 2.0
-    if not (width > 0.0 and span < 2**22):
-        return None
-    return width, 1 << int(math.ceil(math.log2(span)))
-
-
-def _heading_costs(table: PrimitiveTable) -> tuple[float, float]:
-    """Per-heading-step lower bounds of the heading term of the heuristic [s].
-
-    Only rotations change robot 1's heading, by one step each. ``c_max`` is the cheapest rotation;
-    ``c_add`` is the cheapest rotation once the grid term's share (robot 1's travel at the grid
-    scale) is taken off, so that ``grid + dk * c_add`` stays consistent.
-    """
-    lat = table.options
-    k = np.arange(table.num_primitives)
-    c = np.searchsorted(table.comb_ptr, k, side="right") - 1
-    heading = c // lat.num_joint_combos
-    turns = table.nk != heading
-    if not turns.any():
-        return 0.0, 0.0
-    min_df = min(lat.difficulty.__dict__.values())
-    travel = np.hypot(table.di, table.dj) * lat.resolution * min_df / lat.v1_max
-    c_max = float(table.cost[turns].min())
-    c_add = float(max((table.cost[turns] - travel[turns]).min(), 0.0))
-    return c_add * (1.0 - 1e-9), c_max * (1.0 - 1e-9)
-
-
-def _max_within(cost: np.ndarray, radius: float, resolution: float) -> np.ndarray:
-    """Largest cost within ``radius`` [m] of each cell (``inf`` beyond the grid)."""
-    n = int(np.floor(max(radius, 0.0) / resolution))
-    yy, xx = np.mgrid[-n : n + 1, -n : n + 1]
-    disc = (np.hypot(xx, yy) * resolution) <= max(radius, 0.0) + 1e-9
-    return ndimage.maximum_filter(cost, footprint=disc, mode="constant", cval=np.inf)
-
-
-def _part_offsets(table: PrimitiveTable) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """Rounded cell offsets of robot 2's pelvis and the table centre from robot 1's cell, per combo.
-
-    Also returns the grid scales [s/m] of their heuristic terms: the largest ``s`` such that every
-    primitive costs at least ``s`` times the octile length of the part's rounded cell move, so
-    that the terms are consistent whatever the rounding (with the weight argument of
-    :mod:`baseline.planning.heuristic`: every cell near each part's path is in the sweep).
-    """
-    lat = table.options
-    res = lat.resolution
-    combos = np.arange(lat.num_headings * lat.num_joint_combos)
-    k, ab = np.divmod(combos, lat.num_joint_combos)
-    ja, jb = np.divmod(ab, lat.num_joint_values)
-    dth = lat.heading_step
-    zero = np.zeros(combos.size)
-    cfg = np.stack(
-        [zero, zero, k * dth, (ja - lat.joint_limit_steps) * dth, (jb - lat.joint_limit_steps) * dth], axis=-1
-    )
-    poses = system_poses(cfg, table.footprint)
-    o2 = np.round(poses.robot2[:, :2] / res).astype(np.int64)
-    oc = np.round(poses.table[:, :2] / res).astype(np.int64)
-    prim = np.arange(table.num_primitives)
-    c0 = np.searchsorted(table.comb_ptr, prim, side="right") - 1
-    c1 = table.nk * lat.num_joint_combos + table.nab
-    scales = []
-    for off in (o2, oc):
-        move = np.abs(np.stack([table.di, table.dj], axis=-1) + off[c1] - off[c0])
-        octile = move.max(axis=1) + (np.sqrt(2.0) - 1.0) * move.min(axis=1)
-        moving = octile > 0
-        scales.append(float((table.cost[moving] / (octile[moving] * res)).min()) * (1 - 1e-9))
-    return o2, oc, scales[0], scales[1]
-
-
 def warm_up() -> None:
     """Compile (or load from numba's cache) the kernels, so that timings exclude compilation."""
     occ = np.zeros((80, 80), dtype=bool)
@@ -1123,10 +896,7 @@ def warm_up() -> None:
 
 
 __all__: Sequence[str] = (
-    "IterationStats",
     "LatticePlanner",
-    "PlanResult",
-    "PlanStatus",
     "PlannerOptions",
     "warm_up",
 )

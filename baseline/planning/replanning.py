@@ -19,7 +19,7 @@ from baseline.planning.footprint import FootprintOptions, footprint_rectangles
 from baseline.planning.trajectory import Trajectory
 
 if TYPE_CHECKING:
-    from baseline.planning.planner import PlanResult
+    from baseline.planning.results import PlanResult
 
 
 class CollisionReport(NamedTuple):
