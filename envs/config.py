@@ -165,6 +165,10 @@ class FaultOptions:
         motion_blur: blur the RGB images along the image's horizontal axis by the head's yaw rate
             times the exposure time.
         exposure: exposure time used for the motion blur [s].
+        pushes: ``(t_start, duration, force)`` entries [s, s, N]: from ``t_start`` on, for
+            ``duration``, a horizontal force of ``force`` pushes every robot's torso (at its centre
+            of mass, ``xfrc_applied``), each robot in its own direction, drawn uniformly in
+            [0, 2 pi) from the reset seed's generator: a person bumping into the pair.
     """
 
     plain_floor: bool = False
@@ -180,6 +184,7 @@ class FaultOptions:
     depth_edge_jump: float = 0.04
     motion_blur: bool = False
     exposure: float = 1.0 / 30.0
+    pushes: tuple[tuple[Any, Any, Any], ...] = ()
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -208,6 +213,14 @@ class FaultOptions:
             _check_range(owner, "moved_obstacles time_s", m[1], 0.0)
             for v in m[2:]:
                 _check_range(owner, "moved_obstacles pose", v, -math.inf)
+        for p in self.pushes:
+            if not isinstance(p, tuple) or len(p) != 3:
+                raise ConfigError(
+                    f"{owner}.pushes entries are (t_start, duration, force) [s, s, N], got {p!r}"
+                )
+            _check_range(owner, "pushes t_start", p[0], 0.0)
+            _check_range(owner, "pushes duration", p[1], 0.0, strict=True)
+            _check_range(owner, "pushes force", p[2], 0.0)
 
     @property
     def randomised(self) -> bool:
@@ -215,7 +228,7 @@ class FaultOptions:
         scalars = [getattr(self, f.name) for f in dataclasses.fields(self)]
         entries = [
             v
-            for group in (self.camera_blackouts, self.foot_slip, self.moved_obstacles)
+            for group in (self.camera_blackouts, self.foot_slip, self.moved_obstacles, self.pushes)
             for e in group
             for v in e
         ]

@@ -63,7 +63,7 @@ Per-episode options (``reset(seed, options)``)
     ``options`` may override, for one episode, the keys of ``envs.config.EPISODE_OPTIONS``:
     ``start_jitter``, ``posture_jitter``, ``faults`` (a mapping merged over the env's fault
     options: slip windows and friction, camera blackouts, moved obstacles and their speed, noise
-    levels, depth-edge dropout), ``gyro_noise_std``, ``accel_noise_std`` and
+    levels, depth-edge dropout, pushes on the torsos), ``gyro_noise_std``, ``accel_noise_std`` and
     ``angle_noise_std``. They are validated as the constructor's are; an unknown key or a bad
     value raises ``ConfigError`` naming the valid keys before anything changes, and the env stays
     usable. Any number of the fault options may be a ``(low, high)`` range, drawn uniformly at
@@ -105,6 +105,8 @@ Version history
       ``depth_range`` (the renderer's far plane, 359 m) could be pushed into the range by the
       quadratic noise (~1 % of such pixels at ``depth_noise_std`` 0.0015), scattering false
       obstacle points over the map.
+    * v1, later (additive, defaults unchanged): the fault ``pushes``, horizontal forces on the
+      torsos in directions drawn from the reset seed.
     * v0: first release. Later, without changing the default observations: the options
       ``camera_latency_ticks`` and ``camera_threads`` (head views drawn on worker threads).
 """
@@ -128,7 +130,13 @@ from envs import geometry as geo
 from envs.config import RENDER_MODES, CotransportOptions, FaultOptions, with_episode_options
 from envs.depth_model import observed_depth
 from envs.errors import ActionError, ConfigError
-from envs.randomisation import draw_faults, draw_posture_offset, draw_start_offset, rotate_about
+from envs.randomisation import (
+    draw_faults,
+    draw_posture_offset,
+    draw_pushes,
+    draw_start_offset,
+    rotate_about,
+)
 from envs.robot import ACTUATED_JOINT_NAMES, CAMERA_WIDTH, joint_limits
 from envs.scene import Scene, SceneOptions, build_scene, robot_start_poses, weld_gap_sensors
 from envs.sensors import (
@@ -490,6 +498,7 @@ class CotransportEnv(ParallelEnv):
         # Until the first reset draws them, the episode's faults are a placeholder draw.
         self._check_moves(opts.faults)
         self._configure_episode(opts, draw_faults(opts.faults, np.random.default_rng(0)))
+        self._push_windows, self._push_forces = draw_pushes((), n, np.random.default_rng(0))
         # Ground truth: the torsos (then the table), the hand welds' gap sensors, the goal.
         self._truth_bodies = np.array(self._torso + ([self._table] if self._table >= 0 else []), np.int64)
         if self._table >= 0:
@@ -631,6 +640,10 @@ class CotransportEnv(ParallelEnv):
         truth = self._ground_truth()
         self._prev_distance = truth.distance_to_goal
         infos = self._infos(truth, self._zero_terms(), "")
+        # The pushes' directions come last, so that an episode without pushes draws as before.
+        self._push_windows, self._push_forces = draw_pushes(
+            self._faults.pushes, len(self.possible_agents), self._rng
+        )
         return observations, infos
 
     START_DRAWS = 20
@@ -693,6 +706,8 @@ class CotransportEnv(ParallelEnv):
         opts = self.options
         if self._moves or self._sliding or self._faults.foot_slip:
             self._apply_faults()
+        if len(self._push_windows):
+            self._apply_pushes()
         model, data = self.model, self.data
         start = self._targets.reshape(-1)
         # The tick's servo targets, ramped linearly across the substeps (one row per substep).
@@ -774,6 +789,12 @@ class CotransportEnv(ParallelEnv):
             friction = self._foot_friction if slip is None else np.full_like(self._foot_friction, slip)
             self.model.geom_friction[self._foot_geoms, 0] = friction
             self._slip_friction = slip
+
+    def _apply_pushes(self) -> None:
+        """This tick's push forces on the torsos (``xfrc_applied``; zero outside every window)."""
+        t = self.data.time
+        active = (self._push_windows[:, 0] <= t) & (t < self._push_windows[:, 1])
+        self.data.xfrc_applied[self._torso, :2] = self._push_forces[active].sum(axis=0)
 
     def _slide_obstacle(self, index: int, target: tuple[float, float, float]) -> None:
         """One tick of a moved obstacle sliding at ``obstacle_speed`` toward ``target``.

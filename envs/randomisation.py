@@ -16,7 +16,7 @@ import numpy as np
 
 from envs.config import FaultOptions, bounds, is_range
 
-_ENTRY_FIELDS = ("camera_blackouts", "foot_slip", "moved_obstacles")
+_ENTRY_FIELDS = ("camera_blackouts", "foot_slip", "moved_obstacles", "pushes")
 
 
 def draw_faults(faults: FaultOptions, rng: np.random.Generator) -> FaultOptions:
@@ -72,6 +72,32 @@ def draw_posture_offset(robots: int, joints: int, bound: float, rng: np.random.G
     if bound <= 0.0:
         return np.zeros((robots, joints))
     return rng.uniform(-bound, bound, (robots, joints))
+
+
+def draw_pushes(
+    pushes: tuple[tuple[float, float, float], ...], robots: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """The pushes of one episode: their time windows and each robot's horizontal force.
+
+    Drawn after every other draw of the reset, and only when there are pushes, so that an
+    episode without pushes draws exactly what it drew before pushes existed.
+
+    Args:
+        pushes: drawn ``(t_start, duration, force)`` entries [s, s, N] (no ranges left).
+        robots: number of robots.
+        rng: the episode's generator.
+
+    Returns:
+        ``(windows (k, 2) [s], forces (k, robots, 2) [N])``: push ``j`` acts on robot ``i``'s
+        torso with ``forces[j, i]`` (world x, y) for ``windows[j, 0] <= t < windows[j, 1]``.
+    """
+    if not pushes:
+        return np.zeros((0, 2)), np.zeros((0, robots, 2))
+    entries = np.asarray(pushes, dtype=float).reshape(-1, 3)
+    angles = rng.uniform(0.0, 2.0 * math.pi, (len(entries), robots))
+    windows = np.column_stack([entries[:, 0], entries[:, 0] + entries[:, 1]])
+    forces = entries[:, 2, None, None] * np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+    return windows, forces
 
 
 def rotate_about(
