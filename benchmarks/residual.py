@@ -4,7 +4,7 @@
         [--max-cycles 2500] [--faults none] [--eval-episodes 1] [--residual-scale 0.05] [--seed 0]
         [--base scripted] [--out runs/agents/residual_bench]
 
-``agents.train.train`` on ``agents.residual.ResidualEnv``: the base policy (``--base scripted``,
+``agents.compare.train`` on ``agents.residual.ResidualEnv``: the base policy (``--base scripted``,
 the paper's pipeline with its cameras, calibrated as ``baseline.evaluate`` does it) proposes both
 robots' joint targets every 10 ms tick and PPO adds a residual of at most ``--residual-scale`` rad
 per joint, learning from the env's shared reward. Then both are evaluated on the same seeded
@@ -26,12 +26,12 @@ from typing import Any
 
 import numpy as np
 
-from agents.train import BASES, TrainOptions, train
+from agents.compare import BASES, TrainOptions, train
 from benchmarks.common import parser, print_table, use_one_core, write_json
 
 
 def summary_rows(result: dict[str, Any]) -> list[list[Any]]:
-    """One table row per policy from ``agents.train.train``'s result.
+    """One table row per policy from ``agents.compare.train``'s result.
 
     Args:
         result: the dict ``train`` returns.

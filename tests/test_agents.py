@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from stable_baselines3.common.env_checker import check_env
 
+from agents.compare import TrainOptions, train
 from agents.residual import HoldPosture, ResidualEnv, ResidualOptions
-from agents.train import TrainOptions, train
 from envs import cotransport_v1
 from envs.errors import ConfigError
 
@@ -88,7 +88,7 @@ def test_a_base_policy_that_takes_a_calibration_gets_each_cameras_mask_of_the_pa
 
 
 def test_scripted_base_in_the_residual_env_runs_with_its_visual_feedback():
-    from agents.train import TrainOptions, make_env
+    from agents.compare import TrainOptions, make_env
 
     env = make_env(TrainOptions(base="scripted", map="configs/maps/straight.yaml", max_cycles=5))
     env.reset(seed=0)
@@ -96,7 +96,7 @@ def test_scripted_base_in_the_residual_env_runs_with_its_visual_feedback():
 
 
 def test_episode_summary_counts_ticks_and_names_the_end():
-    from agents.train import run_episode
+    from agents.compare import run_episode
 
     env = make()  # 60 ticks, holding the posture: truncated
     zero = np.zeros(env.action_space.shape, np.float32)
