@@ -80,7 +80,13 @@ class PerRobotResidualEnv(ParallelEnv):
         return self._act_space
 
     def _observations(self) -> dict[str, np.ndarray]:
-        return {a: np.concatenate([self.core.features(a), self._ids[a]]) for a in self.possible_agents}
+        size, out = self.core.obs_size, {}
+        for agent in self.possible_agents:
+            obs = np.empty(size + len(self._ids), dtype=np.float32)
+            self.core.features(agent, obs)
+            obs[size:] = self._ids[agent]
+            out[agent] = obs
+        return out
 
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         """Resets the env (``options``: its per-episode options) and the base policy."""

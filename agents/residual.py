@@ -114,9 +114,9 @@ class ResidualCore:
         self.base: dict[str, np.ndarray] = {}
         self.episode_seed: int | None = None
         self._seeds: np.random.Generator | None = None
-        self.obs_size = sum(
-            int(np.prod(env.observation_space(self.agents[0])[k].shape)) for k in PROPRIOCEPTIVE_KEYS
-        ) + (N_JOINTS if options.include_base_action else 0)
+        space = env.observation_space(self.agents[0])
+        self._sizes = [(k, int(np.prod(space[k].shape))) for k in PROPRIOCEPTIVE_KEYS]
+        self.obs_size = sum(n for _, n in self._sizes) + (N_JOINTS if options.include_base_action else 0)
 
     def reset(self, seed: int | None, options: dict | None) -> dict[str, Any]:
         """Resets the env and the base policy; returns the env's infos.
@@ -149,13 +149,27 @@ class ResidualCore:
         self.base = self.base_policy(self.obs)
         return infos
 
-    def features(self, agent: str) -> np.ndarray:
-        """One robot's observation features: its proprioception (and the base's targets), float32."""
+    def features(self, agent: str, out: np.ndarray | None = None) -> np.ndarray:
+        """One robot's observation features: its proprioception (and the base's targets), float32.
+
+        Args:
+            agent: the robot.
+            out: a float32 array of at least ``obs_size`` to write them into (its first
+                ``obs_size`` entries), or None for a new one.
+
+        Returns:
+            The features (``out[:obs_size]`` when given).
+        """
         obs = self.obs[agent]
-        parts = [np.ravel(obs[k]).astype(np.float32) for k in PROPRIOCEPTIVE_KEYS]
+        if out is None:
+            out = np.empty(self.obs_size, dtype=np.float32)
+        i = 0
+        for key, size in self._sizes:
+            out[i : i + size] = obs[key].reshape(-1)
+            i += size
         if self.options.include_base_action:
-            parts.append(np.asarray(self.base[agent], dtype=np.float32))
-        return np.concatenate(parts)
+            out[i : i + N_JOINTS] = self.base[agent]
+        return out[: self.obs_size]
 
     def step(self, residuals: dict[str, np.ndarray]) -> tuple[float, bool, bool, dict[str, Any]]:
         """Adds ``residual_scale`` x each agent's residual in [-1, 1] (clipped) to the base, steps.
@@ -216,7 +230,11 @@ class ResidualEnv(gym.Env):
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(n * k,), dtype=np.float32)
 
     def _vector(self) -> np.ndarray:
-        return np.concatenate([self.core.features(agent) for agent in self.agents])
+        size = self.core.obs_size
+        out = np.empty(len(self.agents) * size, dtype=np.float32)
+        for i, agent in enumerate(self.agents):
+            self.core.features(agent, out[i * size : (i + 1) * size])
+        return out
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         """Resets the env (``options``: its per-episode options) and the base policy."""
