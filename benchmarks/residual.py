@@ -1,88 +1,124 @@
-"""A residual PPO agent trained on top of the scripted pipeline, compared with the pipeline alone.
+"""Residual agents against their base on the walking task: paired episodes on held-out seeds.
 
-    python -m benchmarks.residual [--json PATH] [--map configs/maps/straight.yaml] [--timesteps 20000]
-        [--max-cycles 2500] [--faults none] [--eval-episodes 1] [--residual-scale 0.05] [--seed 0]
-        [--base scripted] [--out runs/agents/residual_bench]
+    python -m benchmarks.residual --model RUN_A/model.zip [--model RUN_B/model.zip ...]
+        [--episodes 200] [--first-seed 1000000] [--json PATH]
 
-``agents.compare.train`` on ``agents.residual.ResidualEnv``: the base policy (``--base scripted``,
-the paper's pipeline with its cameras, calibrated as ``baseline.evaluate`` does it) proposes both
-robots' joint targets every 10 ms tick and PPO adds a residual of at most ``--residual-scale`` rad
-per joint, learning from the env's shared reward. Then both are evaluated on the same seeded
-episodes: the pipeline alone (a zero residual) and the pipeline with the trained residual (PPO's
-deterministic action). The table gives, per policy, the episodes delivered, the mean return, the
-mean episode length, the distance left to the goal and the mean sync error (ground truth from the
-env's infos, metrics only). The seeds differ only under a fault set that draws noise
-(``--faults noise``); without one a single evaluation episode says it all.
+Each ``--model`` is one training run's residual (``agents.train``; its ``config.yaml`` beside it
+gives the view and the task; the checkpoint rule is the run's last model, ``OUT/model.zip``). The
+base alone (a zero residual) and base + each residual run the same ``--episodes`` seeds, from
+``--first-seed`` on, all held out (``agents.residual.HELD_OUT_SEEDS``, disjoint from every training
+episode's seed; asserted). Per policy: episodes delivered with a 95 % Wilson interval, falls,
+mean sync error, table tilt and effort; per residual, the exact McNemar test on the paired
+outcomes against the base. Pooled: the residuals' episodes together, each paired with the base's
+episode of its seed. Without ``--model`` it evaluates the base alone (the default task).
 
-The default map is the 1 m straight carry of ``benchmarks.sync`` (about 19 s an episode), so the
-default 20000 steps are about ten episodes: a small budget, sized for this 2-core machine (a few
-minutes), not a claim about what residual learning can reach.
+The first residual sketch (all joints, ``--base hold|scripted``) is ``python -m agents.compare``.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Any
+import os
 
-import numpy as np
+os.environ.setdefault("MUJOCO_GL", "egl")
 
-from agents.compare import BASES, TrainOptions, train
-from benchmarks.common import parser, print_table, use_one_core, write_json
+from dataclasses import asdict  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from agents.evaluate import EpisodeResult, Outcome, TrainedResidual, check_held_out, evaluate  # noqa: E402
+from agents.residual import HELD_OUT_SEEDS  # noqa: E402
+from agents.train_config import View  # noqa: E402
+from agents.walking_task import WalkingTaskOptions  # noqa: E402
+from benchmarks.common import parser, print_table, write_json  # noqa: E402
+from benchmarks.stats import paired_table, wilson_interval  # noqa: E402
+from envs.errors import ConfigError  # noqa: E402
 
 
-def summary_rows(result: dict[str, Any]) -> list[list[Any]]:
-    """One table row per policy from ``agents.compare.train``'s result.
+def summary(label: str, episodes: list[EpisodeResult]) -> dict[str, Any]:
+    """One policy's figures: delivered (Wilson 95 %), falls, sync, tilt, effort."""
+    n = len(episodes)
+    delivered = sum(e.delivered for e in episodes)
+    interval = wilson_interval(delivered, n)
+    return {
+        "policy": label,
+        "episodes": n,
+        "delivered": delivered,
+        "success": delivered / n,
+        "wilson_95": [interval.low, interval.high],
+        "falls": sum(e.outcome is Outcome.FALL for e in episodes),
+        "sync_mm": float(np.mean([e.sync_mm for e in episodes])),
+        "max_tilt_deg": float(np.mean([e.max_tilt_deg for e in episodes])),
+        "effort": float(np.mean([e.effort for e in episodes])),
+    }
 
-    Args:
-        result: the dict ``train`` returns.
 
-    Returns:
-        Rows: policy, episodes, delivered, mean return, mean ticks, distance to goal [m], sync X
-        [mm], sync Y [mm], sync yaw [mrad], the episodes' ends.
-    """
-    rows = []
-    for key, label in (("base", result["base"]), ("residual", result["base"] + " + residual")):
-        episodes = result["episodes"][key]
-        delivered = f"{sum(e['end'] == 'goal_reached' for e in episodes)}/{len(episodes)}"
-        fields = ("episode_return", "ticks", "distance_to_goal", "sync_x_mm", "sync_y_mm", "sync_yaw_mrad")
-        ret, ticks, to_goal, x, y, yaw = (float(np.mean([e[f] for e in episodes])) for f in fields)
-        ends = ",".join(sorted({e["end"] for e in episodes}))
-        rows.append([label, len(episodes), delivered, ret, ticks / 100.0, to_goal, x, y, yaw, ends])
-    return rows
+def paired(base: list[EpisodeResult], variant: list[EpisodeResult]) -> dict[str, Any]:
+    """The exact McNemar test of ``variant`` against ``base`` on the same seeds."""
+    if [e.seed for e in base] != [e.seed for e in variant]:
+        raise ConfigError("paired episodes must run the same seeds in the same order")
+    table = paired_table([e.delivered for e in base], [e.delivered for e in variant])
+    return {**asdict(table), "gain_points": 100.0 * (table.variant_only - table.base_only) / len(base)}
+
+
+def _row(s: dict[str, Any], test: dict[str, Any] | None) -> list[Any]:
+    low, high = s["wilson_95"]
+    p = "" if test is None else f"{test['p_value']:.3g}"
+    delivered, interval = f"{s['delivered']}/{s['episodes']}", f"{100 * low:.0f}-{100 * high:.0f} %"
+    return [s["policy"], delivered, interval, s["falls"], s["sync_mm"], s["max_tilt_deg"], s["effort"], p]
+
+
+def compare(models: list[Path], seeds: list[int]) -> dict[str, Any]:
+    """The base and each model on ``seeds``; per model and pooled figures."""
+    check_held_out(seeds)
+    policies = [TrainedResidual(m) for m in models]
+    tasks = {p.config.task for p in policies} or {WalkingTaskOptions()}
+    if len(tasks) > 1:
+        raise ConfigError("the models were trained on different tasks; compare them on one task at a time")
+    task = tasks.pop()
+    view = policies[0].config.view if policies else View.PER_ROBOT
+    base = evaluate(view, task, seeds)
+    runs = [evaluate(p.config.view, task, seeds, p) for p in policies]
+    figures: dict[str, Any] = {"seeds": [seeds[0], seeds[-1]], "base": summary("base", base), "models": []}
+    figures["episodes"] = {"base": [_episode(e) for e in base]}
+    for model, run in zip(models, runs, strict=True):
+        figures["models"].append({**summary(f"base + {model}", run), "mcnemar": paired(base, run)})
+        figures["episodes"][str(model)] = [_episode(e) for e in run]
+    if len(runs) > 1:
+        pooled = [e for run in runs for e in run]
+        figures["pooled"] = {**summary(f"base + residual, {len(runs)} runs pooled", pooled),
+                             "mcnemar": paired(base * len(runs), pooled)}  # fmt: skip
+    return figures
+
+
+def _episode(e: EpisodeResult) -> dict[str, Any]:
+    return {**asdict(e), "outcome": e.outcome.value}
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     """Command line entry point; returns the figures it prints."""
     p = parser(__doc__.splitlines()[0])
-    p.add_argument("--map", default="configs/maps/straight.yaml")
-    p.add_argument("--base", default="scripted", choices=list(BASES))
-    p.add_argument("--timesteps", type=int, default=20000)
-    p.add_argument("--max-cycles", type=int, default=2500)
-    p.add_argument("--faults", default="none", help="a fault set of baseline.evaluate.FAULTS")
-    p.add_argument("--eval-episodes", type=int, default=1)
-    p.add_argument("--residual-scale", type=float, default=0.05)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", type=Path, default=Path("runs/agents/residual_bench"))
+    p.add_argument("--model", type=Path, action="append", default=[], help="a trained residual (repeatable)")
+    p.add_argument("--episodes", type=int, default=200, help="held-out seeds, each run by every policy")
+    p.add_argument("--first-seed", type=int, default=HELD_OUT_SEEDS.start)
     args = p.parse_args(argv)
-    core = use_one_core()
-    options = TrainOptions(
-        base=args.base, map=args.map, timesteps=args.timesteps, max_cycles=args.max_cycles,
-        residual_scale=args.residual_scale, seed=args.seed, faults=args.faults,
-        n_steps=min(512, args.timesteps),
-    )  # fmt: skip
-    result = train(options, args.out, args.eval_episodes)
-    rows = summary_rows(result)
+    if args.episodes < 1:
+        p.error("--episodes must be >= 1")
+    seeds = list(range(args.first_seed, args.first_seed + args.episodes))
+    try:
+        figures = compare(args.model, seeds)
+    except ConfigError as exc:
+        p.error(str(exc))
+    rows = [_row(figures["base"], None)] + [_row(m, m["mcnemar"]) for m in figures["models"]]
+    if "pooled" in figures:
+        rows.append(_row(figures["pooled"], figures["pooled"]["mcnemar"]))
     print_table(
-        f"Residual PPO on {args.base}: {args.map}, faults {args.faults}, {args.timesteps} steps "
-        f"({args.timesteps / 100:.0f} s simulated) trained in {result['train_s']:.0f} s on core {core}, "
-        f"residual at most {args.residual_scale} rad",
-        ["policy", "episodes", "delivered", "mean return", "time [s]", "to goal [m]", "sync X [mm]",
-         "sync Y [mm]", "sync yaw [mrad]", "ends"],
+        f"Walking task, held-out seeds {seeds[0]}-{seeds[-1]}: base against base + residual",
+        ["policy", "delivered", "Wilson 95 %", "falls", "sync [mm]", "max tilt [deg]", "effort [(N m)^2]",
+         "McNemar p"],
         rows,
     )  # fmt: skip
-    ends = ", ".join(f"{n} {end}" for end, n in result["training_episodes"].items()) or "none finished"
-    print(f"\ntraining episodes: {ends}")
-    figures = {**result, "core": core, "rows": rows}
     write_json(args.json, figures)
     return figures
 

@@ -118,22 +118,3 @@ def test_episode_summary_counts_ticks_and_names_the_end():
 def test_bad_train_options_are_named(field, value, message):
     with pytest.raises(ConfigError, match=message):
         TrainOptions(**{field: value})
-
-
-def test_residual_benchmark_prints_both_policies_and_writes_the_json(tmp_path, capsys):
-    import json
-
-    from benchmarks.residual import main
-
-    path = tmp_path / "residual.json"
-    figures = main(["--base", "hold", "--map", "paper_1", "--timesteps", "64", "--max-cycles", "30",
-                    "--out", str(tmp_path / "model"), "--json", str(path)])  # fmt: skip
-    out = capsys.readouterr().out
-    assert "hold + residual" in out and "delivered" in out
-    record = json.loads(path.read_text())
-    assert [row[0] for row in record["rows"]] == ["hold", "hold + residual"]
-    assert record["rows"][0][2] == "0/1"  # holding still never delivers
-    assert figures["episodes"]["base"][0]["ticks"] == 30
-    assert sum(figures["training_episodes"].values()) == 2  # 64 steps: two whole 30-tick episodes
-    assert "training episodes: " in out
-    assert (tmp_path / "model" / "model.zip").exists()
