@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from agents.per_robot import PerRobotResidualEnv
-from agents.residual import HELD_OUT_SEEDS, TRAINING_SEEDS
+from agents.residual import HELD_OUT_SEEDS, TRAINING_SEEDS, TUNING_SEEDS
 from agents.train import stats_path
 from agents.train_config import TrainConfig, View
 from agents.walking_task import WalkingTaskOptions, centralised_env, per_robot_env
@@ -154,14 +154,31 @@ def make_view(view: View, task: WalkingTaskOptions) -> Any:
 
 
 def evaluate(
-    view: View, task: WalkingTaskOptions, seeds: Sequence[int], policy: TrainedResidual | None = None
+    view: View,
+    task: WalkingTaskOptions,
+    seeds: Sequence[int],
+    policy: TrainedResidual | None = None,
+    tuning: bool = False,
 ) -> list[EpisodeResult]:
     """The base (``policy`` None) or base + ``policy`` on the held-out ``seeds``.
 
+    Args:
+        view: the view (a zero residual gives the same episodes in both).
+        task: the task.
+        seeds: held-out seeds (``tuning``: tuning seeds).
+        policy: a trained residual, or None for the base alone.
+        tuning: the base alone on ``TUNING_SEEDS``, as the task's fault ranges were fixed.
+
     Raises:
-        ConfigError: a seed that is not held out.
+        ConfigError: a seed that is not held out (or, ``tuning``, not a tuning seed, or a policy).
     """
-    check_held_out(seeds)
+    if tuning:
+        if policy is not None or not all(s in TUNING_SEEDS for s in seeds):
+            raise ConfigError(
+                f"tuning runs the base alone on tuning seeds in [{TUNING_SEEDS.start}, {TUNING_SEEDS.stop})"
+            )
+    else:
+        check_held_out(seeds)
     env = make_view(view, task)
     act = None if policy is None else policy.act
     results = [run_episode(env, act, seed) for seed in seeds]

@@ -40,6 +40,8 @@ TRAINING_SEEDS = range(0, 1_000_000)
 """The episode seeds training draws from; evaluations use ``HELD_OUT_SEEDS``, disjoint from them."""
 HELD_OUT_SEEDS = range(1_000_000, 2_000_000)
 """The episode seeds held out for evaluation."""
+TUNING_SEEDS = range(2_000_000, 3_000_000)
+"""The episode seeds on which the task's fault ranges were fixed (the base alone), before training."""
 LEG_JOINTS = tuple(range(2, 13))
 """The leg joints' indices in the 25 actuated joints (LHipYawPitch ... RAnkleRoll)."""
 

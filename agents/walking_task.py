@@ -9,6 +9,11 @@ within ``goal_tolerance`` (10 cm) of the path's end, settled (both robots still 
 ``settle_time``), with no fall, collision or broken grasp before.
 
 The residual (``agents.residual``) acts on the leg joints only (``LEG_JOINTS``).
+
+The fault ranges (``SLIP``, ``PUSH``) were fixed before any training, on tuning seeds only
+(``agents.residual.TUNING_SEEDS``): the base alone delivered 26 of 40 episodes (65 %, Wilson 95 %
+50-78 %; 8 falls), within the 40-80 % aimed at (``python -m benchmarks.residual --tuning
+--episodes 40``).
 """
 
 from __future__ import annotations

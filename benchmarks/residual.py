@@ -2,6 +2,7 @@
 
     python -m benchmarks.residual --model RUN_A/model.zip [--model RUN_B/model.zip ...]
         [--episodes 200] [--first-seed 1000000] [--json PATH]
+    python -m benchmarks.residual --tuning [--episodes 40] [--json PATH]
 
 Each ``--model`` is one training run's residual (``agents.train``; its ``config.yaml`` beside it
 gives the view and the task; the checkpoint rule is the run's last model, ``OUT/model.zip``). The
@@ -11,6 +12,10 @@ episode's seed; asserted). Per policy: episodes delivered with a 95 % Wilson int
 mean sync error, table tilt and effort; per residual, the exact McNemar test on the paired
 outcomes against the base. Pooled: the residuals' episodes together, each paired with the base's
 episode of its seed. Without ``--model`` it evaluates the base alone (the default task).
+
+``--tuning`` runs the base alone on the tuning seeds (``agents.residual.TUNING_SEEDS``, disjoint
+from the held-out and the training seeds): the check that fixed the task's fault ranges
+(``agents.walking_task.SLIP`` and ``PUSH``) before any training, aiming at 40-80 % delivered.
 
 The first residual sketch (all joints, ``--base hold|scripted``) is ``python -m agents.compare``.
 """
@@ -28,7 +33,7 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 
 from agents.evaluate import EpisodeResult, Outcome, TrainedResidual, check_held_out, evaluate  # noqa: E402
-from agents.residual import HELD_OUT_SEEDS  # noqa: E402
+from agents.residual import HELD_OUT_SEEDS, TUNING_SEEDS  # noqa: E402
 from agents.train_config import View  # noqa: E402
 from agents.walking_task import WalkingTaskOptions  # noqa: E402
 from benchmarks.common import parser, print_table, write_json  # noqa: E402
@@ -69,16 +74,27 @@ def _row(s: dict[str, Any], test: dict[str, Any] | None) -> list[Any]:
     return [s["policy"], delivered, interval, s["falls"], s["sync_mm"], s["max_tilt_deg"], s["effort"], p]
 
 
-def compare(models: list[Path], seeds: list[int]) -> dict[str, Any]:
-    """The base and each model on ``seeds``; per model and pooled figures."""
-    check_held_out(seeds)
+def compare(models: list[Path], seeds: list[int], tuning: bool = False) -> dict[str, Any]:
+    """The base and each model on ``seeds``; per model and pooled figures.
+
+    Args:
+        models: trained residuals.
+        seeds: held-out seeds (``tuning``: tuning seeds, the base alone).
+        tuning: the base alone on tuning seeds.
+    """
+    if tuning:
+        if models or not all(s in TUNING_SEEDS for s in seeds):
+            raise ConfigError(f"--tuning runs the base alone on tuning seeds in [{TUNING_SEEDS.start}, "
+                              f"{TUNING_SEEDS.stop}), no --model")  # fmt: skip
+    else:
+        check_held_out(seeds)
     policies = [TrainedResidual(m) for m in models]
     tasks = {p.config.task for p in policies} or {WalkingTaskOptions()}
     if len(tasks) > 1:
         raise ConfigError("the models were trained on different tasks; compare them on one task at a time")
     task = tasks.pop()
     view = policies[0].config.view if policies else View.PER_ROBOT
-    base = evaluate(view, task, seeds)
+    base = evaluate(view, task, seeds, tuning=tuning)
     runs = [evaluate(p.config.view, task, seeds, p) for p in policies]
     figures: dict[str, Any] = {"seeds": [seeds[0], seeds[-1]], "base": summary("base", base), "models": []}
     figures["episodes"] = {"base": [_episode(e) for e in base]}
@@ -101,20 +117,27 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--model", type=Path, action="append", default=[], help="a trained residual (repeatable)")
     p.add_argument("--episodes", type=int, default=200, help="held-out seeds, each run by every policy")
-    p.add_argument("--first-seed", type=int, default=HELD_OUT_SEEDS.start)
+    p.add_argument(
+        "--first-seed", type=int, default=None, help="default: the first held-out (or tuning) seed"
+    )
+    p.add_argument("--tuning", action="store_true", help="the base alone on the tuning seeds")
     args = p.parse_args(argv)
     if args.episodes < 1:
         p.error("--episodes must be >= 1")
-    seeds = list(range(args.first_seed, args.first_seed + args.episodes))
+    first = args.first_seed
+    if first is None:
+        first = TUNING_SEEDS.start if args.tuning else HELD_OUT_SEEDS.start
+    seeds = list(range(first, first + args.episodes))
     try:
-        figures = compare(args.model, seeds)
+        figures = compare(args.model, seeds, args.tuning)
     except ConfigError as exc:
         p.error(str(exc))
     rows = [_row(figures["base"], None)] + [_row(m, m["mcnemar"]) for m in figures["models"]]
     if "pooled" in figures:
         rows.append(_row(figures["pooled"], figures["pooled"]["mcnemar"]))
     print_table(
-        f"Walking task, held-out seeds {seeds[0]}-{seeds[-1]}: base against base + residual",
+        f"Walking task, {'tuning' if args.tuning else 'held-out'} seeds {seeds[0]}-{seeds[-1]}: base against "
+        "base + residual",
         ["policy", "delivered", "Wilson 95 %", "falls", "sync [mm]", "max tilt [deg]", "effort [(N m)^2]",
          "McNemar p"],
         rows,

@@ -54,6 +54,10 @@ def test_training_seeds_are_refused_and_a_model_needs_its_statistics_and_config(
         check_held_out([HELD_OUT_SEEDS.start, 7])
     with pytest.raises(SystemExit):
         main(["--episodes", "1", "--first-seed", "5"])
+    with pytest.raises(ConfigError, match="tuning seeds"):
+        from benchmarks.residual import compare
+
+        compare([models[0]], [3_000_000], tuning=True)
     lonely = tmp_path / "model.zip"
     lonely.write_bytes(models[0].read_bytes())
     with pytest.raises(ConfigError, match="missing .*vecnormalize.pkl.*config.yaml"):

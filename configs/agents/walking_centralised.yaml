@@ -1,6 +1,7 @@
 # The walking task, one centralised residual policy for both robots' legs (python -m agents.train --config THIS).
 # Timesteps count one per 10 ms tick (both robots). The fault ranges are the task's defaults
-# (agents.walking_task.SLIP and PUSH), fixed on the tuning seeds 1000-1011 before any training.
+# (agents.walking_task.SLIP and PUSH), fixed before any training: the base alone delivered 26/40
+# on the tuning seeds 2000000-2000039 (python -m benchmarks.residual --tuning --episodes 40).
 view: centralised
 timesteps: 1000000
 seed: 0
