@@ -55,6 +55,12 @@ def test_the_same_seed_trains_the_same_parameters_and_another_seed_others(tmp_pa
     assert not np.array_equal(a, c)
 
 
+def test_two_worker_processes_train_reproducibly_too(tmp_path):
+    runs = [train(tiny(n_envs=2, timesteps=256), tmp_path / str(i)) for i in range(2)]
+    assert runs[0].timesteps == 256
+    assert np.array_equal(parameters(runs[0].model), parameters(runs[1].model))
+
+
 def test_a_resumed_run_continues_the_counter_and_the_normalisation_statistics(tmp_path):
     first = train(tiny(), tmp_path)
     assert [p.name for p in first.checkpoints] == ["step_128.zip", "step_256.zip"]
