@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from baseline.errors import OptionsError
-from baseline.evaluate import FAULTS, main, run_episode
 from baseline.policy import ScriptedPolicy, ScriptedPolicyOptions
 from envs import cotransport_v1
+from evaluation.episode import FAULTS, run_episode
+from evaluation.evaluate import main
 
 
 @pytest.mark.slow
@@ -26,7 +27,7 @@ def test_policy_delivers_the_table_on_a_short_straight_map():
 def test_clearance_is_the_smallest_geom_distance_and_goes_negative_on_contact():
     import mujoco
 
-    from baseline.evaluate import CLEARANCE_RANGE, _Clearance
+    from evaluation.episode import CLEARANCE_RANGE, _Clearance
 
     env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml", cameras=False)
     env.reset(seed=0)
@@ -68,7 +69,7 @@ def test_an_episode_ended_by_a_collision_has_no_clearance_left(tmp_path):
 def test_track_error_is_the_distance_to_the_nearest_planned_table_pose():
     from types import SimpleNamespace
 
-    from baseline.evaluate import _track_error
+    from evaluation.episode import _track_error
 
     # 1 m along x in 100 s (1 cm/s), then the same way back in the next 100 s.
     x = np.concatenate([np.linspace(0.0, 1.0, 101), np.linspace(1.0, 0.0, 101)[1:]])
@@ -185,7 +186,7 @@ def test_the_true_head_camera_looks_along_the_robots_heading_in_opencv_axes():
 
 def test_an_arrived_pair_off_the_goal_walks_the_rest_straight_and_no_further():
     from envs import geometry as geo
-    from envs.sensors import compose
+    from envs.se2 import compose
 
     env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
@@ -218,7 +219,7 @@ def test_an_arrived_pair_off_the_goal_walks_the_rest_straight_and_no_further():
 def test_robot2_yaw_source_places_robot_2_by_the_visual_feedback_with_the_chosen_yaw():
     from types import SimpleNamespace
 
-    from envs.sensors import compose, wrap_angle
+    from envs.se2 import compose, wrap_angle
 
     env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
@@ -227,9 +228,9 @@ def test_robot2_yaw_source_places_robot_2_by_the_visual_feedback_with_the_chosen
     for source in ("planned", "visual", "own"):
         policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(robot2_yaw=source, pair_estimate="robot1"))
         policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
-        policy._fused = {"r1": np.array([0.1, 0.2, 0.3]), "r2": np.array([0.9, 0.3, -2.5])}
-        policy._vf_result = SimpleNamespace(valid=True)
-        policy._vf_recent = [(0.0, shift)]
+        policy.pair.fused = {"r1": np.array([0.1, 0.2, 0.3]), "r2": np.array([0.9, 0.3, -2.5])}
+        policy.pair.vf_result = SimpleNamespace(valid=True)
+        policy.pair.vf_recent = [(0.0, shift)]
         poses[source] = policy._pair_poses()[1]
     expected = compose(compose(np.array([0.1, 0.2, 0.3]), policy.start["r2"]), shift)
     for r2 in poses.values():
@@ -250,9 +251,9 @@ def test_robot2_yaw_source_places_robot_2_by_the_visual_feedback_with_the_chosen
 
     policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(robot2_yaw="planned", pair_estimate="robot1"))
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
-    policy._fused = {"r1": np.array([0.1, 0.2, 0.3]), "r2": np.array([0.9, 0.3, -2.5])}
-    policy._vf_result = SimpleNamespace(valid=True)
-    policy._vf_recent = [(0.0, shift)]
+    policy.pair.fused = {"r1": np.array([0.1, 0.2, 0.3]), "r2": np.array([0.9, 0.3, -2.5])}
+    policy.pair.vf_result = SimpleNamespace(valid=True)
+    policy.pair.vf_recent = [(0.0, shift)]
     policy.plan, policy._plan_start, policy.time = Plan(), 0.0, 1.0
     assert policy._pair_poses()[1][2] == pytest.approx(wrap_angle(0.3 + np.pi - 0.3), abs=1e-12)
     with pytest.raises(OptionsError, match="robot2_yaw"):
@@ -263,7 +264,7 @@ def test_the_mean_pair_estimate_places_robot_1_midway_between_its_own_and_robot_
     from types import SimpleNamespace
 
     from envs import geometry as geo
-    from envs.sensors import compose, inverse
+    from envs.se2 import compose, inverse
 
     env = cotransport_v1.parallel_env(map="configs/maps/straight.yaml")
     obs, _ = env.reset(seed=0)
@@ -275,9 +276,9 @@ def test_the_mean_pair_estimate_places_robot_1_midway_between_its_own_and_robot_
         policy = ScriptedPolicy.for_env(env, ScriptedPolicyOptions(pair_estimate=mode))
         policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
         offset = compose(policy.start["r2"], shift)
-        policy._fused = {"r1": r1_own.copy(), "r2": compose(r1_true, offset)}
-        policy._vf_result = SimpleNamespace(valid=True)
-        policy._vf_recent = [(0.0, shift)]
+        policy.pair.fused = {"r1": r1_own.copy(), "r2": compose(r1_true, offset)}
+        policy.pair.vf_result = SimpleNamespace(valid=True)
+        policy.pair.vf_recent = [(0.0, shift)]
         estimates[mode] = (policy._pair_poses(), policy.table_estimate())
     (r1, r2), table = estimates["mean"]
     np.testing.assert_allclose(r1[:2], [0.13, 0.16], atol=1e-12)
@@ -351,7 +352,7 @@ def test_a_stopped_pair_against_an_obstacle_backs_the_table_out_straight():
     options = ScriptedPolicyOptions(reposition_attempts=1)
     policy = ScriptedPolicy.for_env(env, options)
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
-    policy._fused = {"r1": np.zeros(3), "r2": np.array([0.76, 0.0, np.pi])}
+    policy.pair.fused = {"r1": np.zeros(3), "r2": np.array([0.76, 0.0, np.pi])}
     table = policy.table_estimate()
     res = policy.planner_options.lattice.resolution
     occ = np.zeros((160, 160), dtype=bool)  # 4 m x 4 m around the pair
@@ -404,7 +405,7 @@ def test_a_stopped_pair_with_no_path_turns_its_heads_through_the_scan_and_back()
         head = np.array(seen[a])
         assert head[90] == pytest.approx(0.8, abs=0.05) and head[190] == pytest.approx(-0.8, abs=0.05)
         assert abs(head[-1]) < 0.05  # back at the nominal after the scan
-    assert policy._scan_start is None
+    assert not policy.head_scan.active
     assert odometry_frames and min(odometry_frames) >= 3.0 - 1e-9  # back to the odometry after it
     # The budget is spent: the next no-path stop stands without a scan.
     policy._plan_fresh()
@@ -607,7 +608,7 @@ def test_pipeline_benchmark_runs_the_paper_maps_per_fault_set_and_seed(monkeypat
 
     import benchmarks.common
     import benchmarks.pipeline as pipeline
-    from baseline.evaluate import EpisodeMetrics
+    from evaluation.episode import EpisodeMetrics
 
     monkeypatch.setattr(benchmarks.common, "use_one_core", lambda core=None: 0)  # keep pytest unpinned
 
@@ -682,7 +683,7 @@ def test_depth_median_filters_what_the_policy_maps_and_keeps_the_noisy_start_pla
 def test_an_episode_ends_only_after_the_policy_has_checked_its_arrival():
     from types import SimpleNamespace
 
-    from baseline.evaluate import _EpisodeEnd
+    from evaluation.episode import _EpisodeEnd
 
     still = {"table": [np.zeros(3)] * 600}  # the table has not moved for 6 s
     status = SimpleNamespace(phase="walking", repositions=0, head_scans=0)
@@ -709,7 +710,7 @@ def test_an_episode_ends_only_after_the_policy_has_checked_its_arrival():
 
 
 def test_the_estimate_error_compares_the_policys_belief_with_the_truth_in_the_map_frame():
-    from baseline.evaluate import _MapFrame, _pose_error
+    from evaluation.episode import _MapFrame, _pose_error
 
     goal_world, goal_map = np.array([2.0, 1.0, 0.5]), np.array([1.0, -0.5, -0.3])
     np.testing.assert_allclose(_MapFrame(goal_world, goal_map)(goal_world), goal_map, atol=1e-12)
