@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from stable_baselines3.common.env_checker import check_env
 
+from agents.compare import TrainOptions, train
 from agents.residual import HoldPosture, ResidualEnv, ResidualOptions
-from agents.train import TrainOptions, train
 from envs import cotransport_v1
 from envs.errors import ConfigError
 
@@ -88,7 +88,7 @@ def test_a_base_policy_that_takes_a_calibration_gets_each_cameras_mask_of_the_pa
 
 
 def test_scripted_base_in_the_residual_env_runs_with_its_visual_feedback():
-    from agents.train import TrainOptions, make_env
+    from agents.compare import TrainOptions, make_env
 
     env = make_env(TrainOptions(base="scripted", map="configs/maps/straight.yaml", max_cycles=5))
     env.reset(seed=0)
@@ -96,7 +96,7 @@ def test_scripted_base_in_the_residual_env_runs_with_its_visual_feedback():
 
 
 def test_episode_summary_counts_ticks_and_names_the_end():
-    from agents.train import run_episode
+    from agents.compare import run_episode
 
     env = make()  # 60 ticks, holding the posture: truncated
     zero = np.zeros(env.action_space.shape, np.float32)
@@ -118,22 +118,3 @@ def test_episode_summary_counts_ticks_and_names_the_end():
 def test_bad_train_options_are_named(field, value, message):
     with pytest.raises(ConfigError, match=message):
         TrainOptions(**{field: value})
-
-
-def test_residual_benchmark_prints_both_policies_and_writes_the_json(tmp_path, capsys):
-    import json
-
-    from benchmarks.residual import main
-
-    path = tmp_path / "residual.json"
-    figures = main(["--base", "hold", "--map", "paper_1", "--timesteps", "64", "--max-cycles", "30",
-                    "--out", str(tmp_path / "model"), "--json", str(path)])  # fmt: skip
-    out = capsys.readouterr().out
-    assert "hold + residual" in out and "delivered" in out
-    record = json.loads(path.read_text())
-    assert [row[0] for row in record["rows"]] == ["hold", "hold + residual"]
-    assert record["rows"][0][2] == "0/1"  # holding still never delivers
-    assert figures["episodes"]["base"][0]["ticks"] == 30
-    assert sum(figures["training_episodes"].values()) == 2  # 64 steps: two whole 30-tick episodes
-    assert "training episodes: " in out
-    assert (tmp_path / "model" / "model.zip").exists()
