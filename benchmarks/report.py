@@ -226,8 +226,19 @@ def _row_cells(row: Mapping[str, Any]) -> list[str]:
     ]
 
 
+MAX_MAP_ROWS = 6
+"""Beyond this many maps in a run, a block shows only each variant's and fault set's totals."""
+
+
 def summary_table(rows: Sequence[Mapping[str, Any]]) -> list[str]:
-    """The summary rows' table lines, in the JSON's order; a variant column leads when there are several."""
+    """The summary rows' table lines, in the JSON's order; a variant column leads when there are several.
+
+    Over ``MAX_MAP_ROWS`` maps (a sweep of generated rooms), only the ``all`` rows are shown: one
+    room's single episode says little, and the JSON keeps them.
+    """
+    maps = {str(row.get("map")) for row in rows} - {"all"}
+    if len(maps) > MAX_MAP_ROWS:
+        rows = [row for row in rows if str(row.get("map")) == "all"]
     variants = list(dict.fromkeys(str(row.get("variant", "base")) for row in rows))
     header = [name for name, _ in _COLUMNS]
     align = [a for _, a in _COLUMNS]

@@ -274,3 +274,16 @@ def test_the_sync_table_pools_the_episodes_beside_the_papers_table_4():
     assert base == "| base | none | 2 | 2.00 / 1.00 | 0.00 / 2.00 | — |"
     assert any(line.startswith("| paper, Table 4 | real robots | — | 7.34 / 12.10") for line in lines)
     assert sync_table([{"faults": "none", "sync_x_mean": None}]) == []
+
+
+def test_a_sweep_over_many_maps_shows_its_totals_only():
+    from benchmarks.report import MAX_MAP_ROWS, summary_table
+
+    def row(name):
+        return {"faults": "none", "map": name, "episodes": 1, "successes": 1, "causes": {"delivered": 1}}
+
+    many = [row(f"generated:{i}") for i in range(MAX_MAP_ROWS + 1)] + [row("all")]
+    lines = summary_table(many)
+    assert len(lines) == 3 and "| all |" in lines[2]  # header, rule, the total
+    few = [row(f"generated:{i}") for i in range(MAX_MAP_ROWS)] + [row("all")]
+    assert len(summary_table(few)) == 2 + MAX_MAP_ROWS + 1
