@@ -194,7 +194,9 @@ def run(
         env: further ``cotransport_v1`` options (``run_episode``'s ``env_options``).
 
     Returns:
-        ``rows`` (:func:`stage_rows`), ``wall_s``, ``sim_s``, ``real_time_factor``, ``success``
+        ``rows`` (:func:`stage_rows`), ``wall_s``, ``sim_s``, ``real_time_factor``,
+        ``physics_s`` (the wall time inside ``mj_step``), ``physics_ratio`` (the episode's wall time
+        over it: a cost that depends much less on the CPU than the real-time factor), ``success``
         and ``end`` (the episode's end cause or phase).
     """
     from evaluation.episode import run_episode
@@ -204,11 +206,15 @@ def run(
         m = run_episode(map_name, 0, "none", "reflection+visual", max_seconds, progress=False,
                         policy_options=options, env_options=env)  # fmt: skip
         wall = time.perf_counter() - t0
+    rows = stage_rows(clock, wall, m.time_s)
+    physics = next(r["wall_s"] for r in rows if r["stage"].strip() == "physics (mj_step)")
     return {
-        "rows": stage_rows(clock, wall, m.time_s),
+        "rows": rows,
         "wall_s": wall,
         "sim_s": m.time_s,
         "real_time_factor": m.time_s / wall,
+        "physics_s": physics,
+        "physics_ratio": wall / physics if physics > 0 else float("nan"),
         "success": m.success,
         "end": m.termination or m.phase,
     }
@@ -237,6 +243,8 @@ def main() -> None:
     end = "delivered" if result["success"] else result["end"]
     print(f"\n{result['sim_s']:.4g} s simulated in {result['wall_s']:.4g} s: real-time factor "
           f"{result['real_time_factor']:.3g} ({end})")  # fmt: skip
+    print(f"episode wall time / raw physics (mj_step) wall time: {result['physics_ratio']:.2f}x "
+          "(bar 8x, goal 6x)")  # fmt: skip
     print(f"3x real time allows {budget:.0f} ms per simulated second; the env step takes {env:.0f}, "
           f"the walking control {walking:.0f}")  # fmt: skip
     if args.policy or args.env:
