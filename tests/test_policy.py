@@ -752,7 +752,8 @@ def test_stage_benchmark_splits_an_episode_into_parts_that_add_up_and_unpatches_
     assert result["sim_s"] == pytest.approx(2.0, abs=0.011)
     assert result["real_time_factor"] == pytest.approx(result["sim_s"] / result["wall_s"])
     physics = rows["physics (mj_step)"]["wall_s"]
-    assert result["physics_ratio"] == pytest.approx(result["wall_s"] / physics) and result["physics_ratio"] > 1
+    assert result["physics_ratio"] == pytest.approx(result["wall_s"] / physics)
+    assert result["physics_ratio"] > 1
     r = rows["visual odometry"]
     assert r["ms_per_sim_s"] == pytest.approx(1000.0 * r["wall_s"] / result["sim_s"])
     assert r["rtf_without"] > result["real_time_factor"]
