@@ -25,8 +25,130 @@ Arrays are allocated by the caller; when they are about to overflow, :func:`impr
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
+
+SIZE_EXEMPT = "numba kernels"
+
+
+class CellCosts(NamedTuple):
+    """The costmap as the kernel reads it.
+
+    Attributes:
+        table: flat row-wise sparse table of cell-cost codes (level ``m`` from ``m * cells``).
+        values: cost [dimensionless] of each code.
+        lethal: code of a lethal cell (the largest code).
+        width: padded grid width [cells].
+    """
+
+    table: np.ndarray
+    values: np.ndarray
+    lethal: int
+    width: int
+
+
+class GoalTest(NamedTuple):
+    """What satisfies the goal.
+
+    Attributes:
+        mask: per cell, whether robot 1's cell satisfies the goal.
+        heading: goal heading index.
+        combo: goal relative-angle combo.
+    """
+
+    mask: np.ndarray
+    heading: int
+    combo: int
+
+
+class HeuristicTerms(NamedTuple):
+    """The terms of a state's heuristic (:func:`state_heuristic`) [s].
+
+    Attributes:
+        robot1: robot 1's 2-D grid term, per cell.
+        robot2: robot 2's grid term (read if ``parts``).
+        table: the table centre's grid term (read if ``parts``).
+        robot2_offsets: flat offset of robot 2's cell from robot 1's, per combo.
+        table_offsets: flat offset of the table centre's cell, per combo.
+        parts: whether to read ``robot2`` and ``table``.
+        heading_cost: (x, y, heading) term, index ``cell * heading_stride + k``.
+        heading_stride: the number of headings, or 0 to turn ``heading_cost`` off.
+        turn_add: per heading step, added to the grid term.
+        turn_min: per heading step, lower bound of the turning cost.
+        n_head: number of headings.
+    """
+
+    robot1: np.ndarray
+    robot2: np.ndarray
+    table: np.ndarray
+    robot2_offsets: np.ndarray
+    table_offsets: np.ndarray
+    parts: bool
+    heading_cost: np.ndarray
+    heading_stride: int
+    turn_add: float
+    turn_min: float
+    n_head: int
+
+
+class Primitives(NamedTuple):
+    """The motion primitives and the cells they read.
+
+    Attributes:
+        n_comb: number of relative-angle combos.
+        comb_ptr: first primitive of each combo (heading-major).
+        di: end column offset of each primitive [cells].
+        dj: end row offset [cells].
+        nk: end heading.
+        nab: end relative-angle combo.
+        cost: Eq. 3 cost [s].
+        sweep_ptr: first read of each primitive's swept cells (start footprint included).
+        sweep_off: flat table offsets of those reads.
+        footprint_ptr: first read of each combo's footprint.
+        footprint_off: flat table offsets of those reads.
+        max_slots: largest number of primitives of a combo.
+    """
+
+    n_comb: int
+    comb_ptr: np.ndarray
+    di: np.ndarray
+    dj: np.ndarray
+    nk: np.ndarray
+    nab: np.ndarray
+    cost: np.ndarray
+    sweep_ptr: np.ndarray
+    sweep_off: np.ndarray
+    footprint_ptr: np.ndarray
+    footprint_off: np.ndarray
+    max_slots: int
+
+
+class SearchState(NamedTuple):
+    """The search's arrays, updated in place (the caller enlarges them on ``GROW``).
+
+    Attributes:
+        states: state records (:data:`STATE_DTYPE`).
+        s_fp: per state, its footprint's code (-1: not read yet).
+        s_base: per state, the start of its block in ``sc_id``/``sc_cost`` (-1: none yet).
+        sc_id: successor id of each (state, slot) (``UNKNOWN``, ``DEAD`` or an id).
+        sc_cost: edge cost of each (state, slot) [s] (< 0: not read yet).
+        ht: hash table of state ids (-1: empty), a power of two in size.
+        heap: open list (:data:`HEAP_DTYPE`).
+        counters: ``N_STATES``, ``HEAP_SIZE``, ``EXPANSIONS``, ``GOAL_ID``, ``N_CACHE``.
+        best_g: one-element array, the best goal's g [s].
+    """
+
+    states: np.ndarray
+    s_fp: np.ndarray
+    s_base: np.ndarray
+    sc_id: np.ndarray
+    sc_cost: np.ndarray
+    ht: np.ndarray
+    heap: np.ndarray
+    counters: np.ndarray
+    best_g: np.ndarray
 
 OPEN = 1
 CLOSED = 2
@@ -189,15 +311,15 @@ def heuristic_value(hv, k, goal_k, n_head, c_add, c_max):
 
 
 @njit(cache=True)
-def state_heuristic(
-    cell, k, c, goal_k, n_head, c_add, c_max, hgrid, hgrid2, hgridc, o2_off, oc_off, parts, h3, h3_stride
-):
+def state_heuristic(cell, k, c, goal_k, terms):
     """Heuristic of the state (robot 1's cell, heading ``k``, combo ``c``) [s]; ``inf`` if hopeless.
 
-    The largest of the (x, y, heading) term ``h3[cell * h3_stride + k]`` (``h3_stride = 0`` with a
-    zero ``h3`` turns it off), robot 1's grid term with the heading term and, if ``parts``, robot
-    2's grid term and the table centre's grid term, each read at that part's (rounded) cell.
+    The largest of the (x, y, heading) term ``heading_cost[cell * heading_stride + k]`` (a stride
+    of 0 with a zero array turns it off), robot 1's grid term with the heading term and, if
+    ``parts``, robot 2's grid term and the table centre's grid term, each read at that part's
+    (rounded) cell (:class:`HeuristicTerms`).
     """
+    (hgrid, hgrid2, hgridc, o2_off, oc_off, parts, h3, h3_stride, c_add, c_max, n_head) = terms
     h = h3[cell * h3_stride + k]
     if h == np.inf:
         return h
@@ -215,98 +337,27 @@ def state_heuristic(
 
 
 @njit(cache=True)
-def improve_path(
-    eps,
-    max_expansions,
-    table,
-    values,
-    lethal,
-    width,
-    goal_mask,
-    goal_k,
-    goal_ab,
-    hgrid,
-    hgrid2,
-    hgridc,
-    o2_off,
-    oc_off,
-    parts,
-    h3,
-    h3_stride,
-    c_add,
-    c_max,
-    n_head,
-    n_comb,
-    comb_ptr,
-    p_di,
-    p_dj,
-    p_nk,
-    p_nab,
-    p_cost,
-    sw_ptr,
-    sw_off,
-    fp_ptr,
-    fp_off,
-    max_slots,
-    states,
-    s_fp,
-    s_base,
-    sc_id,
-    sc_cost,
-    ht,
-    heap,
-    counters,
-    best_g,
-):
+def improve_path(eps, max_expansions, costs, goal, terms, prims, search):
     """One ImprovePath of ARA*, for at most ``max_expansions`` expansions.
 
     Args:
         eps: heuristic inflation.
         max_expansions: expansion budget of this call.
-        table: flat row-wise sparse table of cell-cost codes (level ``m`` from ``m * cells``).
-        values: cost [dimensionless] of each code.
-        lethal: code of a lethal cell (the largest code).
-        width: padded grid width [cells].
-        goal_mask: per cell, whether robot 1's cell satisfies the goal.
-        goal_k: goal heading index.
-        goal_ab: goal relative-angle combo.
-        hgrid: robot 1's 2-D grid heuristic [s].
-        hgrid2: robot 2's grid heuristic [s] (read if ``parts``).
-        hgridc: the table centre's grid heuristic [s] (read if ``parts``).
-        o2_off: flat offset of robot 2's cell from robot 1's, per combo.
-        oc_off: flat offset of the table centre's cell, per combo.
-        parts: whether to use ``hgrid2`` and ``hgridc``.
-        h3: (x, y, heading) heuristic [s], index ``cell * h3_stride + k``.
-        h3_stride: ``n_head``, or 0 to turn ``h3`` off.
-        c_add: per heading step, added to the grid term [s].
-        c_max: per heading step, lower bound of the turning cost [s].
-        n_head: number of headings.
-        n_comb: number of relative-angle combos.
-        comb_ptr: first primitive of each combo (heading-major).
-        p_di: end column offset of each primitive [cells].
-        p_dj: end row offset [cells].
-        p_nk: end heading.
-        p_nab: end relative-angle combo.
-        p_cost: Eq. 3 cost [s].
-        sw_ptr: first read of each primitive's swept cells (start footprint included).
-        sw_off: flat table offsets of those reads.
-        fp_ptr: first read of each combo's footprint.
-        fp_off: flat table offsets of those reads.
-        max_slots: largest number of primitives of a combo.
-        states: state records (:data:`STATE_DTYPE`).
-        s_fp: per state, its footprint's code (-1: not read yet).
-        s_base: per state, the start of its block in ``sc_id``/``sc_cost`` (-1: none yet).
-        sc_id: successor id of each (state, slot) (``UNKNOWN``, ``DEAD`` or an id).
-        sc_cost: edge cost of each (state, slot) [s] (< 0: not read yet).
-        ht: hash table of state ids (-1: empty), a power of two in size.
-        heap: open list (:data:`HEAP_DTYPE`).
-        counters: ``N_STATES``, ``HEAP_SIZE``, ``EXPANSIONS``, ``GOAL_ID``, ``N_CACHE``.
-        best_g: one-element array, the best goal's g [s].
+        costs: the cell costs (:class:`CellCosts`).
+        goal: what satisfies the goal (:class:`GoalTest`).
+        terms: the heuristic's terms (:class:`HeuristicTerms`).
+        prims: the motion primitives (:class:`Primitives`).
+        search: the search's arrays, updated in place (:class:`SearchState`).
 
     Returns:
         ``DONE`` when the best goal's g is at most the smallest key in OPEN (or OPEN is empty),
         ``BUDGET`` when the expansion budget ran out, ``GROW`` when an array must be enlarged.
     """
+    table, values, lethal, width = costs
+    goal_mask, goal_k, goal_ab = goal
+    n_head = terms.n_head
+    (n_comb, comb_ptr, p_di, p_dj, p_nk, p_nab, p_cost, sw_ptr, sw_off, fp_ptr, fp_off, max_slots) = prims
+    states, s_fp, s_base, sc_id, sc_cost, ht, heap, counters, best_g = search
     done = 0
     while True:
         if counters[HEAP_SIZE] == 0:
@@ -372,23 +423,7 @@ def improve_path(
                     sid = ht[hslot]
                     sc_id[idx] = sid
                 else:
-                    hs = state_heuristic(
-                        ncell,
-                        p_nk[p],
-                        p_nk[p] * n_comb + p_nab[p],
-                        goal_k,
-                        n_head,
-                        c_add,
-                        c_max,
-                        hgrid,
-                        hgrid2,
-                        hgridc,
-                        o2_off,
-                        oc_off,
-                        parts,
-                        h3,
-                        h3_stride,
-                    )
+                    hs = state_heuristic(ncell, p_nk[p], p_nk[p] * n_comb + p_nab[p], goal_k, terms)
                     if hs == np.inf:
                         sc_id[idx] = DEAD
                         continue

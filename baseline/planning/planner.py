@@ -189,6 +189,13 @@ class _SearchArrays:
         self.s_base[sid] = -1
         return sid
 
+    def search_state(self) -> kern.SearchState:
+        """The arrays as the kernel takes them (rebuilt after each :meth:`grow`)."""
+        return kern.SearchState(
+            self.states, self.s_fp, self.s_base, self.sc_id, self.sc_cost, self.ht, self.heap,
+            self.counters, self.best_g,
+        )  # fmt: skip
+
     def grow(self) -> None:
         """Enlarge whatever :func:`._kernel.improve_path` could overflow on its next expansion."""
         n = int(self.counters[kern.N_STATES])
@@ -537,28 +544,19 @@ class LatticePlanner:
         flat[sources[~np.isfinite(flat[sources])]] = 1.0
         return grid_dijkstra(weights, sources, self.costmap.resolution).ravel()
 
+    def _terms(self, heur: _Heuristic) -> kern.HeuristicTerms:
+        """The kernel's view of a goal's heuristic (its grids, offsets and heading terms)."""
+        return kern.HeuristicTerms(
+            heur.grid, heur.robot2_grid, heur.table_grid, self._robot2_cell_offsets,
+            self._table_cell_offsets, self.options.part_heuristics, heur.heading_cost,
+            heur.heading_stride, self._c_add, self._c_max, self.options.lattice.num_headings,
+        )  # fmt: skip
+
     def _state_h(self, heur: _Heuristic, s: DiscreteState, goal: DiscreteState) -> float:
         lat = self.options.lattice
         c = self.table.combo(s.heading, lat.joint_combo(s.rel_ob, s.rel_r2))
-        return float(
-            kern.state_heuristic(
-                self._cell(s.col, s.row),
-                s.heading,
-                c,
-                goal.heading,
-                lat.num_headings,
-                self._c_add,
-                self._c_max,
-                heur.grid,
-                heur.robot2_grid,
-                heur.table_grid,
-                self._robot2_cell_offsets,
-                self._table_cell_offsets,
-                self.options.part_heuristics,
-                heur.heading_cost,
-                heur.heading_stride,
-            )
-        )
+        cell = self._cell(s.col, s.row)
+        return float(kern.state_heuristic(cell, s.heading, c, goal.heading, self._terms(heur)))
 
     # -------------------------------------------------------------------------------- plan
     def plan(self, start: PoseLike | DiscreteState, goal: PoseLike | DiscreteState) -> PlanResult:
@@ -630,6 +628,13 @@ class LatticePlanner:
         if is_goal:
             arr.best_g[0] = 0.0
             arr.counters[kern.GOAL_ID] = sid
+        costs = kern.CellCosts(self._code_table, self._cost_values, self._lethal_code, self._width)
+        goal_test = kern.GoalTest(heur.goal_mask, goal.heading, goal_ab)
+        terms = self._terms(heur)
+        prims = kern.Primitives(
+            lat.num_joint_combos, tab.comb_ptr, tab.di, tab.dj, tab.nk, tab.nab, tab.cost,
+            self._sw_run_ptr, self._sw_run_off, self._fp_run_ptr, self._fp_run_off, tab.max_slots,
+        )  # fmt: skip
         schedule = AraOptions(opts.initial_epsilon, opts.epsilon_step, opts.time_limit).schedule()
         for it, eps in enumerate(schedule):
             if it == 0:
@@ -646,49 +651,7 @@ class LatticePlanner:
                     if left <= 0:
                         return finish(PlanStatus.FOUND if iterations else PlanStatus.TIMEOUT)
                     chunk = min(chunk, left)
-                code = kern.improve_path(
-                    eps,
-                    chunk,
-                    self._code_table,
-                    self._cost_values,
-                    self._lethal_code,
-                    self._width,
-                    heur.goal_mask,
-                    goal.heading,
-                    goal_ab,
-                    heur.grid,
-                    heur.robot2_grid,
-                    heur.table_grid,
-                    self._robot2_cell_offsets,
-                    self._table_cell_offsets,
-                    opts.part_heuristics,
-                    heur.heading_cost,
-                    heur.heading_stride,
-                    self._c_add,
-                    self._c_max,
-                    lat.num_headings,
-                    lat.num_joint_combos,
-                    tab.comb_ptr,
-                    tab.di,
-                    tab.dj,
-                    tab.nk,
-                    tab.nab,
-                    tab.cost,
-                    self._sw_run_ptr,
-                    self._sw_run_off,
-                    self._fp_run_ptr,
-                    self._fp_run_off,
-                    tab.max_slots,
-                    arr.states,
-                    arr.s_fp,
-                    arr.s_base,
-                    arr.sc_id,
-                    arr.sc_cost,
-                    arr.ht,
-                    arr.heap,
-                    arr.counters,
-                    arr.best_g,
-                )
+                code = kern.improve_path(eps, chunk, costs, goal_test, terms, prims, arr.search_state())
                 if code == kern.DONE:
                     break
                 if code == kern.GROW:
