@@ -9,8 +9,107 @@ the frame origin (``LOCAL_WORLD_ALIGNED``) on the columns of the frame's support
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
+
+SIZE_EXEMPT = "numba kernels"
+
+
+class RobotState(NamedTuple):
+    """The configuration and Pinocchio's buffers at it (views, world frame).
+
+    Attributes:
+        q: configuration (nq,): free flyer ``x y z qx qy qz qw`` then the joints.
+        joint_jacobians: world joint Jacobians (``data.J``, 6 x nv).
+        com_jacobian: CoM Jacobian (3 x nv).
+        com: CoM position [m].
+        frames: per frame slot (``LEFT_SOLE`` ... ``TORSO``), its position [m] and rotation,
+            flattened: ``(p_lf, R_lf, p_rf, R_rf, p_lh, R_lh, p_rh, R_rh, p_t, R_t)``.
+    """
+
+    q: np.ndarray
+    joint_jacobians: np.ndarray
+    com_jacobian: np.ndarray
+    com: np.ndarray
+    frames: tuple
+
+
+class TaskReferences(NamedTuple):
+    """One tick's task references (world frame) [m, m/s, rad/s].
+
+    Attributes:
+        com, com_velocity: the CoM's position and velocity.
+        left_sole_position, left_sole_rotation, left_sole_twist: the left sole's reference; the
+            ``right_sole_*`` fields the right sole's.
+        torso_rotation: the torso's orientation.
+        hands: whether the hand tasks are on; the ``*_hand_*`` fields their poses, ``hand_twist``
+            their twist.
+        chest_velocity: the chest velocity correction (vx, vy, wz).
+        posture: the joints' posture reference [rad].
+    """
+
+    com: np.ndarray
+    com_velocity: np.ndarray
+    left_sole_position: np.ndarray
+    left_sole_rotation: np.ndarray
+    left_sole_twist: np.ndarray
+    right_sole_position: np.ndarray
+    right_sole_rotation: np.ndarray
+    right_sole_twist: np.ndarray
+    torso_rotation: np.ndarray
+    hands: bool
+    left_hand_position: np.ndarray
+    left_hand_rotation: np.ndarray
+    right_hand_position: np.ndarray
+    right_hand_rotation: np.ndarray
+    hand_twist: np.ndarray
+    chest_velocity: np.ndarray
+    posture: np.ndarray
+
+
+class RowLayout(NamedTuple):
+    """The controller's constants and the columns the rows are written on.
+
+    Attributes:
+        par: float parameters (``P_*`` entries).
+        hyp: velocity indices of the coupled hip yaw-pitch joints.
+        support: per frame slot, which velocity columns move it (bool, 5 x nv).
+        cols: the velocity columns written.
+        posture_idx: joints with a posture row.
+        q_min, q_max, qdot_max: joint limits [rad, rad, rad/s].
+        passive: velocity indices of the joints left out of the QP (their velocities apart).
+    """
+
+    par: np.ndarray
+    hyp: np.ndarray
+    support: np.ndarray
+    cols: np.ndarray
+    posture_idx: np.ndarray
+    q_min: np.ndarray
+    q_max: np.ndarray
+    qdot_max: np.ndarray
+    passive: np.ndarray
+
+
+class RowBuffers(NamedTuple):
+    """Preallocated outputs, overwritten by each call.
+
+    Attributes:
+        level1_rows, level1_targets: level 1's Jacobian rows and target velocities; the
+            ``level2_*`` fields level 2's.
+        lower, upper: the Eq. 17 bounds on ``cols``.
+        passive_qdot: the passive joints' velocities.
+    """
+
+    level1_rows: np.ndarray
+    level1_targets: np.ndarray
+    level2_rows: np.ndarray
+    level2_targets: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    passive_qdot: np.ndarray
 
 # Frame slots of ``build_rows``: the order of its ``support`` rows and frame pose arguments.
 LEFT_SOLE, RIGHT_SOLE, LEFT_HAND, RIGHT_HAND, TORSO = range(5)
@@ -101,15 +200,11 @@ def _frame_rows(Jw, p, support, cols, rows, weight, J_out, r0) -> None:
 
 
 @njit(cache=True)
-def build_rows(
-    q, Jw, Jcom, com,
-    p_lf, R_lf, p_rf, R_rf, p_lh, R_lh, p_rh, R_rh, p_t, R_t,
-    com_ref, com_vel, lf_p, lf_R, lf_tw, rf_p, rf_R, rf_tw,
-    torso_R, hands, lh_p, lh_R, rh_p, rh_R, hand_tw, chest_v, posture,
-    par, hyp, support, cols, posture_idx, q_min, q_max, qdot_max, passive,
-    J1, v1, J2, v2, lower, upper, passive_qdot,
-) -> int:  # fmt: skip
+def build_rows(state, ref, layout, out) -> int:
     """Both levels' rows of Eq. 16 on the columns ``cols``, the Eq. 17 bounds, passive velocities.
+
+    Args: a :class:`RobotState`, :class:`TaskReferences`, :class:`RowLayout` and
+    :class:`RowBuffers` (written).
 
     Level 1 (16 rows): CoM, left sole, right sole (6 each), hip yaw-pitch coupling. Level 2: both
     hands when ``hands`` (6 each, weighted), torso orientation (3), chest velocity (3), posture rows
@@ -117,6 +212,12 @@ def build_rows(
     (``-inf`` / ``inf`` on the floating base); ``passive_qdot`` the clipped posture velocities of
     the joint-space velocity indices ``passive``. Returns the number of level-2 rows.
     """
+    q, Jw, Jcom, com, frames = state
+    p_lf, R_lf, p_rf, R_rf, p_lh, R_lh, p_rh, R_rh, p_t, R_t = frames
+    (com_ref, com_vel, lf_p, lf_R, lf_tw, rf_p, rf_R, rf_tw, torso_R, hands, lh_p, lh_R, rh_p, rh_R,
+     hand_tw, chest_v, posture) = ref  # fmt: skip
+    par, hyp, support, cols, posture_idx, q_min, q_max, qdot_max, passive = layout
+    J1, v1, J2, v2, lower, upper, passive_qdot = out
     nc = cols.size
     # Level 1: CoM.
     for i in range(3):

@@ -218,8 +218,9 @@ class WholeBodyController:
         self._no_passive = np.zeros(0, dtype=np.int64)
         # Preallocated rows: full width for levels(), active columns for step().
         m2 = 12 + 6 + nv
-        self._full = _row_buffers(16, m2, nv)
-        self._act = _row_buffers(16, m2, self._active.size)
+        self._full = _k.RowBuffers(*_row_buffers(16, m2, nv), self._passive_qdot)
+        self._act = _k.RowBuffers(*_row_buffers(16, m2, self._active.size), self._passive_qdot)
+        self._layouts: dict[tuple[int, bool], _k.RowLayout] = {}
         self._dummy_p, self._dummy_R = np.zeros(3), np.asfortranarray(np.eye(3))  # layouts of pin.SE3
 
     def __deepcopy__(self, memo: dict) -> WholeBodyController:
@@ -245,15 +246,22 @@ class WholeBodyController:
             lh_R = rh_R = self._dummy_R
         lf, rf = ref.left_sole, ref.right_sole
         d = self.damper
-        return _k.build_rows(
-            kin.q, kin.joint_jacobians, kin.com_jacobian_view, kin.com_view, *self._frame_views,
+        state = _k.RobotState(
+            kin.q, kin.joint_jacobians, kin.com_jacobian_view, kin.com_view, self._frame_views
+        )
+        refs = _k.TaskReferences(
             _f64(ref.com), _f64(ref.com_vel), lf.translation, lf.rotation, _f64(ref.left_sole_twist),
             rf.translation, rf.rotation, _f64(ref.right_sole_twist), _f64(ref.torso_rotation), hands,
             lh_p, lh_R, rh_p, rh_R, _f64(ref.hand_twist), _f64(ref.chest_velocity), _f64(ref.posture),
-            self._par, self._hyp, self._support, cols,
-            self._posture_idx_hands if hands else self._posture_idx_all,
-            d.q_min, d.q_max, d.qdot_max, passive, *out, self._passive_qdot,
         )  # fmt: skip
+        key = (id(cols), hands)
+        layout = self._layouts.get(key)
+        if layout is None:  # one per (columns, hand tasks): built once
+            posture_idx = self._posture_idx_hands if hands else self._posture_idx_all
+            layout = _k.RowLayout(self._par, self._hyp, self._support, cols, posture_idx, d.q_min, d.q_max,
+                                  d.qdot_max, passive)  # fmt: skip
+            self._layouts[key] = layout
+        return _k.build_rows(state, refs, layout, out)
 
     def levels(self, q: np.ndarray, ref: WbcReference) -> tuple[TaskRows, TaskRows]:
         """Build both levels' rows at the configuration ``q`` (runs the kinematics).
@@ -281,7 +289,7 @@ class WholeBodyController:
         """
         hands = hand_task and ref.left_hand is not None and ref.right_hand is not None
         # Active columns only: the passive joints' velocities come out of the same kernel.
-        J1, v1, J2, v2, lower, upper = self._act
+        J1, v1, J2, v2, lower, upper, _ = self._act
         m2 = self._rows(q, ref, hands, self._active, self._act, self._passive)
         res = self.qp.solve(J1, v1, J2[:m2], v2[:m2], lower, upper)
         model = self.kin.model
