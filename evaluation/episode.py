@@ -226,45 +226,15 @@ def run_episode(
             ``env_options`` that name the map, the faults or ``max_cycles``; a ``ConfigError``
             (also a ``ValueError``) for an env option the env rejects.
     """
-    from baseline.policy import ScriptedPolicy, ScriptedPolicyOptions
-    from envs import cotransport_v1
-    from envs.cotransport_v1 import resolve_map
-    from envs.fault_sets import fault_set
-
-    if fault not in FAULTS:
-        raise ValueError(f"unknown fault {fault!r}; choices: {sorted(FAULTS)}")
-    spec = resolve_map(map_name)
-    faults = fault_set(fault, spec)
-    reset_options = {**faults.reset, "start_jitter": start_jitter, "posture_jitter": posture_jitter}
     max_cycles = int(round(max_seconds / 0.01))
-    extra = dict(env_options or {})
-    taken = sorted(set(EPISODE_ENV_OPTIONS) & set(extra))
-    if taken:
-        from baseline.errors import OptionsError
-
-        raise OptionsError(
-            f"env_options {taken}: set by run_episode's map_name, fault, jitter and max_seconds"
-        )
-    env = cotransport_v1.parallel_env(map=spec, max_cycles=max_cycles, **faults.build, **extra)
-    opts = policy_options or ScriptedPolicyOptions()
-    opts = ScriptedPolicyOptions(**{**opts.__dict__, "sync": sync})
-    policy = ScriptedPolicy.for_env(env, opts)
+    env, spec, policy = _episode_set_up(map_name, fault, sync, max_cycles, policy_options, env_options)
+    reset_options = {**fault_set_of(fault, spec).reset, "start_jitter": start_jitter,
+                     "posture_jitter": posture_jitter}  # fmt: skip
     obs, infos = env.reset(seed=seed, options=reset_options)
     obs_goal = np.asarray(obs["r1"]["goal"], dtype=float)  # the goal in the map frame
     policy.reset(obs, {a: env.reference_segmentation(a) for a in env.agents})
     metrics = EpisodeMetrics(map=str(map_name), seed=seed, faults=fault, sync=sync, start_jitter=start_jitter,
                              posture_jitter=posture_jitter)  # fmt: skip
-    trace: dict[str, list] = {
-        "t": [],
-        "sync": [],
-        "table": [],
-        "r1": [],
-        "r2": [],
-        "fused_r1": [],
-        "fused_r2": [],
-        "clearance": [],  # (time [s], clearance [m]), every MARGIN_PERIOD_TICKS and on contacts
-        "track": [],  # (time [s], true, believed tracking error [m]) while walking a plan
-    }
     writer = None
     if video is not None:
         from envs.video import VideoOptions
@@ -272,8 +242,9 @@ def run_episode(
 
         writer = EpisodeVideo(video, env, video_options or VideoOptions(), spec.name)
     bar = _Progress(max_cycles, f"{map_name} seed {seed} {fault}") if progress else None
-    clearance = _Clearance(env)
     to_map = _MapFrame(np.array([spec.goal.x, spec.goal.y, spec.goal.theta]), obs_goal)
+    recorder = _Recorder(_Clearance(env), to_map)
+    trace = recorder.trace
     start = time.perf_counter()
     info = infos["r1"]
     end = _EpisodeEnd()
@@ -282,27 +253,7 @@ def run_episode(
             obs, _, _, _, infos = env.step(policy.act(obs))
             if infos:
                 info = infos["r1"]
-                trace["t"].append(info["time"])
-                trace["sync"].append(np.asarray(info["sync_error"], float))
-                trace["table"].append(np.asarray(info["table_pose"], float))
-                trace["r1"].append(np.asarray(infos["r1"]["torso_pose"], float))
-                trace["r2"].append(np.asarray(infos["r2"]["torso_pose"], float))
-                trace["fused_r1"].append(policy.status.fused_poses["r1"].copy())
-                trace["fused_r2"].append(policy.status.fused_poses["r2"].copy())
-                touching = bool(infos["r1"]["robot_collision"] or infos["r2"]["robot_collision"]
-                                or info["table_collision"])  # fmt: skip
-                metrics.collisions += int(touching)
-                metrics.fell |= bool(infos["r1"]["fallen"] or infos["r2"]["fallen"])
-                metrics.max_hand_drift_mm = max(metrics.max_hand_drift_mm, 1000 * info["hand_drift"])
-                if touching or env.num_cycles % MARGIN_PERIOD_TICKS == 0:
-                    # A contact lasts less than a sampling period: its tick is sampled too.
-                    trace["clearance"].append((info["time"], clearance.sample()))
-                walking = policy.plan is not None and policy.status.phase == "walking"
-                if walking and env.num_cycles % MARGIN_PERIOD_TICKS == 0:
-                    due = policy.plan_clock()
-                    true_off = _track_error(policy.plan, to_map(trace["table"][-1]), due)
-                    believed_off = _track_error(policy.plan, policy.table_estimate(), due)
-                    trace["track"].append((info["time"], true_off, believed_off))
+                recorder.tick(infos, policy, metrics, env.num_cycles)
             if writer is not None and writer.due(env.num_cycles) and info:
                 writer.record(env.data, obs, info, policy, to_map.origin)
             if bar is not None:
@@ -315,6 +266,94 @@ def run_episode(
         if bar is not None:
             bar.close()
     metrics.wall_s = time.perf_counter() - start
+    _finish(metrics, trace, info, policy, to_map)
+    env.close()
+    return metrics
+
+
+def fault_set_of(fault: str, spec: Any) -> Any:
+    """The named fault set on a map (``envs.fault_sets.fault_set``); an unknown name raises.
+
+    Raises:
+        ValueError: an unknown ``fault`` (the message lists the valid ones).
+    """
+    from envs.fault_sets import fault_set
+
+    if fault not in FAULTS:
+        raise ValueError(f"unknown fault {fault!r}; choices: {sorted(FAULTS)}")
+    return fault_set(fault, spec)
+
+
+def _episode_set_up(
+    map_name: str, fault: str, sync: str, max_cycles: int, policy_options: Any, env_options: Any
+) -> tuple[Any, Any, Any]:
+    """The env (its map and fault set built in) and the policy for it: ``(env, map spec, policy)``."""
+    from baseline.policy import ScriptedPolicy, ScriptedPolicyOptions
+    from envs import cotransport_v1
+    from envs.cotransport_v1 import resolve_map
+
+    spec = resolve_map(map_name)
+    faults = fault_set_of(fault, spec)
+    extra = dict(env_options or {})
+    taken = sorted(set(EPISODE_ENV_OPTIONS) & set(extra))
+    if taken:
+        from baseline.errors import OptionsError
+
+        raise OptionsError(
+            f"env_options {taken}: set by run_episode's map_name, fault, jitter and max_seconds"
+        )
+    env = cotransport_v1.parallel_env(map=spec, max_cycles=max_cycles, **faults.build, **extra)
+    opts = policy_options or ScriptedPolicyOptions()
+    opts = ScriptedPolicyOptions(**{**opts.__dict__, "sync": sync})
+    return env, spec, ScriptedPolicy.for_env(env, opts)
+
+
+class _Recorder:
+    """The per-tick traces of an episode (ground truth and the policy's beliefs), for metrics and plots."""
+
+    def __init__(self, clearance: _Clearance, to_map: _MapFrame) -> None:
+        self.clearance = clearance
+        self.to_map = to_map
+        self.trace: dict[str, list] = {
+            "t": [],
+            "sync": [],
+            "table": [],
+            "r1": [],
+            "r2": [],
+            "fused_r1": [],
+            "fused_r2": [],
+            "clearance": [],  # (time [s], clearance [m]), every MARGIN_PERIOD_TICKS and on contacts
+            "track": [],  # (time [s], true, believed tracking error [m]) while walking a plan
+        }
+
+    def tick(self, infos: dict, policy: Any, metrics: EpisodeMetrics, cycle: int) -> None:
+        """Records one tick's infos and the policy's state; counts contacts and falls in ``metrics``."""
+        trace, info = self.trace, infos["r1"]
+        trace["t"].append(info["time"])
+        trace["sync"].append(np.asarray(info["sync_error"], float))
+        trace["table"].append(np.asarray(info["table_pose"], float))
+        trace["r1"].append(np.asarray(infos["r1"]["torso_pose"], float))
+        trace["r2"].append(np.asarray(infos["r2"]["torso_pose"], float))
+        trace["fused_r1"].append(policy.status.fused_poses["r1"].copy())
+        trace["fused_r2"].append(policy.status.fused_poses["r2"].copy())
+        touching = bool(infos["r1"]["robot_collision"] or infos["r2"]["robot_collision"]
+                        or info["table_collision"])  # fmt: skip
+        metrics.collisions += int(touching)
+        metrics.fell |= bool(infos["r1"]["fallen"] or infos["r2"]["fallen"])
+        metrics.max_hand_drift_mm = max(metrics.max_hand_drift_mm, 1000 * info["hand_drift"])
+        if touching or cycle % MARGIN_PERIOD_TICKS == 0:
+            # A contact lasts less than a sampling period: its tick is sampled too.
+            trace["clearance"].append((info["time"], self.clearance.sample()))
+        walking = policy.plan is not None and policy.status.phase == "walking"
+        if walking and cycle % MARGIN_PERIOD_TICKS == 0:
+            due = policy.plan_clock()
+            true_off = _track_error(policy.plan, self.to_map(trace["table"][-1]), due)
+            believed_off = _track_error(policy.plan, policy.table_estimate(), due)
+            trace["track"].append((info["time"], true_off, believed_off))
+
+
+def _finish(metrics: EpisodeMetrics, trace: dict, info: dict, policy: Any, to_map: _MapFrame) -> None:
+    """The episode's end, summary figures and traces into ``metrics``."""
     metrics.termination = info.get("termination", "")
     metrics.phase = policy.status.phase
     metrics.reason = policy.status.reason
@@ -330,8 +369,6 @@ def run_episode(
         error = _pose_error(policy.table_estimate(), truth)
         metrics.estimate_error_m, metrics.estimate_error_yaw = float(np.hypot(*error[:2])), float(error[2])
     metrics.trace = trace
-    env.close()
-    return metrics
 
 
 class _EpisodeEnd:
