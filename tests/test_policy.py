@@ -544,7 +544,8 @@ def test_policy_overrides_set_stage_fields_from_the_pipelines_own_stage_defaults
     assert o.walking.balance.ankle_roll_damping == 0.03 and o.walking.compliance is None
     assert walking.compliance is not None and walking.balance is None
     assert o.fusion.max_innovation == (0.01, 0.02)
-    assert base.walking is None and base.stage("walking") == walking  # the base is untouched
+    assert base.walking == walking and base.stage("walking") == walking  # the base is untouched
+    assert ScriptedPolicyOptions(walking=None).walking == walking  # None stands for the default
     assert all(base.stage(s) == default_stage_options(s) for s in STAGES)
     for pairs, words in [
         (["walking.nope=1"], ["walking.nope", "WalkingOptions has fields", "hand_task"]),

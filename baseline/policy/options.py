@@ -7,11 +7,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 from baseline.errors import OptionsError
 from baseline.policy.overrides import override_nested, read_override
+
+if TYPE_CHECKING:
+    from baseline.locomotion.walking import WalkingOptions
+    from baseline.perception.fusion import FusionOptions
+    from baseline.perception.mapping import MappingOptions
+    from baseline.perception.visual_odometry import VisualOdometryOptions
+    from baseline.planning import PlannerOptions
+    from baseline.sync.reflection import ReflectionOptions
+    from baseline.sync.visual_feedback import VisualFeedbackOptions
 
 SYNC_MODES = ("none", "reflection", "reflection+visual")
 """Synchronisation modes: no correction, reflection only (the paper's earlier method), both."""
@@ -87,6 +96,11 @@ def default_stage_options(stage: str) -> Any:
 
         return VisualFeedbackOptions()
     raise OptionsError(f"unknown policy stage {stage!r}; valid stages: {', '.join(STAGES)}")
+
+
+def _stage_default(stage: str) -> Any:
+    """The factory of a stage field's default (``default_stage_options``)."""
+    return default_stage_options(stage)
 
 
 @dataclass(frozen=True)
@@ -174,8 +188,8 @@ class ScriptedPolicyOptions:
         reflection: ``ReflectionOptions``.
         visual_feedback: ``VisualFeedbackOptions``.
 
-    A stage field left None stands for ``default_stage_options(STAGE)`` (read it with
-    ``stage(STAGE)``); ``with_overrides`` sets fields from text (``walking.gait.zmp_inset``).
+    A stage field defaults to ``default_stage_options(STAGE)`` (None given stands for it too);
+    ``with_overrides`` sets fields from text (``walking.gait.zmp_inset``).
     """
 
     sync: str = "reflection+visual"
@@ -212,15 +226,18 @@ class ScriptedPolicyOptions:
     goal_shifts: tuple[float, ...] = (0.025, 0.05)
     tilt_hold: float = 3.0
     depth_median_px: int = 0
-    planner: Any = None
-    walking: Any = None
-    mapping: Any = None
-    visual_odometry: Any = None
-    fusion: Any = None
-    reflection: Any = None
-    visual_feedback: Any = None
+    planner: PlannerOptions = field(default_factory=lambda: _stage_default("planner"))
+    walking: WalkingOptions = field(default_factory=lambda: _stage_default("walking"))
+    mapping: MappingOptions = field(default_factory=lambda: _stage_default("mapping"))
+    visual_odometry: VisualOdometryOptions = field(default_factory=lambda: _stage_default("visual_odometry"))
+    fusion: FusionOptions = field(default_factory=lambda: _stage_default("fusion"))
+    reflection: ReflectionOptions = field(default_factory=lambda: _stage_default("reflection"))
+    visual_feedback: VisualFeedbackOptions = field(default_factory=lambda: _stage_default("visual_feedback"))
 
     def __post_init__(self) -> None:
+        for name in STAGES:  # None stands for the pipeline's choice
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, default_stage_options(name))
         if self.sync not in SYNC_MODES:
             raise OptionsError(f"sync must be one of {SYNC_MODES}, got {self.sync!r}")
         if self.encoder_odometry not in ("estimator", "firmware"):
@@ -266,7 +283,7 @@ class ScriptedPolicyOptions:
             raise OptionsError(f"depth_median_px must be 0, 3 or 5, got {self.depth_median_px}")
 
     def stage(self, name: str) -> Any:
-        """A stage's options: the field's value, or ``default_stage_options(name)`` when None.
+        """A stage's options (the field's value) by name.
 
         Args:
             name: one of :data:`STAGES`.
@@ -276,8 +293,7 @@ class ScriptedPolicyOptions:
         """
         if name not in STAGES:
             raise OptionsError(f"unknown policy stage {name!r}; valid stages: {', '.join(STAGES)}")
-        value = getattr(self, name)
-        return default_stage_options(name) if value is None else value
+        return getattr(self, name)
 
     def with_overrides(self, pairs: Sequence[str]) -> ScriptedPolicyOptions:
         """A copy with ``KEY=VALUE`` overrides (the CLIs' ``--policy``).
