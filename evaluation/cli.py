@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 
 def add_policy_argument(p: argparse.ArgumentParser) -> None:
-    """Adds ``--policy KEY=VALUE`` (repeatable): overrides of ``ScriptedPolicyOptions``' fields."""
+    """Adds ``--policy-config PATH`` and ``--policy KEY=VALUE`` (repeatable, applied after it)."""
+    p.add_argument(
+        "--policy-config", type=Path, default=None, metavar="PATH",
+        help="a YAML file of ScriptedPolicyOptions fields (configs/baseline/), read as --policy pairs",
+    )  # fmt: skip
     p.add_argument(
         "--policy", action="append", default=[], metavar="KEY=VALUE",
         help="override a ScriptedPolicyOptions field (repeatable), e.g. --policy mirrored_gait=true "
@@ -57,7 +62,9 @@ def policy_options(p: argparse.ArgumentParser, args: argparse.Namespace) -> Any:
     from baseline.policy import ScriptedPolicyOptions
 
     try:
-        return ScriptedPolicyOptions().with_overrides(args.policy)
+        config = getattr(args, "policy_config", None)
+        base = ScriptedPolicyOptions() if config is None else ScriptedPolicyOptions.from_yaml(config)
+        return base.with_overrides(args.policy)
     except OptionsError as exc:
         p.error(str(exc))
 

@@ -762,3 +762,19 @@ def test_stage_benchmark_splits_an_episode_into_parts_that_add_up_and_unpatches_
         with stages.timed_stages((("x", "", "baseline.policy:ScriptedPolicy.no_such_stage"),)):
             pass
     assert ScriptedPolicy.act is originals[2]
+
+
+def test_the_pipeline_yaml_holds_the_default_choices_and_bad_files_are_named(tmp_path):
+    assert ScriptedPolicyOptions.from_yaml("configs/baseline/pipeline.yaml") == ScriptedPolicyOptions()
+    mine = tmp_path / "mine.yaml"
+    mine.write_text(
+        "mirrored_gait: true\nwalking:\n  gait:\n    zmp_inset: 0.02\nbackoff_moves: [[-0.1, 0, 0]]\n"
+    )
+    o = ScriptedPolicyOptions.from_yaml(mine)
+    assert o.mirrored_gait and o.walking.gait.zmp_inset == 0.02 and o.backoff_moves == ((-0.1, 0.0, 0.0),)
+    assert o.walking.hand_task is False  # the rest of the stage is the pipeline's
+    mine.write_text("walking:\n  nope: 1\n")
+    with pytest.raises(OptionsError, match="mine.yaml.*walking.nope"):
+        ScriptedPolicyOptions.from_yaml(mine)
+    with pytest.raises(OptionsError, match="missing.yaml"):
+        ScriptedPolicyOptions.from_yaml(tmp_path / "missing.yaml")

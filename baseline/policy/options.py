@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from baseline.errors import OptionsError
@@ -294,6 +295,30 @@ class ScriptedPolicyOptions:
         if name not in STAGES:
             raise OptionsError(f"unknown policy stage {name!r}; valid stages: {', '.join(STAGES)}")
         return getattr(self, name)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> ScriptedPolicyOptions:
+        """Options from a YAML file of (nested) fields over the defaults (``configs/baseline/``).
+
+        The file is read as ``--policy`` pairs (:func:`~baseline.policy.overrides.mapping_pairs`
+        then :meth:`with_overrides`), so both accept the same keys and values.
+
+        Raises:
+            OptionsError: a file that does not exist or is not YAML, or any error of
+                :meth:`with_overrides` (the message names the file).
+        """
+        import yaml
+
+        from baseline.policy.overrides import mapping_pairs
+
+        try:
+            data = yaml.safe_load(Path(path).read_text()) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise OptionsError(f"policy options file {path}: {exc}") from None
+        try:
+            return cls().with_overrides(mapping_pairs(data))
+        except OptionsError as exc:
+            raise OptionsError(f"policy options file {path}: {exc}") from None
 
     def with_overrides(self, pairs: Sequence[str]) -> ScriptedPolicyOptions:
         """A copy with ``KEY=VALUE`` overrides (the CLIs' ``--policy``).

@@ -138,3 +138,50 @@ def read_override(key: str, text: str, default: Any, annotation: str) -> Any:
     except ValueError as exc:
         raise OptionsError(f"option {key}={text!r}: {exc}") from None
     raise OptionsError(f"option {key!r} cannot be set from text")  # pragma: no cover
+
+
+def mapping_pairs(mapping: Any, prefix: str = "") -> list[str]:
+    """A nested mapping (a YAML file's) as the ``KEY=VALUE`` pairs ``--policy`` reads.
+
+    Nested mappings become dotted keys (``{"walking": {"hand_task": False}}`` ->
+    ``walking.hand_task=false``); lists become comma-separated numbers, lists of lists
+    ``;``-separated groups, None ``none``. One reader then validates both.
+
+    Args:
+        mapping: a mapping of option names to values or nested mappings.
+        prefix: the dotted path of ``mapping`` itself.
+
+    Returns:
+        The pairs, in the mapping's order.
+
+    Raises:
+        OptionsError: a key that is not a string, or a value of an unsupported kind.
+    """
+    if not isinstance(mapping, dict):
+        where = prefix or "the top level"
+        raise OptionsError(f"options at {where} must be a mapping, got {type(mapping).__name__}")
+    pairs: list[str] = []
+    for key, value in mapping.items():
+        if not isinstance(key, str):
+            raise OptionsError(f"option key {key!r} at {prefix or 'the top level'} is not a name")
+        path = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, dict):
+            pairs += mapping_pairs(value, path)
+        else:
+            pairs.append(f"{path}={_as_text(path, value)}")
+    return pairs
+
+
+def _as_text(path: str, value: Any) -> str:
+    """One mapping value as ``--policy`` text."""
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float | str):
+        return str(value)
+    if isinstance(value, list | tuple):
+        if all(isinstance(v, list | tuple) for v in value) and value:
+            return ";".join(",".join(str(x) for x in group) for group in value)
+        return ",".join(str(v) for v in value)
+    raise OptionsError(f"option {path}: a value of kind {type(value).__name__} cannot be read")
