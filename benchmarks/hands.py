@@ -6,7 +6,9 @@ their posture (no hand task: the hands ride on the swaying torso), with the whol
 with the derivative sign flipped to damping), and with the hand task closed on the measured hand
 deviation (``WalkingOptions.hand_feedback``; free hands only). The figure is the peak-to-peak
 lateral excursion of each hand per gait cycle (two steps) during steady walking, averaged over the
-cycles and both hands (ground truth, MuJoCo). Paper: 47.6, 16.4 and 10.3 mm.
+cycles and both hands (ground truth, MuJoCo). Paper: 47.6, 16.4 and 10.3 mm. The goal (an 80 %
+reduction, at most 5 mm) is judged on the paper's method, the hand task with the PID
+(``PAPER_METHOD``); the best variant and the one the pipeline runs are printed beside it.
 
     python -m benchmarks.hands --json runs/hands.json --png runs/hands.png
 """
@@ -40,6 +42,18 @@ VARIANTS = {
     # The hand task closed on the measured hand deviation (encoders + IMU), phase lead 30 ms.
     "hand_task_feedback": WalkingOptions(hand_task=True, hand_feedback=1.0),
 }
+
+
+PAPER_METHOD = "hand_task_pid"
+"""The paper's hand stabilisation (Sec. 4.1's hand task with Sec. 6.1's joint PID): the goal's variant."""
+
+
+def pipeline_variant() -> str:
+    """The variant the scripted pipeline runs (its ``walking`` stage options), or ``"other"``."""
+    from baseline.policy import default_stage_options
+
+    walking = default_stage_options("walking")
+    return next((name for name, opts in VARIANTS.items() if opts == walking), "other")
 
 
 def record(options: WalkingOptions, distance: float = 1.0) -> dict:
@@ -156,10 +170,15 @@ def main() -> None:
     for name, value in pair.items():
         print(f"pair table, {name:11s} {1000 * value:9.1f} mm peak-to-peak (lateral, per second)")
     out["pair_table_mm"] = {k: 1000 * v for k, v in pair.items()}
-    best = min(v for k, v in figures.items() if k != "no_hand_task")
-    goal = {"reduction>=80%": 1 - best / base >= 0.8, "<=5mm": 1000 * best <= 5.0}
-    print(f"goal: {goal}")
-    out["goal"] = goal
+    # The goal is judged on the paper's method (the hand task with Sec. 6.1's PID at its gains),
+    # not on the best variant; the best and the pipeline's own variant are reported beside it.
+    method = figures[PAPER_METHOD]
+    goal = {"reduction>=80%": 1 - method / base >= 0.8, "<=5mm": 1000 * method <= 5.0}
+    best = min(figures, key=figures.get)
+    pipeline = pipeline_variant()
+    print(f"goal on the paper's method ({PAPER_METHOD}): {goal}; best variant {best} "
+          f"({1000 * figures[best]:.1f} mm); the pipeline runs {pipeline}")  # fmt: skip
+    out.update(goal=goal, goal_variant=PAPER_METHOD, best_variant=best, pipeline_variant=pipeline)
     plot(runs, figures, args.png)
     out["png"] = args.png
     if args.json:

@@ -287,3 +287,10 @@ def test_a_sweep_over_many_maps_shows_its_totals_only():
     assert len(lines) == 3 and "| all |" in lines[2]  # header, rule, the total
     few = [row(f"generated:{i}") for i in range(MAX_MAP_ROWS)] + [row("all")]
     assert len(summary_table(few)) == 2 + MAX_MAP_ROWS + 1
+
+
+def test_the_hands_benchmark_names_the_pipelines_variant_and_judges_the_papers_method():
+    from benchmarks.hands import PAPER_METHOD, VARIANTS, pipeline_variant
+
+    assert pipeline_variant() == "no_hand_task"  # the pipeline's walking stage: hand_task=False
+    assert VARIANTS[PAPER_METHOD].hand_task and VARIANTS[PAPER_METHOD].pid is not None
