@@ -175,7 +175,7 @@ T_DISTANCE, T_YAW, T_SYNC, T_TILT, T_DRIFT, T_TABLE_HIT, T_EFFORT, T_DIVERGED, T
 
 
 @njit(cache=True)
-def _truth_kernel(
+def _truth_kernel(  # long: one compiled (numba) loop
     xpos: np.ndarray,
     xmat: np.ndarray,
     sensordata: np.ndarray,

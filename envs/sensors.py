@@ -800,7 +800,7 @@ def _clip(x: float, lo: float, hi: float) -> float:
 
 
 @njit(cache=True)
-def proprio_kernel(
+def proprio_kernel(  # long: one compiled (numba) loop
     qpos: np.ndarray,
     qvel: np.ndarray,
     sensordata: np.ndarray,

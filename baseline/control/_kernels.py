@@ -200,7 +200,7 @@ def _frame_rows(Jw, p, support, cols, rows, weight, J_out, r0) -> None:
 
 
 @njit(cache=True)
-def build_rows(state, ref, layout, out) -> int:
+def build_rows(state, ref, layout, out) -> int:  # long: one compiled (numba) loop
     """Both levels' rows of Eq. 16 on the columns ``cols``, the Eq. 17 bounds, passive velocities.
 
     Args: a :class:`RobotState`, :class:`TaskReferences`, :class:`RowLayout` and
@@ -367,7 +367,7 @@ def _max_residual(J: np.ndarray, x: np.ndarray, v: np.ndarray) -> float:
 
 
 @njit(cache=True)
-def closed_form_levels(
+def closed_form_levels(  # long: one compiled (numba) loop
     J1: np.ndarray,
     v1: np.ndarray,
     J2: np.ndarray,

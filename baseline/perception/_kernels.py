@@ -52,7 +52,7 @@ def _carve(
 
 
 @njit(cache=True)
-def bin_points(
+def bin_points(  # long: one compiled (numba) loop
     points,
     origin,
     resolution,

@@ -337,7 +337,7 @@ def state_heuristic(cell, k, c, goal_k, terms):
 
 
 @njit(cache=True)
-def improve_path(eps, max_expansions, costs, goal, terms, prims, search):
+def improve_path(eps, max_expansions, costs, goal, terms, prims, search):  # long: one compiled (numba) loop
     """One ImprovePath of ARA*, for at most ``max_expansions`` expansions.
 
     Args:

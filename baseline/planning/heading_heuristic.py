@@ -390,7 +390,7 @@ def _bucket_of(d, inv_width):
 
 
 @njit(cache=True)
-def bucket_dijkstra(
+def bucket_dijkstra(  # long: one compiled (numba) loop
     f_bound,
     n_head,
     seeds,
