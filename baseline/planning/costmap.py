@@ -17,30 +17,40 @@ LETHAL_COST = np.inf
 """Cost of an obstacle (lethal) cell (Eq. 5)."""
 
 
+INFLATION_MODES = ("gradient", "exponential", "band")
+"""How the inflation zone's cost falls with the distance to obstacles (``InflationOptions.mode``)."""
+
+
 @dataclass(frozen=True)
 class InflationOptions:
     """Inflation zone around obstacles (Sec. 2.4, Fig. 7).
 
     Attributes:
-        mode: ``"gradient"`` (cost decreasing with the distance to obstacles, Fig. 7a) or
+        mode: ``"gradient"`` (cost decreasing linearly with the distance to obstacles, Fig. 7a),
+            ``"exponential"`` (nav2's inflation layer: ``max_cost`` one cell from an obstacle,
+            decaying as ``exp(-decay * (d - cell))``, never below ``min_cost`` inside the zone) or
             ``"band"`` (a fixed cost, Fig. 7b).
         radius: width of the inflation zone, measured from obstacle cell centres [m].
         max_cost: gradient cost next to an obstacle (<= 99).
         min_cost: gradient cost at the outer edge of the zone (>= 2).
         band_cost: cost of every inflated cell in ``"band"`` mode (2 to 99).
         lethal_padding: cells closer than this to an obstacle are lethal too [m].
+        decay: the ``"exponential"`` mode's decay rate [1/m] (nav2's ``cost_scaling_factor``).
     """
 
-    mode: Literal["gradient", "band"] = "gradient"
+    mode: Literal["gradient", "exponential", "band"] = "gradient"
     radius: float = 0.10
     max_cost: float = 99.0
     min_cost: float = 2.0
     band_cost: float = 10.0
     lethal_padding: float = 0.0
+    decay: float = 10.0
 
     def __post_init__(self) -> None:
-        if self.mode not in ("gradient", "band"):
-            raise InvalidOptions(f"InflationOptions.mode must be 'gradient' or 'band', got {self.mode!r}")
+        if self.mode not in INFLATION_MODES:
+            raise InvalidOptions(f"InflationOptions.mode must be one of {INFLATION_MODES}, got {self.mode!r}")
+        if not self.decay > 0.0:
+            raise InvalidOptions(f"InflationOptions.decay must be > 0 [1/m], got {self.decay}")
         if self.radius < 0.0 or self.lethal_padding < 0.0:
             raise InvalidOptions("InflationOptions.radius and lethal_padding must be >= 0")
         for name in ("max_cost", "min_cost", "band_cost"):
@@ -153,6 +163,9 @@ def _compute_costs(occupied: np.ndarray, resolution: float, options: InflationOp
     zone = (dist > 0.0) & (dist <= options.radius)
     if options.mode == "band":
         cost[zone] = options.band_cost
+    elif options.mode == "exponential":
+        decayed = options.max_cost * np.exp(-options.decay * np.maximum(dist[zone] - resolution, 0.0))
+        cost[zone] = np.round(np.maximum(decayed, options.min_cost))
     elif options.radius > 0.0:
         # Linear from max_cost at one cell from the obstacle to min_cost at the zone's outer edge.
         span = max(options.radius - resolution, 1e-12)

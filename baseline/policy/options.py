@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     from baseline.perception.fusion import FusionOptions
     from baseline.perception.mapping import MappingOptions
     from baseline.perception.visual_odometry import VisualOdometryOptions
-    from baseline.planning import PlannerOptions
+    from baseline.planning import InflationOptions, PlannerOptions
     from baseline.sync.reflection import ReflectionOptions
     from baseline.sync.visual_feedback import VisualFeedbackOptions
 
@@ -29,7 +29,16 @@ ROBOT2_YAW = ("planned", "visual", "own")
 """Sources of robot 2's yaw while the visual feedback places it (``ScriptedPolicyOptions.robot2_yaw``)."""
 PAIR_ESTIMATES = ("robot1", "mean")
 """How the pair's pose is estimated (``ScriptedPolicyOptions.pair_estimate``)."""
-STAGES = ("planner", "walking", "mapping", "visual_odometry", "fusion", "reflection", "visual_feedback")
+STAGES = (
+    "planner",
+    "inflation",
+    "walking",
+    "mapping",
+    "visual_odometry",
+    "fusion",
+    "reflection",
+    "visual_feedback",
+)
 """The fields of :class:`ScriptedPolicyOptions` that hold a stage's options dataclass."""
 
 
@@ -43,6 +52,7 @@ def default_stage_options(stage: str) -> Any:
       the same on any machine); the goal's heuristics kept over up to 400 cells that got cheaper
       (the mapped costmap flickers at obstacle edges); paths timed at 0.06 m/s, 0.03 m/s sideways
       and 0.3 rad/s, below the footsteps' limits, so that the feedback on top of the plan has room.
+    - ``inflation``: the costmap's own defaults (a linear gradient over 0.10 m).
     - ``walking``: ``hand_task=False``: the arms hold their posture and follow the torso.
     - ``mapping``: an obstacle band from 0.12 m and ground up to 0.05 m (a degree of camera pitch
       is 3.5 cm of height at 2 m: the walking sway must not turn floor into obstacles); log-odds
@@ -72,6 +82,10 @@ def default_stage_options(stage: str) -> Any:
             heuristic_shrink_tolerance=400,
             trajectory=TrajectoryOptions(v1_max=0.06, v2_max=0.06, omega_max=0.3, lateral_max=0.03),
         )
+    if stage == "inflation":
+        from baseline.planning import InflationOptions
+
+        return InflationOptions()
     if stage == "walking":
         from baseline.locomotion.walking import WalkingOptions
 
@@ -181,6 +195,8 @@ class ScriptedPolicyOptions:
             head camera's depth image before the policy uses it (mapping, the visual odometry and
             its mask, the visual feedback's reference).
         planner: ARA* options (``baseline.planning.PlannerOptions``).
+        inflation: the planner's costmap inflation around mapped obstacles
+            (``baseline.planning.InflationOptions``).
         walking: walking controller options (``WalkingOptions``).
         mapping: occupancy mapping options (``MappingOptions``; its resolution is set to the
             planner's).
@@ -228,6 +244,7 @@ class ScriptedPolicyOptions:
     tilt_hold: float = 3.0
     depth_median_px: int = 0
     planner: PlannerOptions = field(default_factory=lambda: _stage_default("planner"))
+    inflation: InflationOptions = field(default_factory=lambda: _stage_default("inflation"))
     walking: WalkingOptions = field(default_factory=lambda: _stage_default("walking"))
     mapping: MappingOptions = field(default_factory=lambda: _stage_default("mapping"))
     visual_odometry: VisualOdometryOptions = field(default_factory=lambda: _stage_default("visual_odometry"))

@@ -20,10 +20,17 @@ class PairMap:
         options: the mapper's options (its resolution is replaced by ``resolution``).
         resolution: cell size, the planner's [m].
         self_margin: margin around the pair's footprint cleared from the planner's map [m].
+        inflation: the costmap's inflation zone (None: ``InflationOptions()``).
     """
 
     def __init__(
-        self, centre: np.ndarray, size: float, options: MappingOptions, resolution: float, self_margin: float
+        self,
+        centre: np.ndarray,
+        size: float,
+        options: MappingOptions,
+        resolution: float,
+        self_margin: float,
+        inflation: Any = None,
     ) -> None:
         if options.resolution != resolution:
             options = MappingOptions(**{**options.__dict__, "resolution": resolution})
@@ -31,6 +38,7 @@ class PairMap:
         origin = (centre[0] - 0.5 * n * resolution, centre[1] - 0.5 * n * resolution)
         self.mapper = OccupancyMapper((n, n), origin, options)
         self.self_margin = self_margin
+        self.inflation = inflation
         ny, nx = self.mapper.shape
         xs = self.mapper.origin[0] + (np.arange(nx) + 0.5) * resolution
         ys = self.mapper.origin[1] + (np.arange(ny) + 0.5) * resolution
@@ -44,7 +52,7 @@ class PairMap:
         grid = self.mapper.grid()
         occupied = grid.occupied & ~self.traversed
         occupied &= ~self.footprint_cells(pair_footprints(*poses, margin=self.self_margin))
-        return Costmap(occupied, grid.resolution, tuple(grid.origin))
+        return Costmap(occupied, grid.resolution, tuple(grid.origin), self.inflation)
 
     def mark_traversed(self, poses: tuple[np.ndarray, np.ndarray]) -> None:
         """Where the pair stands is free space: it cannot hold an obstacle (static obstacles)."""

@@ -51,7 +51,9 @@ class PairPerception:
         self.vo = {a: VisualOdometry(K, o.stage("visual_odometry")) for a in AGENTS}
         fusion = o.stage("fusion")
         self.fusion = {a: OdometryFusion(start[a], fusion) for a in AGENTS}
-        self.pair_map = PairMap(map_centre, o.map_size, o.stage("mapping"), resolution, o.self_margin)
+        self.pair_map = PairMap(
+            map_centre, o.map_size, o.stage("mapping"), resolution, o.self_margin, o.stage("inflation")
+        )
         self.pair = PairEstimate(start["r2"], o.pair_estimate, o.robot2_yaw, o.vf_window)
         self.visual_feedback: Any = None
 
