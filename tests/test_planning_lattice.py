@@ -685,3 +685,20 @@ def test_direct_trajectory_runs_straight_to_the_goal_within_the_speed_limits():
     for poses_i, vmax in ((traj.robot1, to.v1_max), (traj.robot2, to.v2_max)):
         assert np.all(np.hypot(*np.diff(poses_i[:, :2], axis=0).T) / dt <= vmax + 1e-9)
     assert np.all(np.abs(np.diff(np.unwrap(traj.robot1[:, 2]))) / dt <= to.omega_max + 1e-9)
+
+
+def test_costmap_exponential_decay_matches_its_formula():
+    occ = np.zeros((1, 40), bool)
+    occ[0, 0] = True
+    opts = InflationOptions(mode="exponential", radius=0.29, decay=12.0, max_cost=90.0, min_cost=5.0)
+    cm = Costmap(occ, 0.025, inflation=opts)
+    d = np.arange(40) * 0.025  # each cell's distance to the obstacle cell [m]
+    expected = np.where(d <= 0.29, np.maximum(np.round(90.0 * np.exp(-12.0 * (d - 0.025))), 5.0), 1.0)
+    expected[0] = np.inf
+    np.testing.assert_array_equal(cm.cost[0], expected)
+    assert cm.cost[0, 1] == 90.0 and cm.cost[0, 11] == 5.0 and cm.cost[0, 12] == 1.0
+    assert np.all(np.diff(cm.cost[0, 1:]) <= 0)  # never cheaper nearer the obstacle
+    with pytest.raises(InvalidOptions, match="decay"):
+        InflationOptions(mode="exponential", decay=0.0)
+    with pytest.raises(InvalidOptions, match="exponential"):
+        InflationOptions(mode="cone")

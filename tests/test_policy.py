@@ -778,3 +778,18 @@ def test_the_pipeline_yaml_holds_the_default_choices_and_bad_files_are_named(tmp
         ScriptedPolicyOptions.from_yaml(mine)
     with pytest.raises(OptionsError, match="missing.yaml"):
         ScriptedPolicyOptions.from_yaml(tmp_path / "missing.yaml")
+
+
+def test_inflation_stage_reaches_the_planners_costmap():
+    from baseline.perception.mapping import MappingOptions
+    from baseline.planning import InflationOptions
+    from baseline.policy.pair_map import PairMap
+
+    o = ScriptedPolicyOptions().with_overrides(["inflation.mode=exponential", "inflation.radius=0.25"])
+    assert o.inflation == InflationOptions(mode="exponential", radius=0.25)
+    assert ScriptedPolicyOptions().inflation == InflationOptions()
+    pair_map = PairMap(np.zeros(2), 2.0, MappingOptions(), 0.025, 0.12, o.inflation)
+    poses = (np.array([-0.4, 0.0, 0.0]), np.array([0.4, 0.0, np.pi]))
+    assert pair_map.costmap(poses).inflation == o.inflation
+    with pytest.raises(OptionsError, match="mode"):
+        ScriptedPolicyOptions().with_overrides(["inflation.mode=cone"])
