@@ -793,3 +793,20 @@ def test_inflation_stage_reaches_the_planners_costmap():
     assert pair_map.costmap(poses).inflation == o.inflation
     with pytest.raises(OptionsError, match="mode"):
         ScriptedPolicyOptions().with_overrides(["inflation.mode=cone"])
+
+
+def test_the_pipelines_plans_keep_the_pair_rigid():
+    """The arms hold the table in the walking frame, so the pipeline plans no relative angle."""
+    from baseline.planning import Costmap, LatticePlanner
+    from baseline.policy import default_stage_options
+    from envs.maps import load_map
+
+    options = default_stage_options("planner")
+    spec = load_map("paper_4")
+    costmap = Costmap.from_occupancy_grid(spec.occupancy_grid(options.lattice.resolution))
+    plan = LatticePlanner(costmap, options).plan(spec.start, spec.goal).trajectory
+    assert plan is not None and len(plan.times) > 100
+    np.testing.assert_allclose(plan.configs[:, 3:], 0.0, atol=1e-9)  # both relative angles
+    turn = plan.robot2[:, 2] - plan.robot1[:, 2]
+    rel = np.arctan2(np.sin(turn), np.cos(turn))
+    np.testing.assert_allclose(np.abs(rel), np.pi, atol=1e-9)  # the robots face each other throughout

@@ -51,7 +51,10 @@ def default_stage_options(stage: str) -> Any:
     - ``planner``: a budget of 150 000 expansions per (re)plan, no wall-clock limit (an episode is
       the same on any machine); the goal's heuristics kept over up to 400 cells that got cheaper
       (the mapped costmap flickers at obstacle edges); paths timed at 0.06 m/s, 0.03 m/s sideways
-      and 0.3 rad/s, below the footsteps' limits, so that the feedback on top of the plan has room.
+      and 0.3 rad/s, below the footsteps' limits, so that the feedback on top of the plan has room;
+      no relative angles (``lattice.joint_limit_steps=0``): the arms hold the table in the walking
+      frame (``walking.hand_task=False``), so the pair turns as one rigid body and a plan that
+      bends it at the grasps cannot be followed.
     - ``inflation``: the costmap's own defaults (a linear gradient over 0.10 m).
     - ``walking``: ``hand_task=False``: the arms hold their posture and follow the torso.
     - ``mapping``: an obstacle band from 0.12 m and ground up to 0.05 m (a degree of camera pitch
@@ -74,9 +77,11 @@ def default_stage_options(stage: str) -> Any:
     """
     if stage == "planner":
         from baseline.planning import PlannerOptions
+        from baseline.planning.lattice import LatticeOptions
         from baseline.planning.trajectory import TrajectoryOptions
 
         return PlannerOptions(
+            lattice=LatticeOptions(joint_limit_steps=0),
             time_limit=math.inf,
             max_expansions=150_000,
             heuristic_shrink_tolerance=400,

@@ -3,6 +3,8 @@
 # Loading this file gives ScriptedPolicyOptions() exactly (a test checks it); copy it to try
 # variants: python -m evaluation.evaluate --policy-config configs/baseline/MINE.yaml
 planner:
+  lattice:
+    joint_limit_steps: 0      # no relative angles: the arms hold the table rigidly (hand_task false)
   time_limit: .inf            # an expansion budget, not a wall-clock limit: the same on any machine
   max_expansions: 150000
   heuristic_shrink_tolerance: 400
