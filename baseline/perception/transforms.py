@@ -133,8 +133,6 @@ def adjoint2d(a: Pose2D | tuple) -> np.ndarray:
 def slerp_rotation(Ra: np.ndarray, Rb: np.ndarray, alpha: float) -> np.ndarray:
     """Rotation ``alpha`` of the way from ``Ra`` to ``Rb`` along the geodesic."""
     R_rel = Ra.T @ Rb
-    # np.arccos, not math.acos: the two differ in the last bit for some arguments, and a last-bit
-    # change grows into a different episode (docs/decisions.md).
     angle = float(np.arccos(min(max(0.5 * float(R_rel[0, 0] + R_rel[1, 1] + R_rel[2, 2] - 1.0), -1.0), 1.0)))
     if angle < 1e-12:
         return Ra.copy()

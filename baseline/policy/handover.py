@@ -13,15 +13,15 @@ from typing import Any
 
 import numpy as np
 
-from envs.se2 import compose, compose_rows, inverse
+from envs.se2 import compose, compose_rows, inverse, wrap_float
 
 AGENTS = ("r1", "r2")
 
 
 def pose_step(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``b - a`` for planar poses, the yaw wrapped to [-pi, pi] (by ``atan2``)."""
+    """``b - a`` for planar poses, the yaw wrapped to [-pi, pi)."""
     d = b - a
-    d[2] = float(np.arctan2(np.sin(d[2]), np.cos(d[2])))
+    d[2] = wrap_float(float(d[2]))
     return d
 
 
