@@ -59,6 +59,40 @@ def edited(costmap: Costmap, rows: slice, cols: slice, occupied: bool) -> Costma
     return Costmap(occ, costmap.resolution, costmap.origin, costmap.inflation)
 
 
+def reference_successors(planner, state: DiscreteState) -> list[tuple[DiscreteState, float, int]]:
+    """Valid successors of a state with their Eq. 4 edge costs, cell by cell (the kernels' oracle).
+
+    Args:
+        state: a lattice state inside the map.
+
+    Returns:
+        ``(successor, cost [s], primitive index)`` for every collision-free primitive.
+    """
+    lat = planner.options.lattice
+    ab = lat.joint_combo(state.rel_ob, state.rel_r2)
+    c = planner.table.combo(state.heading, ab)
+    cell = planner._cell(state.col, state.row)
+    fp = planner._cost[cell + planner._fp_off[planner.table.fp_ptr[c] : planner.table.fp_ptr[c + 1]]]
+    base = float(fp.max()) if fp.size else 0.0
+    out = []
+    for p in range(int(planner.table.comb_ptr[c]), int(planner.table.comb_ptr[c + 1])):
+        swept = planner._sw_off[planner.table.swept_ptr[p] : planner.table.swept_ptr[p + 1]]
+        sw = planner._cost[cell + swept]
+        m = max(base, float(sw.max()) if sw.size else 0.0)
+        if not np.isfinite(m):
+            continue
+        a, b = lat.joint_pair(int(planner.table.nab[p]))
+        succ = DiscreteState(
+            state.col + int(planner.table.di[p]),
+            state.row + int(planner.table.dj[p]),
+            int(planner.table.nk[p]),
+            a,
+            b,
+        )
+        out.append((succ, float(planner.table.cost[p]) * m, p))
+    return out
+
+
 class LatticeGraph:
     """The planner's lattice (its reference successor function) as a generic graph."""
 
@@ -67,7 +101,7 @@ class LatticeGraph:
         self.goal = goal
 
     def successors(self, node):
-        return [(s, c) for s, c, _ in self.planner.successors(node)]
+        return [(s, c) for s, c, _ in reference_successors(self.planner, node)]
 
     def heuristic(self, node):
         return self.planner.heuristic_value(node, self.goal)
@@ -103,7 +137,7 @@ def test_eps1_equals_exhaustive_dijkstra_and_bounds(planners, kind, q):
     to_go = ref.cost
     for state, nxt in zip(ref.path, ref.path[1:], strict=False):
         assert planner.heuristic_value(state, res.goal) <= to_go + 1e-9
-        to_go -= min(c for s, c, _ in planner.successors(state) if s == nxt)
+        to_go -= min(c for s, c, _ in reference_successors(planner, state) if s == nxt)
 
 
 def test_first_solution_within_eps_of_optimum(planners):
@@ -127,7 +161,7 @@ def test_path_edges_match_successors_and_sweep_is_collision_free(planners):
     cm = planner.costmap
     total = 0.0
     for s, t, p in zip(res.path, res.path[1:], res.primitives, strict=False):
-        edges = {q: (succ, c) for succ, c, q in planner.successors(s)}
+        edges = {q: (succ, c) for succ, c, q in reference_successors(planner, s)}
         assert edges[p][0] == t
         total += edges[p][1]
         # Independent check: rasterise the continuous motion densely in map cells.
@@ -356,7 +390,7 @@ def test_heuristic_is_consistent_on_explored_edges(planners):
     while frontier and checked < 3000:
         s = frontier.pop()
         hs = planner.heuristic_value(s, res.goal)
-        for succ, cost, _ in planner.successors(s):
+        for succ, cost, _ in reference_successors(planner, s):
             hn = planner.heuristic_value(succ, res.goal)
             if np.isfinite(hn):
                 assert hs <= cost + hn + 1e-9
@@ -393,7 +427,7 @@ def test_heading_heuristic_bounds_are_below_every_edge_factor():
                 c = table.combo(k, ab)
                 fp = planner._cost[cell + planner._fp_off[table.fp_ptr[c] : table.fp_ptr[c + 1]]]
                 static = min(static, fp.max())
-                for _, cost, p in planner.successors(state):
+                for _, cost, p in reference_successors(planner, state):
                     assert b <= cost / table.cost[p] + 1e-12
                     checked += 1
             tight += bool(b >= static)
@@ -459,18 +493,18 @@ def test_cost_codes_keep_non_integer_costs_exact():
     ref = dijkstra(LatticeGraph(planner, res.goal), res.start)
     assert res.cost == pytest.approx(ref.cost, rel=1e-12)
     for s, t, p in zip(res.path, res.path[1:], res.primitives, strict=False):
-        assert {q: succ for succ, _, q in planner.successors(s)}[p] == t
+        assert {q: succ for succ, _, q in reference_successors(planner, s)}[p] == t
 
 
 def test_growing_search_arrays_change_nothing(planners, monkeypatch):
     """A search that starts with room for 16 states (so that every array grows and the hash table
     is rebuilt many times) expands, creates and returns exactly what the default one does."""
-    from baseline.planning import planner as planner_module
+    from baseline.planning import _search_arrays
 
     planner = planners["post"]
     start, goal = QUERIES["post"][1]
     ref = planner.plan(start, goal)
-    monkeypatch.setattr(planner_module, "_INITIAL_CAPACITY", 16)
+    monkeypatch.setattr(_search_arrays, "INITIAL_CAPACITY", 16)
     small = planner.plan(start, goal)
     assert small.path == ref.path and small.cost == ref.cost
     assert small.expansions == ref.expansions and small.states_created == ref.states_created

@@ -23,7 +23,8 @@ from baseline.planning.errors import (
 )
 from baseline.planning.footprint import FootprintOptions
 from baseline.planning.lattice import DifficultyFactors, LatticeOptions, build_primitive_table
-from baseline.planning.planner import LatticePlanner, PlannerOptions, warm_up
+from baseline.planning.options import PlannerOptions
+from baseline.planning.planner import LatticePlanner, warm_up
 from baseline.planning.plotting import plot_plan
 from baseline.planning.replanning import CollisionReport, ReplanResult, first_collision
 from baseline.planning.results import IterationStats, PlanResult, PlanStatus

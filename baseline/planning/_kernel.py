@@ -150,6 +150,7 @@ class SearchState(NamedTuple):
     counters: np.ndarray
     best_g: np.ndarray
 
+
 OPEN = 1
 CLOSED = 2
 INCONS = 4

@@ -22,12 +22,13 @@ import dataclasses
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from baseline.planning import _kernel as kern
+from baseline.planning._search_arrays import SearchArrays
 from baseline.planning._tables import (
     _bucket_queue_size,
     _heading_costs,
@@ -42,7 +43,7 @@ from baseline.planning.errors import (
     OutOfMap,
     StartInCollision,
 )
-from baseline.planning.footprint import FootprintOptions, config_from_pair_pose
+from baseline.planning.footprint import config_from_pair_pose
 from baseline.planning.heading_heuristic import (
     bucket_dijkstra,
     build_relaxation,
@@ -53,91 +54,16 @@ from baseline.planning.heading_heuristic import (
 )
 from baseline.planning.heuristic import OCTILE_OVER_EUCLID, grid_dijkstra
 from baseline.planning.lattice import LatticeOptions, PrimitiveTable, build_primitive_table
+from baseline.planning.options import PlannerOptions
 from baseline.planning.replanning import ReplanResult, first_collision
 from baseline.planning.results import IterationStats, PlanResult, PlanStatus
 from baseline.planning.search import AraOptions
 from baseline.planning.trajectory import (
     DiscreteState,
     Trajectory,
-    TrajectoryOptions,
     concatenate,
     time_path,
 )
-
-
-@dataclass(frozen=True)
-class PlannerOptions:
-    """Options of :class:`LatticePlanner`.
-
-    Attributes:
-        lattice: discretisation, primitives and Eq. 3 speeds.
-        footprint: system dimensions.
-        trajectory: speed limits used to time the returned path.
-        initial_epsilon: epsilon of the first ARA* iteration (>= 1).
-        epsilon_step: decrease of epsilon between iterations (> 0).
-        time_limit: wall-clock budget of a plan, heuristic excluded [s].
-        goal_tolerance: largest offset of robot 1's cell from the goal's, per axis [m]; heading
-            and relative angles must match exactly.
-        expansions_per_check: expansions between two checks of the clock.
-        heuristic_clearance_margin: the heuristic weighs a cell with the largest cell cost
-            within ``pelvis_clearance - margin`` of it [m] (see ``heuristic``).
-        part_heuristics: also bound the cost-to-go by robot 2's and the table centre's own
-            weighted grid distances to their goal positions (two more grids per goal; off by
-            default: the heading heuristic below nearly always dominates them).
-        heading_heuristic: also bound it by the (x, y, heading) relaxation of the lattice
-            (:mod:`baseline.planning.heading_heuristic`: whole-footprint cell costs, per-direction
-            difficulty factors, turning costs); much tighter, one Dijkstra per goal.
-        heading_heuristic_horizon: that Dijkstra stops once every state within this many times
-            the start's value is settled (the rest get that bound: still consistent); it runs
-            again if a later plan to the same goal starts beyond it (``math.inf``: whole map).
-        max_expansions: budget of expansions of a plan, all iterations together (None: no
-            budget). With ``time_limit = math.inf`` a plan is then deterministic: it stops after
-            the same expansions, with the same path and bound, whatever the machine's speed.
-        reuse_heuristics_on_growth: keep the cached heuristics when a new costmap of the same
-            grid has no cell cheaper than the old one (obstacles only added): a heuristic computed
-            on lower costs is still a lower bound, and still consistent, so eps = 1 stays optimal.
-            Replanning on a map that the cameras keep filling in then skips the Dijkstra.
-        heuristic_shrink_tolerance: also keep them when at most this many cells got cheaper (a
-            mapped map flickers at obstacle edges and clears around the robots). The kept
-            heuristic may then overestimate near those cells, so eps = 1 is no longer guaranteed
-            optimal there: a plan on a heuristic kept this way reports no bound (``epsilon`` and
-            every iteration's ``bound`` are ``inf``, ``heuristic_exact`` is False). A search that
-            finds no path on one runs again on a fresh one, so no path is lost. 0 keeps only
-            admissible heuristics.
-    """
-
-    lattice: LatticeOptions = field(default_factory=LatticeOptions)
-    footprint: FootprintOptions = field(default_factory=FootprintOptions)
-    trajectory: TrajectoryOptions = field(default_factory=TrajectoryOptions)
-    initial_epsilon: float = 3.0
-    epsilon_step: float = 0.5
-    time_limit: float = 5.0
-    goal_tolerance: float = 0.05
-    expansions_per_check: int = 2000
-    heuristic_clearance_margin: float = 0.06
-    part_heuristics: bool = False
-    heading_heuristic: bool = True
-    heading_heuristic_horizon: float = 2.0
-    max_expansions: int | None = None
-    reuse_heuristics_on_growth: bool = True
-    heuristic_shrink_tolerance: int = 0
-
-    def __post_init__(self) -> None:
-        if not self.initial_epsilon >= 1.0:
-            raise InvalidOptions(f"initial_epsilon must be >= 1, got {self.initial_epsilon}")
-        if not self.epsilon_step > 0.0:
-            raise InvalidOptions(f"epsilon_step must be > 0, got {self.epsilon_step}")
-        if not self.time_limit > 0.0:
-            raise InvalidOptions(f"time_limit must be > 0, got {self.time_limit}")
-        if self.goal_tolerance < 0.0 or self.heuristic_clearance_margin < 0.0:
-            raise InvalidOptions("goal_tolerance and heuristic_clearance_margin must be >= 0")
-        if self.expansions_per_check < 1:
-            raise InvalidOptions("expansions_per_check must be >= 1")
-        if not self.heading_heuristic_horizon >= 1.0:
-            raise InvalidOptions("heading_heuristic_horizon must be >= 1")
-        if self.max_expansions is not None and self.max_expansions < 1:
-            raise InvalidOptions(f"max_expansions must be >= 1 or None, got {self.max_expansions}")
-
 
 PoseLike = Any
 """A pair pose: ``(x, y, yaw)`` or an object with ``x``, ``y``, ``theta`` (table centre)."""
@@ -148,77 +74,6 @@ def _pose_tuple(pose: PoseLike) -> tuple[float, float, float]:
         return float(pose.x), float(pose.y), float(pose.theta)
     x, y, yaw = pose
     return float(x), float(y), float(yaw)
-
-
-_INITIAL_CAPACITY = 1 << 13
-"""States a search allocates room for before its arrays first grow."""
-
-
-class _SearchArrays:
-    """Growable arrays of one search (ids are dense, ``0 .. n - 1``; see :mod:`._kernel`)."""
-
-    def __init__(self, max_slots: int, capacity: int | None = None) -> None:
-        capacity = _INITIAL_CAPACITY if capacity is None else capacity
-        self.max_slots = max_slots
-        self.states = np.empty(capacity, dtype=kern.STATE_DTYPE)
-        self.s_fp = np.empty(capacity, dtype=np.int32)
-        self.s_base = np.empty(capacity, dtype=np.int64)
-        # Successor blocks are only allocated for expanded states (about half of the created).
-        self.sc_id = np.empty(capacity * max_slots // 2, dtype=np.int32)
-        self.sc_cost = np.empty(capacity * max_slots // 2)
-        self._alloc_hash(4 * capacity)
-        self.heap = np.empty(2 * capacity, dtype=kern.HEAP_DTYPE)
-        self.counters = np.zeros(5, dtype=np.int64)
-        self.counters[kern.GOAL_ID] = -1
-        self.best_g = np.array([np.inf])
-
-    def _alloc_hash(self, size: int) -> None:
-        self.ht = np.full(size, -1, dtype=np.int32)
-
-    @staticmethod
-    def _grown(a: np.ndarray, size: int, keep: int) -> np.ndarray:
-        out = np.empty(size, dtype=a.dtype)
-        out[:keep] = a[:keep]
-        return out
-
-    def add_state(self, key: int, h: float, flags: int) -> int:
-        """Create a state (see :func:`._kernel.new_state`) with its per-state fields unset."""
-        hslot = kern._hash_slot(self.ht, self.states, key)
-        sid = kern.new_state(key, h, flags, self.states, self.ht, hslot, self.counters)
-        self.s_fp[sid] = -1
-        self.s_base[sid] = -1
-        return sid
-
-    def search_state(self) -> kern.SearchState:
-        """The arrays as the kernel takes them (rebuilt after each :meth:`grow`)."""
-        return kern.SearchState(
-            self.states, self.s_fp, self.s_base, self.sc_id, self.sc_cost, self.ht, self.heap,
-            self.counters, self.best_g,
-        )  # fmt: skip
-
-    def grow(self) -> None:
-        """Enlarge whatever :func:`._kernel.improve_path` could overflow on its next expansion."""
-        n = int(self.counters[kern.N_STATES])
-        slots = self.max_slots
-        cap = self.states.size
-        if n + slots > cap:
-            self.states = self._grown(self.states, 2 * cap, n)
-            self.s_fp = self._grown(self.s_fp, 2 * cap, n)
-            self.s_base = self._grown(self.s_base, 2 * cap, n)
-        used = int(self.counters[kern.N_CACHE])
-        if used + slots > self.sc_id.size:
-            self.sc_id = self._grown(self.sc_id, 2 * self.sc_id.size, used)
-            self.sc_cost = self._grown(self.sc_cost, 2 * self.sc_cost.size, used)
-        if 4 * (n + slots) > self.ht.size:
-            self._alloc_hash(2 * self.ht.size)
-            kern.rehash(self.ht, self.states, n)
-        self.ensure_heap(int(self.counters[kern.HEAP_SIZE]) + slots)
-
-    def ensure_heap(self, size: int) -> None:
-        """Make room for ``size`` open-list entries."""
-        if size > self.heap.size:
-            keep = int(self.counters[kern.HEAP_SIZE])
-            self.heap = self._grown(self.heap, max(size, 2 * self.heap.size), keep)
 
 
 @dataclass(frozen=True, eq=False)
@@ -301,7 +156,7 @@ class LatticePlanner:
         # Heuristics kept over cells cheaper than those they were computed on: a search that fails
         # on one retries on a fresh one (see ``heuristic_shrink_tolerance``).
         self._inexact: set[DiscreteState] = set()
-        for key, heur in (self._heuristics.items() if same_grid else ()):
+        for key, heur in self._heuristics.items() if same_grid else ():
             shrunk = int(np.count_nonzero(self._cost < heur.base_cost))
             if shrunk <= self.options.heuristic_shrink_tolerance:
                 kept[key] = heur
@@ -600,7 +455,7 @@ class LatticePlanner:
         opts = self.options
         lat = opts.lattice
         tab = self.table
-        arr = _SearchArrays(tab.max_slots)
+        arr = SearchArrays(tab.max_slots)
         goal_ab = lat.joint_combo(goal.rel_ob, goal.rel_r2)
         start_key = self._key(s0)
         start_cell = self._cell(s0.col, s0.row)
@@ -679,7 +534,7 @@ class LatticePlanner:
     def _result(
         self,
         status: PlanStatus,
-        arr: _SearchArrays,
+        arr: SearchArrays,
         iterations: list[IterationStats],
         elapsed: float,
         h_time: float,
@@ -736,39 +591,6 @@ class LatticePlanner:
             trajectory=traj,
         )
 
-    # ----------------------------------------------------------------------------- edges
-    def successors(self, state: DiscreteState) -> list[tuple[DiscreteState, float, int]]:
-        """Valid successors of a state with their Eq. 4 edge costs (reference implementation).
-
-        Args:
-            state: a lattice state inside the map.
-
-        Returns:
-            ``(successor, cost [s], primitive index)`` for every collision-free primitive.
-        """
-        lat = self.options.lattice
-        ab = lat.joint_combo(state.rel_ob, state.rel_r2)
-        c = self.table.combo(state.heading, ab)
-        cell = self._cell(state.col, state.row)
-        fp = self._cost[cell + self._fp_off[self.table.fp_ptr[c] : self.table.fp_ptr[c + 1]]]
-        base = float(fp.max()) if fp.size else 0.0
-        out = []
-        for p in range(int(self.table.comb_ptr[c]), int(self.table.comb_ptr[c + 1])):
-            sw = self._cost[cell + self._sw_off[self.table.swept_ptr[p] : self.table.swept_ptr[p + 1]]]
-            m = max(base, float(sw.max()) if sw.size else 0.0)
-            if not np.isfinite(m):
-                continue
-            a, b = lat.joint_pair(int(self.table.nab[p]))
-            succ = DiscreteState(
-                state.col + int(self.table.di[p]),
-                state.row + int(self.table.dj[p]),
-                int(self.table.nk[p]),
-                a,
-                b,
-            )
-            out.append((succ, float(self.table.cost[p]) * m, p))
-        return out
-
     # ---------------------------------------------------------------------------- replan
     def replan(
         self,
@@ -810,7 +632,7 @@ class LatticePlanner:
         if not np.isfinite(self.footprint_cost(start)):
             result = self._result(
                 PlanStatus.NO_PATH,
-                _SearchArrays(self.table.max_slots),
+                SearchArrays(self.table.max_slots),
                 [],
                 0.0,
                 h_time,
