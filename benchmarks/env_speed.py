@@ -97,6 +97,7 @@ def time_capture(env, repeats: int = 30) -> dict[str, Any]:
     outside the view culled, moving bodies before the static world), a rasterisation into the
     view-sized buffer, its read-back and the depth conversion with the flipped copies.
     """
+    # long: one measurement read top to bottom: set-up, loop, figures
     rig = env._camera_rig()
     data = env.data
     w, h = env.options.camera_width, env.options.camera_height

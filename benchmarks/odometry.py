@@ -171,6 +171,7 @@ def run(
     vo_options: VisualOdometryOptions | None = None,
 ) -> dict[str, Any]:
     """One kinematic walk: VO for both robots, fusion with and without loss windows."""
+    # long: one measurement read top to bottom: set-up, loop, figures
     masks = vo_masks(walk)
     vos = [VisualOdometry(walk.K, vo_options) for _ in range(2)]
     starts = [ground_truth_chest(T) for T in walk.torso0]

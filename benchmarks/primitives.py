@@ -138,6 +138,7 @@ def run_case(
     table_hands: bool = False,
 ) -> PrimitiveResult:
     """Walk one trajectory with the pair; optionally hand over a spliced copy every ``replace_every`` s."""
+    # long: one measurement read top to bottom: set-up, loop, figures
     sim = EnvRobots(2, table_mass=table_mass)
     obs = sim.reset()
     from envs import geometry as geo

@@ -289,6 +289,7 @@ def _print(summary: dict[str, Any]) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line entry point."""
+    # long: the benchmark read top to bottom: its arguments, runs and printed tables
     from envs.maps.region import ROS_FORMS
 
     p = parser(__doc__.splitlines()[0])

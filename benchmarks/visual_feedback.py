@@ -416,6 +416,7 @@ def _walk_figures(rows: dict[str, list], truth_arr: np.ndarray) -> dict[str, dic
 
 
 def main() -> None:
+    # long: the benchmark read top to bottom: its arguments, runs and printed tables
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=30, help="measured frames per case")
     p.add_argument("--walk-frames", type=int, default=150, help="frames of the walk (Table 5)")

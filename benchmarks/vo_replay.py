@@ -221,6 +221,7 @@ def variant_options(text: str) -> Any:
 
 
 def main() -> None:
+    # long: the benchmark read top to bottom: its arguments, runs and printed tables
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--map", default="paper_1")
     p.add_argument("--seconds", type=float, default=60.0)

@@ -220,6 +220,7 @@ def walk_single(
     use_env: bool = True,
 ) -> WalkResult:
     """Walk one Nao from its start to ``goal`` (torso frame at the start) and measure the error."""
+    # long: one measurement read top to bottom: set-up, loop, figures
     sim = (EnvRobots if use_env else SimRobots)(1, robot)
     obs = sim.reset()
     ctrl = WalkingController(options=options)

@@ -19,6 +19,7 @@ def plot_episode(m: EpisodeMetrics, out: Path, map_name: str) -> list[Path]:
     Returns:
         The PNG paths.
     """
+    # long: one figure, panel after panel
     import matplotlib
 
     matplotlib.use("Agg")

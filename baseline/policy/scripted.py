@@ -34,7 +34,7 @@ from baseline.policy.options import ScriptedPolicyOptions
 from baseline.policy.pair_estimate import PairEstimate
 from baseline.policy.pair_map import PairMap
 from baseline.policy.perception import PairPerception
-from baseline.policy.recovery import arrival_error, clear_move, free_sweep_to
+from baseline.policy.recovery import RecoveryBehaviours
 from baseline.policy.status import Phase, PolicyStatus
 from baseline.policy.synchronisation import PairSync
 from envs import geometry as geo
@@ -46,7 +46,7 @@ AGENTS = ("r1", "r2")
 """The robots, in the env's order."""
 
 
-class ScriptedPolicy:
+class ScriptedPolicy(RecoveryBehaviours):
     """The paper's pipeline for the two robots (see the module docstring).
 
     Args:
@@ -271,40 +271,6 @@ class ScriptedPolicy:
         """
         return compose(self._pair_poses()[0], np.array([geo.PELVIS_TO_TABLE_CENTRE, 0.0, 0.0]))
 
-    def _correct_arrival(self) -> None:
-        """Arrived where the estimate says the table is off the goal: walk the rest straight.
-
-        The lattice ends a plan on its own cells and headings, and the controllers walk it on leg
-        odometry between hand-overs, so the pair can stop short of the goal although the fused
-        pose knows it. Up to ``arrival_corrections`` times, the table's estimated pose is
-        interpolated straight to the goal (when that sweep is free in the costmap), else planned
-        afresh.
-        """
-        if self._corrections >= self.options.arrival_corrections:
-            return
-        table = self.table_estimate()
-        dist, yaw = arrival_error(table, self.plan_goal)
-        if dist <= self.options.arrival_tolerance[0] and yaw <= self.options.arrival_tolerance[1]:
-            return
-        self._corrections += 1
-        self._last_check = self.time
-        direct = free_sweep_to(table, self.plan_goal, self._costmap(), self.planner_options)
-        if direct is None:
-            self._plan_fresh()
-            return
-        self._follow(direct, 0.0, continuing=False)
-        self.status.phase = Phase.WALKING
-
-    def _check_tilt(self, observations: dict[str, Any]) -> None:
-        """The safety reflex: walking, a torso tilt beyond ``tilt_stop`` stops the pair."""
-        limit = self.options.tilt_stop
-        if limit is None or self.status.phase != Phase.WALKING:
-            return
-        tilt = max(float(np.max(np.abs(observations[a]["torso_rp"]))) for a in AGENTS)
-        if tilt > limit:
-            self._stop(f"torso tilt {tilt:.3f} rad beyond {limit} rad: standing {self.options.tilt_hold} s")
-            self._hold_until = self.time + self.options.tilt_hold
-
     def _plan_fresh(self, costmap: Any = None, budget_scale: float = 1.0) -> None:
         """Plans from the pair's current fused pose; stops (stands) when there is no path.
 
@@ -354,56 +320,6 @@ class ScriptedPolicy:
         """
         shifts = self.options.goal_shifts
         self.plan_goal, self.status.goal_shift = self.planner.free_goal_near(self.goal, shifts)
-
-    def _reposition(self, costmap: Any, moves: Any) -> bool:
-        """A stopped pair that cannot plan walks the table straight to a nearby pose and tries again.
-
-        Two cases (``backoff_moves``, ``scan_moves``): the pair's footprint touches an obstacle,
-        so no plan can start there (a stop close to an obstacle that moved onto the path, or one
-        the cameras saw late); or no path exists on the map, which may still hold obstacles
-        where the cameras have not looked again (an obstacle's old place after it moved): turning
-        shows them that part of the room. The table's estimated pose is moved by each move in turn
-        (in its own frame); the first straight sweep that stays clear (but for its first samples,
-        while it leaves an obstacle) is walked, and a fresh plan follows once it is done (the pair
-        stays in the ``stopped`` phase meanwhile). At most ``reposition_attempts`` per episode.
-
-        Returns:
-            Whether a move was started.
-        """
-        if self.status.repositions >= self.options.reposition_attempts:
-            return False
-        found = clear_move(self.table_estimate(), moves, costmap, self.planner_options)
-        if found is None:
-            return False
-        move, direct = found
-        self.status.repositions += 1
-        self._follow(direct, 0.0, continuing=False)
-        delay, _ = self.walkers["r1"].handover()
-        self._hold_until = self.time + delay + float(direct.times[-1]) + 1.0
-        self.status.reason += f"; moving the table by {move}"
-        return True
-
-    def _scan_heads(self) -> bool:
-        """A stopped pair with no path turns both heads through ``head_scan`` and plans again.
-
-        The stand is held meanwhile (``_hold_until``); :meth:`_aim_heads` sets the heads' yaw in
-        the controllers' posture references, and the mapper and odometry take the camera from
-        the encoders as always. At most ``head_scans`` per episode.
-
-        Returns:
-            Whether a scan was started.
-        """
-        o = self.options
-        if not o.head_scan or self.status.head_scans >= o.head_scans or self.head_scan.active:
-            return False
-        self.status.head_scans += 1
-        self._start_head_scan()
-        self.status.reason += "; turning the heads"
-        return True
-
-    def _start_head_scan(self) -> None:
-        """Starts turning the heads through ``head_scan`` now and holds the stand until it ends."""
-        self._hold_until = self.head_scan.begin(self.time)
 
     def _deform(self, costmap: Any, index: int, collision_time: float) -> None:
         """Sec. 5.2: replan from a state ahead, keeping what is being executed.
@@ -466,28 +382,6 @@ class ScriptedPolicy:
         self._plan_start = self.handover.hand(
             trajectory, already, continuing, self.time, self.walkers, self._estimates, best
         )
-
-    def _stop(self, reason: str) -> None:
-        """Stand still.
-
-        Walking, at the executed trajectory's pose due when the footprints being kept are stepped
-        (the controllers keep those, Sec. 5.2); otherwise where the robots are commanded now. Already
-        stopped, keep standing (a new hold would splice the kept footsteps again).
-        """
-        already = self.status.phase == Phase.STOPPED
-        walking = self.status.phase == Phase.WALKING and self.plan is not None
-        self.status.phase = Phase.STOPPED
-        self.status.reason = reason
-        if already:
-            return
-        delay, spliced = self.walkers["r1"].handover()
-        if walking and spliced:
-            # Where the trajectory being executed is due when the kept footprints are stepped.
-            holds = {a: self.walkers[a].trajectory_torso(self.walkers[a].time + delay) for a in AGENTS}
-        else:
-            holds = {a: self.walkers[a].commanded_torso() for a in AGENTS}
-        for a in AGENTS:
-            self.walkers[a].set_trajectory(np.array([0.0, 2.0]), np.stack([holds[a], holds[a]]))
 
     def _synchronise(self, chest: dict[str, Any]) -> dict[str, tuple]:
         """Per robot, the chest velocity corrections (:class:`PairSync`); none unless walking."""
