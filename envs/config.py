@@ -16,7 +16,7 @@ from typing import Any
 import yaml
 
 from envs.errors import ConfigError
-from envs.robot import NaoModelOptions
+from envs.robot_description import NaoModelOptions
 
 
 def _from_mapping(cls: type, values: Any, where: str) -> Any:

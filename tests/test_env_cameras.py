@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from envs import cotransport_v1, robot
+from envs import cotransport_v1, robot_mjcf, robot_visuals
 from envs.config import CotransportOptions
 from envs.errors import ConfigError
 from envs.robot import ACTUATED_JOINT_NAMES, nominal_posture
@@ -57,13 +57,13 @@ def test_overview_is_the_same_before_and_after_a_head_capture(env):
 
 
 def test_marks_are_the_strips_details_and_camera_as_visual_only_meshes(env):
-    marks = robot.link_marks()
+    marks = robot_visuals.link_marks()
     boxes = [b for groups in marks.values() for _, bs in groups for b in bs]
-    details = sum(len(v) for v in robot._printed_details().values())
-    strips = sum(len(v) for v in robot._STRIPS.values())
+    details = sum(len(v) for v in robot_visuals._printed_details().values())
+    strips = sum(len(v) for v in robot_visuals._STRIPS.values())
     assert len(boxes) == details + strips + 1  # + the camera housing
     assert {rgba for groups in marks.values() for rgba, _ in groups} == {
-        robot.MARK_BLACK,
+        robot_visuals.MARK_BLACK,
         "0.3 0.32 0.36 1",
     }
     model = env.model
@@ -87,7 +87,7 @@ def test_limbs_and_feet_are_drawn_as_meshes_over_hidden_collision_primitives(env
     for prefix in ("r1/", "r2/"):
         for link in ("LThigh", "RTibia", "LBicep", "RForeArm", "l_wrist", "r_ankle"):
             collision, visual = model.geom(f"{prefix}{link}_geom"), model.geom(f"{prefix}{link}_visual")
-            assert collision.contype[0] and collision.group[0] == robot.COLLISION_GROUP
+            assert collision.contype[0] and collision.group[0] == robot_mjcf.COLLISION_GROUP
             assert visual.type[0] == mujoco.mjtGeom.mjGEOM_MESH and visual.group[0] == 0
             assert not visual.contype[0] and not visual.conaffinity[0]
             assert visual.bodyid[0] == collision.bodyid[0]
@@ -100,7 +100,7 @@ def test_limbs_and_feet_are_drawn_as_meshes_over_hidden_collision_primitives(env
 
 def test_capsule_mesh_has_the_builtin_outline():
     p0, p1, r = np.array([0.01, 0.0, 0.0]), np.array([0.1, 0.02, -0.03]), 0.024
-    verts, normals, faces = robot._capsule_mesh(p0, p1, r)
+    verts, normals, faces = robot_visuals._capsule_mesh(p0, p1, r)
     axis = (p1 - p0) / np.linalg.norm(p1 - p0)
     t = np.clip((verts - p0) @ axis, 0.0, np.linalg.norm(p1 - p0))
     closest = p0 + t[:, None] * axis
@@ -110,7 +110,7 @@ def test_capsule_mesh_has_the_builtin_outline():
     # counter-clockwise from outside: each face's normal agrees with its vertices' normals
     a, b, c = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
     assert (np.einsum("ij,ij->i", np.cross(b - a, c - a), normals[faces].sum(axis=1)) > 0).all()
-    assert len(faces) == 2 * robot.BODY_SLICES * (2 * robot.BODY_CAP_RINGS)  # 2 fans + quads
+    assert len(faces) == 2 * robot_visuals.BODY_SLICES * (2 * robot_visuals.BODY_CAP_RINGS)  # 2 fans + quads
 
 
 # ---------------------------------------------------------------- head cameras on worker threads
