@@ -61,7 +61,7 @@ from benchmarks.odometry import (
 from benchmarks.visual_feedback import FPS, body_pose, record_pair_walk
 from envs.config import CotransportOptions
 from envs.depth_model import observed_depth
-from envs.scene import Box, Cylinder
+from envs.scene_options import Box, Cylinder
 
 OBSTACLES = (
     Box(x=2.7, y=-0.6, size_x=0.3, size_y=0.3, height=0.25),

@@ -26,7 +26,8 @@ from baseline.locomotion.walking import (
     with_hand_loads,
 )
 from envs.robot import NaoModelOptions
-from envs.scene import SceneOptions, build_scene, weld_residuals
+from envs.scene import SceneOptions, build_scene
+from envs.scene_welds import weld_residuals
 
 
 def _quat_rp(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:

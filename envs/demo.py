@@ -14,7 +14,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import imageio.v2 as imageio  # noqa: E402
 import mujoco  # noqa: E402
 
-from envs.scene import SceneOptions, build_scene, weld_residuals  # noqa: E402
+from envs.scene import SceneOptions, build_scene  # noqa: E402
+from envs.scene_welds import weld_residuals  # noqa: E402
 
 
 def main() -> None:

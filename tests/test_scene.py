@@ -6,7 +6,8 @@ import pytest
 
 from envs import geometry as geo
 from envs.errors import ConfigError, SceneError
-from envs.scene import Box, Cylinder, SceneOptions, build_scene, weld_residuals
+from envs.scene import Box, Cylinder, SceneOptions, build_scene
+from envs.scene_welds import weld_residuals
 
 
 @pytest.fixture(scope="module")
@@ -149,7 +150,7 @@ def _face_normals(verts, faces):
 
 @pytest.mark.parametrize("half", [(0.2, 0.15, 0.25), (2.55, 0.05, 0.25)])
 def test_textured_box_mesh_is_the_box_with_world_unit_texture(half):
-    from envs.scene import CLUTTER_TEXTURE_SIZE, _textured_box_mesh
+    from envs.scene_xml import CLUTTER_TEXTURE_SIZE, _textured_box_mesh
 
     verts, normals, uvs, faces = _textured_box_mesh(half)
     assert np.allclose(np.abs(verts), half)  # every vertex is a corner
@@ -166,7 +167,7 @@ def test_textured_box_mesh_is_the_box_with_world_unit_texture(half):
 
 
 def test_textured_cylinder_mesh_has_its_radius_height_and_outward_faces():
-    from envs.scene import CLUTTER_TEXTURE_SIZE, _textured_cylinder_mesh
+    from envs.scene_xml import CLUTTER_TEXTURE_SIZE, _textured_cylinder_mesh
 
     r, hh = 0.12, 0.2
     verts, normals, uvs, faces = _textured_cylinder_mesh(r, hh, slices=24)
@@ -183,7 +184,7 @@ def test_textured_cylinder_mesh_has_its_radius_height_and_outward_faces():
 def test_textured_room_draws_walls_and_obstacles_as_meshes_over_hidden_colliders():
     import mujoco
 
-    from envs.robot import COLLISION_GROUP
+    from envs.robot_mjcf import COLLISION_GROUP
 
     obstacles = (Box(1.0, 0.8, 0.3, 0.2, 0.4, 0.3), Cylinder(1.5, -0.8, 0.1, 0.4))
     for floor, meshes in (("textured", True), ("plain", False)):
