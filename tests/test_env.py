@@ -180,8 +180,9 @@ def test_odometry_follows_a_walked_shift_but_is_blind_to_slip():
 
 
 def test_compiled_leg_kinematics_match_the_reference_model():
+    from envs.proprio_kernels import _torso_in_sole
     from envs.robot import joint_limits
-    from envs.sensors import LegKinematics, _torso_in_sole, leg_chains
+    from envs.sensors import LegKinematics, leg_chains
 
     links, joints, lengths, soles = leg_chains()
     kin = LegKinematics()
