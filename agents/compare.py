@@ -103,8 +103,8 @@ class EpisodeSummary:
 
 def make_env(options: TrainOptions) -> ResidualEnv:
     """The residual env for these options."""
-    from envs.cotransport_v1 import resolve_map
     from envs.fault_sets import fault_set
+    from envs.maps.resolve import resolve_map
 
     cameras = options.base == "scripted"
     spec = resolve_map(options.map)

@@ -154,7 +154,7 @@ def run(map_name: str, seconds: float, every: float, options=None) -> list[dict[
     """
     from baseline.policy import ScriptedPolicy
     from envs import cotransport_v1
-    from envs.cotransport_v1 import resolve_map
+    from envs.maps.resolve import resolve_map
     from envs.se2 import inverse
 
     env = cotransport_v1.parallel_env(map=resolve_map(map_name), max_cycles=int(round(seconds * 100)))

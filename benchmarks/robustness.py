@@ -113,8 +113,8 @@ def parse_maps(text: str) -> list[str]:
 
     A ``ros:PATH@X0,Y0,X1,Y1`` item keeps its crop's commas (``envs.maps.region.split_maps``).
     """
-    from envs.cotransport_v1 import resolve_map
     from envs.maps.region import split_maps
+    from envs.maps.resolve import resolve_map
 
     maps: list[str] = []
     for part in split_maps(text):

@@ -70,7 +70,7 @@ def record(map_name: str, seconds: float) -> tuple[dict[str, Recording], np.ndar
     from baseline.policy import ScriptedPolicy
     from benchmarks.localisation import _CameraHeading
     from envs import cotransport_v1
-    from envs.cotransport_v1 import resolve_map
+    from envs.maps.resolve import resolve_map
 
     env = cotransport_v1.parallel_env(map=resolve_map(map_name), max_cycles=int(round(seconds * 100)))
     policy = ScriptedPolicy.for_env(env)

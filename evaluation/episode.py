@@ -290,7 +290,7 @@ def _episode_set_up(
     """The env (its map and fault set built in) and the policy for it: ``(env, map spec, policy)``."""
     from baseline.policy import ScriptedPolicy, ScriptedPolicyOptions
     from envs import cotransport_v1
-    from envs.cotransport_v1 import resolve_map
+    from envs.maps.resolve import resolve_map
 
     spec = resolve_map(map_name)
     faults = fault_set_of(fault, spec)

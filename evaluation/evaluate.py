@@ -30,9 +30,9 @@ from evaluation.outputs import plot_episode, print_summary, write_results
 def main(argv: list[str] | None = None) -> list[EpisodeMetrics]:
     """Command line entry point."""
     from baseline.policy import SYNC_MODES
-    from envs.cotransport_v1 import resolve_map
     from envs.errors import CotransportError
     from envs.maps.region import ROS_FORMS, map_stem, split_maps
+    from envs.maps.resolve import resolve_map
     from evaluation.cli import add_env_argument, add_policy_argument, env_options, policy_options
     from evaluation.video import add_video_arguments, video_options
 

@@ -24,8 +24,8 @@ def plot_episode(m: EpisodeMetrics, out: Path, map_name: str) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from envs.cotransport_v1 import resolve_map
     from envs.maps.region import map_stem
+    from envs.maps.resolve import resolve_map
 
     spec = resolve_map(map_name)
     stem = f"{map_stem(str(m.map))}_s{m.seed}_{m.faults}_{m.sync.replace('+', '_')}"

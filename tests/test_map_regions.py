@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from benchmarks import robustness
-from envs.cotransport_v1 import resolve_map
 from envs.errors import MapError
 from envs.maps import Pose2D
 from envs.maps.region import (
@@ -22,6 +21,7 @@ from envs.maps.region import (
     parse_ros_region,
     split_maps,
 )
+from envs.maps.resolve import resolve_map
 from envs.maps.ros import read_ros_map, save_ros_map
 
 TB3 = Path(__file__).parent / "data" / "tb3_sandbox.yaml"
