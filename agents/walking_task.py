@@ -157,7 +157,7 @@ class WalkingBase:
         table_mass: float = 0.4,
         agents: tuple[str, ...] = ("r1", "r2"),
     ) -> None:
-        from baseline.locomotion.walking import with_hand_loads
+        from baseline.locomotion.robot_model import with_hand_loads
         from envs.robot import build_pinocchio_model
 
         self.model = with_hand_loads(build_pinocchio_model(), table_mass / 4.0)

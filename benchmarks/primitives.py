@@ -22,7 +22,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from baseline.locomotion.walking import WalkingController, WalkingOptions, with_hand_loads
+from baseline.locomotion.robot_model import with_hand_loads
+from baseline.locomotion.walking import WalkingController, WalkingOptions
 from baseline.planning import FootprintOptions, LatticeOptions, build_primitive_table
 from baseline.planning.trajectory import DiscreteState, Trajectory, time_path
 from benchmarks.walking import EnvRobots, _quat_rp

@@ -329,8 +329,9 @@ def record_pair_walk(straight: float, turn: float, max_time: float) -> WalkRecor
     Keeps ``qpos`` and each robot's ``odometry`` observation at the camera rate; stops at a fall
     or at ``max_time`` [s] of simulated time.
     """
+    from baseline.locomotion.robot_model import with_hand_loads
     from baseline.locomotion.trajectories import robot_pelvis_trajectory as robot_trajectory
-    from baseline.locomotion.walking import WalkingController, with_hand_loads
+    from baseline.locomotion.walking import WalkingController
     from benchmarks.walking import EnvRobots, pair_path
     from envs.robot import build_pinocchio_model
 

@@ -19,12 +19,9 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from baseline.locomotion.robot_model import with_hand_loads
 from baseline.locomotion.trajectories import robot_pelvis_trajectory, straight_trajectory
-from baseline.locomotion.walking import (
-    WalkingController,
-    WalkingOptions,
-    with_hand_loads,
-)
+from baseline.locomotion.walking import WalkingController, WalkingOptions
 from envs.robot import NaoModelOptions
 from envs.scene import SceneOptions, build_scene
 from envs.scene_welds import weld_residuals

@@ -41,12 +41,16 @@ from baseline.locomotion.footsteps import (
 )
 from baseline.locomotion.gait import GaitOptions, GaitState, GaitTimeline
 from baseline.locomotion.preview import PreviewOptions, ZmpPreviewController
+from baseline.locomotion.robot_model import (
+    ACTUATED,
+    COUPLED_INDEX,
+    N_JOINTS,
+    joints_from_observation,
+    servo_gains,
+)
 from envs.robot import JOINT_NAMES, NaoModelOptions, joint_group
 from envs.se2 import wrap_angles
 
-N_JOINTS = 26
-COUPLED_INDEX = 8  # RHipYawPitch in JOINT_NAMES: not in the action (one motor with LHipYawPitch)
-_ACTUATED = np.array([i for i in range(N_JOINTS) if i != COUPLED_INDEX])
 _IDX = {"LHipRoll": 3, "LAnklePitch": 6, "LAnkleRoll": 7, "RHipRoll": 9, "RAnklePitch": 12,
         "RAnkleRoll": 13}  # fmt: skip
 
@@ -194,37 +198,6 @@ class WalkingStep:
     time: float
 
 
-def servo_gains(options: NaoModelOptions) -> tuple[np.ndarray, np.ndarray]:
-    """Position gains and joint damping (26,) of the servos, ``JOINT_NAMES`` order."""
-    kp = {"leg": options.leg_kp, "arm": options.arm_kp, "head": options.head_kp,
-          "hand": options.hand_kp}  # fmt: skip
-    groups = [joint_group(n) for n in JOINT_NAMES]
-    gains = np.array([kp[g] for g in groups])
-    gains[COUPLED_INDEX] = 0.0  # driven through the coupling by LHipYawPitch's servo
-    damping = np.array([options.leg_damping if g == "leg" else options.arm_damping for g in groups])
-    return gains, damping
-
-
-def with_hand_loads(model: pin.Model, mass_per_hand: float, frames=("l_grasp", "r_grasp")) -> pin.Model:
-    """A copy of ``model`` carrying a point load at each grasp frame (a share of the table) [kg]."""
-    loaded = model.copy()
-    if mass_per_hand <= 0.0:
-        return loaded
-    for name in frames:
-        frame = loaded.frames[loaded.getFrameId(name)]
-        load = pin.Inertia.FromSphere(mass_per_hand, 0.01)
-        loaded.inertias[frame.parentJoint] = loaded.inertias[frame.parentJoint] + frame.placement.act(load)
-    return loaded
-
-
-def joints_from_observation(joint_pos: np.ndarray) -> np.ndarray:
-    """The 26 joint angles from the 25 encoders (RHipYawPitch mirrors LHipYawPitch)."""
-    q = np.empty(N_JOINTS)
-    q[_ACTUATED] = np.asarray(joint_pos, dtype=float)
-    q[COUPLED_INDEX] = q[2]
-    return q
-
-
 def _sole_se3(sole: np.ndarray) -> pin.SE3:
     return pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, float(sole[3])), np.asarray(sole[:3], dtype=float))
 
@@ -280,7 +253,7 @@ class WalkingController:
             )
         self._qdot_prev = np.zeros(self.model.nv)
         self._measured = Kinematics(self.model)
-        groups = [joint_group(n) for n in np.array(JOINT_NAMES)[_ACTUATED]]
+        groups = [joint_group(n) for n in np.array(JOINT_NAMES)[ACTUATED]]
         self._leg_mask = np.array([g == "leg" for g in groups], dtype=float)
         self._arm_mask = np.array([g == "arm" for g in groups], dtype=float)
         self._hand_dev = np.zeros((2, 3))
@@ -598,19 +571,19 @@ class WalkingController:
         )
         res = self.wbc.step(self.q_cmd, ref, hand_task=o.hand_task)
         self.q_cmd = res.q
-        action = self.q_cmd[7:][_ACTUATED].copy()
+        action = self.q_cmd[7:][ACTUATED].copy()
         if self._pid is not None:
             action = self._pid.step(action, obs["joint_pos"])
         if self._compliance is not None:
             accel = (res.qdot - self._qdot_prev) / dt
             share = self._left_share(gait)
-            action += self._compliance.offsets(self.q_cmd, res.qdot, accel, share)[_ACTUATED]
+            action += self._compliance.offsets(self.q_cmd, res.qdot, accel, share)[ACTUATED]
         self._qdot_prev = res.qdot
         if o.balance is not None:
             action += self._balance(obs, gait.support)
         if o.velocity_damping > 0.0 or o.arm_velocity_damping > 0.0:
             # Damping through the position target: kp * kd_virtual * (qdot_des - qdot_meas).
-            qd_des = res.qdot[6:][_ACTUATED]
+            qd_des = res.qdot[6:][ACTUATED]
             err = qd_des - np.asarray(obs["joint_vel"], dtype=float)
             gain = o.velocity_damping * self._leg_mask + o.arm_velocity_damping * self._arm_mask
             action += gain * err
@@ -689,7 +662,7 @@ class WalkingController:
             offset[_IDX[s + "AnklePitch"]] += d_pitch
             offset[_IDX[s + "AnkleRoll"]] += d_roll
             offset[_IDX[s + "HipRoll"]] += d_hip
-        return offset[_ACTUATED]
+        return offset[ACTUATED]
 
     @staticmethod
     def _left_share(gait: GaitState) -> float:

@@ -113,7 +113,8 @@ class ScriptedPolicy(RecoveryBehaviours):
                 (the paper's one-off background cut-out, Sec. 6.2); without it the visual feedback
                 is off.
         """
-        from baseline.locomotion.walking import WalkingController, with_hand_loads
+        from baseline.locomotion.robot_model import with_hand_loads
+        from baseline.locomotion.walking import WalkingController
 
         o = self.options
         self.status = PolicyStatus()
