@@ -1,8 +1,9 @@
 """Renders the committed benchmark results (``results/*.json``) into the README's Markdown tables.
 
-``python -m benchmarks.report [--check] [--readme README.md] [--results results]``
+``python -m benchmarks.report [--check] [--readme PATH ...] [--results results]``
 
-The README quotes a results file ``results/NAME.json`` between the marker lines
+The documents (by default ``README.md`` and ``docs/results.md``, the fuller tables; ``--readme``,
+repeatable, names others) quote a results file ``results/NAME.json`` between the marker lines
 ``<!-- report:NAME -->`` and ``<!-- /report:NAME -->``. Without ``--check`` the blocks are rewritten
 in place (everything outside them stays byte-identical) and the updated ones are printed; with
 ``--check`` nothing is written and the exit status is 1 when a block differs from what its JSON
@@ -29,6 +30,8 @@ from benchmarks.paper_figures import TABLE4
 from benchmarks.stats import mcnemar_exact, pooled_moments, wilson_interval
 
 ROOT = Path(__file__).resolve().parents[1]
+DOCUMENTS = (ROOT / "README.md", ROOT / "docs" / "results.md")
+"""The documents whose quoted blocks are rendered by default: the README's summary, the fuller tables."""
 CONFIDENCE = 0.95
 SUCCESS_CAUSES = frozenset({"delivered"})
 """Episode causes that are successes: the table's "failure causes" leaves them out."""
@@ -459,38 +462,50 @@ def _arguments(argv: Sequence[str] | None) -> argparse.Namespace:
     """The parsed command line."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--check", action="store_true", help="exit 1 when a block is stale; write nothing")
-    p.add_argument("--readme", type=Path, default=ROOT / "README.md", help="the README to render into")
+    p.add_argument(
+        "--readme",
+        type=Path,
+        action="append",
+        default=None,
+        help="a document to render into (repeatable; default: README.md and docs/results.md)",
+    )
     p.add_argument("--results", type=Path, default=ROOT / "results", help="the directory of results JSON")
     return p.parse_args(argv)
 
 
 def _run(args: argparse.Namespace) -> int:
-    """Checks or updates the README; returns the exit status."""
-    # Bytes, not text mode: universal newlines would rewrite a CRLF README outside the blocks.
-    text = args.readme.read_bytes().decode("utf-8")
+    """Checks or updates each document; returns the exit status (the worst of them)."""
+    documents = args.readme or list(DOCUMENTS)
     results = load_results(args.results)
-    check = check_readme(text, results)
-    for name in check.unquoted:
+    texts = {doc: doc.read_bytes().decode("utf-8") for doc in documents}
+    quoted = {b.name for text in texts.values() for b in find_blocks(text)}
+    for name in sorted(set(results) - quoted):
         print(f"not quoted: {args.results / name}.json")
+    return max(_run_one(doc, texts[doc], results, args) for doc in documents)
+
+
+def _run_one(document: Path, text: str, results: Mapping[str, Any], args: argparse.Namespace) -> int:
+    """Checks or updates one document's blocks; returns its exit status."""
+    check = check_readme(text, results)
     for name in check.missing:
-        print(f"error: README block {name!r} quotes {args.results / name}.json, which does not exist")
+        print(f"error: {document} block {name!r} quotes {args.results / name}.json, which does not exist")
     if args.check:
         for name in check.stale:
-            print(f"stale: block {name!r} differs from what {args.results / name}.json renders")
+            print(f"stale: {document} block {name!r} differs from what {args.results / name}.json renders")
         if check.stale:
             print("re-render with: python -m benchmarks.report")
         elif not check.missing:
-            print(f"{args.readme}: all blocks match their results")
+            print(f"{document}: all blocks match their results")
         return 0 if check.ok else 1
     if check.missing:
         return 1
     new_text, updated = update_readme(text, results)
     if new_text != text:
-        args.readme.write_bytes(new_text.encode("utf-8"))
+        document.write_bytes(new_text.encode("utf-8"))
     for name in updated:
         print(f"updated: block {name!r} from {args.results / name}.json")
     if not updated:
-        print(f"{args.readme}: all blocks up to date")
+        print(f"{document}: all blocks up to date")
     return 0
 
 

@@ -207,7 +207,7 @@ def test_main_rewrites_then_check_passes_then_detects_a_stale_block(tmp_path, ca
         tmp_path, readme, {"clean": _payload(), "paired": _payload(paired=PAIRED), "extra": _payload()}
     )
     assert report.main(["--check", *argv]) == 1
-    assert "stale: block 'clean'" in capsys.readouterr().out
+    assert "block 'clean' differs" in capsys.readouterr().out
     assert report.main(argv) == 0
     out = capsys.readouterr().out
     assert "updated: block 'clean'" in out and "updated: block 'paired'" in out and "not quoted" in out
@@ -217,7 +217,7 @@ def test_main_rewrites_then_check_passes_then_detects_a_stale_block(tmp_path, ca
     assert report.main(["--check", *argv]) == 0
     _write(tmp_path, written, {"clean": _payload(successes=2)})
     assert report.main(["--check", *argv]) == 1
-    assert "stale: block 'clean'" in capsys.readouterr().out
+    assert "block 'clean' differs" in capsys.readouterr().out
     assert (tmp_path / "README.md").read_bytes().decode() == written  # --check writes nothing
 
 
@@ -236,15 +236,25 @@ def test_main_round_trips_nan_through_json(tmp_path):
     assert check_readme(text, load_results(tmp_path / "results")).ok
 
 
-def test_readme_blocks_match_results():
-    # The README's quoted tables are what `python -m benchmarks.report` renders from results/.
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+@pytest.mark.parametrize("document", report.DOCUMENTS, ids=lambda p: p.name)
+def test_readme_blocks_match_results(document):
+    # The README's and docs/results.md's tables are what `python -m benchmarks.report` renders.
+    text = document.read_text(encoding="utf-8")
     results = load_results(ROOT / "results")
+    assert find_blocks(text), f"{document} quotes no results"
     for block in find_blocks(text):
-        assert block.name in results, f"README block {block.name!r} quotes results/{block.name}.json: missing"
+        assert block.name in results, f"{document} block {block.name!r}: results/{block.name}.json missing"
         assert text[block.start : block.end] == block_text(results[block.name]), (
-            f"README block {block.name!r} is stale: run python -m benchmarks.report"
+            f"{document} block {block.name!r} is stale: run python -m benchmarks.report"
         )
+
+
+def test_main_renders_every_document_it_is_given(tmp_path, capsys):
+    argv = _write(tmp_path, README, {"clean": _payload(), "paired": _payload(paired=PAIRED)})
+    (tmp_path / "more.md").write_text("Fuller:\n\n<!-- report:clean -->\n<!-- /report:clean -->\n")
+    assert report.main([*argv, "--readme", str(tmp_path / "more.md")]) == 0
+    assert "| none | paper_1 |" in (tmp_path / "more.md").read_text()
+    assert check_readme((tmp_path / "README.md").read_text(), load_results(tmp_path / "results")).ok
 
 
 def test_a_soak_result_renders_its_exceptions_nans_and_memory_growth():
