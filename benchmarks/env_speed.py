@@ -88,7 +88,7 @@ def cores_available(env, nstep: int = 1500) -> float:
     return 2.0 * one / (time.perf_counter() - start)
 
 
-def time_capture(env, repeats: int = 30) -> dict[str, Any]:
+def time_capture(env, repeats: int = 30) -> dict[str, Any]:  # long: one measurement, top to bottom
     """Seconds per capture of every head camera, and of its parts (best of 3 x ``repeats``).
 
     Each entry (but ``cameras``) is ``(wall clock, process CPU time)``.
@@ -97,7 +97,6 @@ def time_capture(env, repeats: int = 30) -> dict[str, Any]:
     outside the view culled, moving bodies before the static world), a rasterisation into the
     view-sized buffer, its read-back and the depth conversion with the flipped copies.
     """
-    # long: one measurement read top to bottom: set-up, loop, figures
     rig = env._camera_rig()
     data = env.data
     w, h = env.options.camera_width, env.options.camera_height
@@ -163,7 +162,7 @@ def time_capture(env, repeats: int = 30) -> dict[str, Any]:
     }
 
 
-def main() -> None:
+def main() -> None:  # long: a CLI read top to bottom
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=1000)
     p.add_argument("--map", default="paper_1")

@@ -169,9 +169,8 @@ def run(
     rng: np.random.Generator,
     loss_windows: bool,
     vo_options: VisualOdometryOptions | None = None,
-) -> dict[str, Any]:
+) -> dict[str, Any]:  # long: one measurement, top to bottom
     """One kinematic walk: VO for both robots, fusion with and without loss windows."""
-    # long: one measurement read top to bottom: set-up, loop, figures
     masks = vo_masks(walk)
     vos = [VisualOdometry(walk.K, vo_options) for _ in range(2)]
     starts = [ground_truth_chest(T) for T in walk.torso0]
@@ -251,7 +250,7 @@ def _invalid(res: VisualOdometryResult) -> VisualOdometryResult:
 
 def run_dynamic(
     walk: Walk, rec: Any, loss_windows: bool = True, vo_options: VisualOdometryOptions | None = None
-) -> dict[str, Any]:
+) -> dict[str, Any]:  # long: one measurement, top to bottom
     """The walking controller's pair walk (recorded qpos) with the env's leg odometry.
 
     Both cameras are rendered from the recorded configurations; the camera's pose in the chest
@@ -380,7 +379,7 @@ def _vo_options(p: Any, pairs: list[str]) -> VisualOdometryOptions:
         p.error(f"--vo: {exc}")
 
 
-def main() -> None:
+def main() -> None:  # long: a CLI read top to bottom
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=int((STRAIGHT + ARC_LENGTH) / SPEED * FPS))
     p.add_argument("--plain-frames", type=int, default=150)

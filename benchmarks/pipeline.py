@@ -63,8 +63,7 @@ def _episode(job: tuple[str, int, str, float, Any, dict[str, Any]]):
     return m
 
 
-def main() -> None:
-    # long: the benchmark read top to bottom: its arguments, runs and printed tables
+def main() -> None:  # long: a CLI read top to bottom
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--generated", type=int, default=50, help="number of generated maps")
     p.add_argument("--faults", default="blackout,slip,moved,plain")

@@ -259,8 +259,7 @@ def fmt(s: dict[str, float]) -> str:
     return f"{s['mean']:.4g} +- {s['std']:.4g}"
 
 
-def main() -> None:
-    # long: the benchmark read top to bottom: its arguments, runs and printed tables
+def main() -> None:  # long: a CLI read top to bottom
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--pairs", type=int, default=20, help="start/goal pairs per paper map")
     p.add_argument("--time-limit", type=float, default=5.0, help="ARA* time limit [s]")

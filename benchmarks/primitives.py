@@ -137,9 +137,8 @@ def run_case(
     table_mass: float = 0.4,
     settle: float = 3.0,
     table_hands: bool = False,
-) -> PrimitiveResult:
+) -> PrimitiveResult:  # long: one measurement, top to bottom
     """Walk one trajectory with the pair; optionally hand over a spliced copy every ``replace_every`` s."""
-    # long: one measurement read top to bottom: set-up, loop, figures
     sim = EnvRobots(2, table_mass=table_mass)
     obs = sim.reset()
     from envs import geometry as geo

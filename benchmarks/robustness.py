@@ -287,9 +287,8 @@ def _print(summary: dict[str, Any]) -> None:
                       p["p_value"]]])  # fmt: skip
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> None:  # long: a CLI read top to bottom
     """Command line entry point."""
-    # long: the benchmark read top to bottom: its arguments, runs and printed tables
     from envs.maps.region import ROS_FORMS
 
     p = parser(__doc__.splitlines()[0])

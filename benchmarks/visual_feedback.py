@@ -416,8 +416,7 @@ def _walk_figures(rows: dict[str, list], truth_arr: np.ndarray) -> dict[str, dic
     return out
 
 
-def main() -> None:
-    # long: the benchmark read top to bottom: its arguments, runs and printed tables
+def main() -> None:  # long: a CLI read top to bottom
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=30, help="measured frames per case")
     p.add_argument("--walk-frames", type=int, default=150, help="frames of the walk (Table 5)")

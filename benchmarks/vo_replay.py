@@ -220,8 +220,7 @@ def variant_options(text: str) -> Any:
     return override_pairs(default_stage_options("visual_odometry"), [p for p in text.split(",") if p.strip()])
 
 
-def main() -> None:
-    # long: the benchmark read top to bottom: its arguments, runs and printed tables
+def main() -> None:  # long: a CLI read top to bottom
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--map", default="paper_1")
     p.add_argument("--seconds", type=float, default=60.0)

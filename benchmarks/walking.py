@@ -216,9 +216,8 @@ def walk_single(
     log: bool = False,
     max_corrections: int = 2,
     use_env: bool = True,
-) -> WalkResult:
+) -> WalkResult:  # long: one measurement, top to bottom
     """Walk one Nao from its start to ``goal`` (torso frame at the start) and measure the error."""
-    # long: one measurement read top to bottom: set-up, loop, figures
     sim = (EnvRobots if use_env else SimRobots)(1, robot)
     obs = sim.reset()
     ctrl = WalkingController(options=options)

@@ -13,13 +13,12 @@ from evaluation.cli import print_table
 from evaluation.episode import EpisodeMetrics
 
 
-def plot_episode(m: EpisodeMetrics, out: Path, map_name: str) -> list[Path]:
+def plot_episode(m: EpisodeMetrics, out: Path, map_name: str) -> list[Path]:  # long: a figure, panel by panel
     """Draws the trajectories over the map, the sync error, and the clearance and tracking error.
 
     Returns:
         The PNG paths.
     """
-    # long: one figure, panel after panel
     import matplotlib
 
     matplotlib.use("Agg")

@@ -111,6 +111,7 @@ class RowBuffers(NamedTuple):
     upper: np.ndarray
     passive_qdot: np.ndarray
 
+
 # Frame slots of ``build_rows``: the order of its ``support`` rows and frame pose arguments.
 LEFT_SOLE, RIGHT_SOLE, LEFT_HAND, RIGHT_HAND, TORSO = range(5)
 # Entries of ``build_rows``' float parameter vector.

@@ -147,7 +147,7 @@ class TwoLevelQP:
         v2: np.ndarray,
         lower: np.ndarray,
         upper: np.ndarray,
-    ) -> CascadeResult:
+    ) -> CascadeResult:  # long: the strict cascade, level by level
         """Solve both levels.
 
         Args:

@@ -160,7 +160,7 @@ class WholeBodyController:
         model: pin.Model,
         velocity_limits: np.ndarray,
         options: WbcOptions | None = None,
-    ) -> None:
+    ) -> None:  # long: the task stack, task by task (Eq. 16-17)
         self.options = options if options is not None else WbcOptions()
         o = self.options
         self.kin = Kinematics(model)

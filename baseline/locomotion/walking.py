@@ -509,7 +509,7 @@ class WalkingController:
         obs: dict,
         chest_reflection: np.ndarray | None = None,
         chest_visual: np.ndarray | None = None,
-    ) -> WalkingStep:
+    ) -> WalkingStep:  # long: one tick, stage by stage (Sec. 4)
         """One control tick.
 
         Args:

@@ -226,7 +226,12 @@ class VisualOdometry:
         self._prev = grey
         return len(self._pts)
 
-    def _track(self, grey: np.ndarray, depth: np.ndarray, mask: np.ndarray | None) -> VisualOdometryResult:
+    def _track(  # long: one frame: track, check, solve, keyframe
+        self,
+        grey: np.ndarray,
+        depth: np.ndarray,
+        mask: np.ndarray | None,
+    ) -> VisualOdometryResult:
         opts = self.options
         win = (opts.lk_window_px, opts.lk_window_px)
         nxt, status, err = cv2.calcOpticalFlowPyrLK(

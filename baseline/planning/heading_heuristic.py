@@ -103,7 +103,7 @@ def _core_cells(table: PrimitiveTable) -> list[np.ndarray]:
 
 
 @functools.lru_cache(maxsize=8)
-def build_relaxation(table: PrimitiveTable) -> Relaxation:
+def build_relaxation(table: PrimitiveTable) -> Relaxation:  # long: the relaxed graph, edge kind by kind
     """Precompute the part shapes and the relaxed moves of a primitive table (cached)."""
     lat = table.options
     nh, nab = lat.num_headings, lat.num_joint_combos

@@ -398,7 +398,10 @@ def _primitive_cost(
 
 
 @functools.lru_cache(maxsize=8)
-def build_primitive_table(options: LatticeOptions, footprint: FootprintOptions) -> PrimitiveTable:
+def build_primitive_table(  # long: one table, primitive family by family
+    options: LatticeOptions,
+    footprint: FootprintOptions,
+) -> PrimitiveTable:
     """Precompute the primitives of a lattice (cached per pair of options).
 
     Args:

@@ -125,7 +125,7 @@ class LatticePlanner:
         self.set_costmap(costmap)
 
     # ----------------------------------------------------------------------------------- map
-    def set_costmap(self, costmap: Costmap) -> None:
+    def set_costmap(self, costmap: Costmap) -> None:  # long: the cost tables, built in order
         """Replace the costmap (drops the cached heuristics if its content changed)."""
         lat = self.options.lattice
         if abs(costmap.resolution - lat.resolution) > 1e-9 * lat.resolution:
@@ -451,7 +451,7 @@ class LatticePlanner:
 
     def _search(
         self, s0: DiscreteState, goal: DiscreteState, heur: _Heuristic, h_time: float, reused: bool
-    ) -> PlanResult:
+    ) -> PlanResult:  # long: one ARA* run: set-up, kernel calls, result
         opts = self.options
         lat = opts.lattice
         tab = self.table

@@ -127,7 +127,7 @@ def ara_star(
     start: N,
     options: AraOptions | None = None,
     clock: Callable[[], float] = time.perf_counter,
-) -> SearchResult[N]:
+) -> SearchResult[N]:  # long: the reference ARA* loop, whole as published
     """Anytime Repairing A*: a sequence of weighted A* searches that reuse earlier work.
 
     Args:
