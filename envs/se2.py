@@ -47,6 +47,13 @@ def inverse(a: np.ndarray) -> np.ndarray:
     return np.array([-c * a0 - s * a1, s * a0 - c * a1, wrap_angle(-a2)])
 
 
+def difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``b - a`` for planar poses, the yaw wrapped to [-pi, pi) [m, m, rad] (not a frame change)."""
+    d = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
+    d[2] = wrap_float(float(d[2]))
+    return d
+
+
 def relative(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Pose of ``b`` in ``a``'s frame: ``a^-1 * b``."""
     return compose(inverse(a), b)

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from envs.fault_sets import FAULT_SETS
+from envs.se2 import difference
 
 FAULTS = FAULT_SETS
 """Named fault sets of ``--faults`` (``envs.fault_sets``; the map's own moves apply too)."""
@@ -366,7 +367,7 @@ def _finish(metrics: EpisodeMetrics, trace: dict, info: dict, policy: Any, to_ma
         metrics.belief_track_error_max_m = float(believed_off.max())
     if trace["table"]:
         truth = to_map(trace["table"][-1])
-        error = _pose_error(policy.table_estimate(), truth)
+        error = difference(truth, policy.table_estimate())
         metrics.estimate_error_m, metrics.estimate_error_yaw = float(np.hypot(*error[:2])), float(error[2])
     metrics.trace = trace
 
@@ -420,15 +421,6 @@ class _MapFrame:
         from envs.se2 import relative
 
         return relative(self._origin, pose)
-
-
-def _pose_error(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """``estimate - truth`` with the yaw wrapped to [-pi, pi) [m, m, rad]."""
-    from envs.se2 import wrap_angle
-
-    e = np.asarray(estimate, dtype=float) - np.asarray(truth, dtype=float)
-    e[2] = wrap_angle(float(e[2]))
-    return e
 
 
 def _settled(trace: dict[str, list]) -> bool:

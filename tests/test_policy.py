@@ -711,14 +711,15 @@ def test_an_episode_ends_only_after_the_policy_has_checked_its_arrival():
 
 
 def test_the_estimate_error_compares_the_policys_belief_with_the_truth_in_the_map_frame():
-    from evaluation.episode import _MapFrame, _pose_error
+    from envs.se2 import difference
+    from evaluation.episode import _MapFrame
 
     goal_world, goal_map = np.array([2.0, 1.0, 0.5]), np.array([1.0, -0.5, -0.3])
     np.testing.assert_allclose(_MapFrame(goal_world, goal_map)(goal_world), goal_map, atol=1e-12)
     # 10 cm along the world's x is 10 cm along the direction the map frame's yaw (0.8 rad) sees it
     moved = _MapFrame(goal_world, goal_map)(goal_world + [0.1, 0.0, 0.0])
     np.testing.assert_allclose(moved[:2] - goal_map[:2], [0.1 * np.cos(0.8), -0.1 * np.sin(0.8)], atol=1e-12)
-    error = _pose_error(np.array([0.0, 0.0, 3.1]), np.array([0.03, -0.04, -3.1]))
+    error = difference(np.array([0.03, -0.04, -3.1]), np.array([0.0, 0.0, 3.1]))  # estimate - truth
     np.testing.assert_allclose(error, [-0.03, 0.04, 6.2 - 2 * np.pi], atol=1e-12)
 
 

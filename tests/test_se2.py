@@ -55,10 +55,10 @@ def test_rows_and_floats_agree_with_the_array_forms():
         assert inverse_floats(*a[i]) == tuple(inverse(a[i]))
 
 
-def test_pose_step_wraps_the_yaw_difference():
-    from baseline.policy.handover import pose_step
+def test_difference_wraps_the_yaw_difference():
+    from envs.se2 import difference
 
     a, b = np.array([1.0, 2.0, 3.0]), np.array([1.5, 1.0, -3.0])
-    d = pose_step(a, b)
+    d = difference(a, b)
     np.testing.assert_allclose(d, [0.5, -1.0, 2 * np.pi - 6.0], atol=1e-12)  # the short way round
     np.testing.assert_allclose(a + d, [1.5, 1.0, 3.0 + 2 * np.pi - 6.0], atol=1e-12)

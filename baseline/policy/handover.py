@@ -13,16 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from envs.se2 import compose, compose_rows, inverse, wrap_float
+from envs.se2 import compose, compose_rows, difference, inverse
 
 AGENTS = ("r1", "r2")
-
-
-def pose_step(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``b - a`` for planar poses, the yaw wrapped to [-pi, pi)."""
-    d = b - a
-    d[2] = wrap_float(float(d[2]))
-    return d
 
 
 class Handover:
@@ -104,7 +97,7 @@ class Handover:
         if blend_in and held is not None and blend > 0:
             old = self.due(held, start)
             w = np.clip((times - times[0]) / blend, 0.0, 1.0)
-            d = pose_step(old, to_odom)
+            d = difference(old, to_odom)
             maps = old[None, :] + w[:, None] * d[None, :]
         else:
             old = to_odom
@@ -118,4 +111,4 @@ class Handover:
         if not self.correction_carry:
             return target
         w = min(max((at - start) / self.correction_time, 0.0), 1.0)
-        return base + w * pose_step(base, target)
+        return base + w * difference(base, target)
