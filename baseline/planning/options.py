@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from baseline.planning.errors import InvalidOptions
 from baseline.planning.footprint import FootprintOptions
 from baseline.planning.lattice import LatticeOptions
+from baseline.planning.search import AraOptions
 from baseline.planning.trajectory import TrajectoryOptions
 
 
@@ -67,13 +68,13 @@ class PlannerOptions:
     reuse_heuristics_on_growth: bool = True
     heuristic_shrink_tolerance: int = 0
 
+    @property
+    def ara(self) -> AraOptions:
+        """The ARA* schedule's options (epsilons and time limit) these options hold."""
+        return AraOptions(self.initial_epsilon, self.epsilon_step, self.time_limit)
+
     def __post_init__(self) -> None:
-        if not self.initial_epsilon >= 1.0:
-            raise InvalidOptions(f"initial_epsilon must be >= 1, got {self.initial_epsilon}")
-        if not self.epsilon_step > 0.0:
-            raise InvalidOptions(f"epsilon_step must be > 0, got {self.epsilon_step}")
-        if not self.time_limit > 0.0:
-            raise InvalidOptions(f"time_limit must be > 0, got {self.time_limit}")
+        AraOptions(self.initial_epsilon, self.epsilon_step, self.time_limit)  # validates the ARA* fields
         if self.goal_tolerance < 0.0 or self.heuristic_clearance_margin < 0.0:
             raise InvalidOptions("goal_tolerance and heuristic_clearance_margin must be >= 0")
         if self.expansions_per_check < 1:

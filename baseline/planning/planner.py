@@ -57,7 +57,6 @@ from baseline.planning.lattice import LatticeOptions, PrimitiveTable, build_prim
 from baseline.planning.options import PlannerOptions
 from baseline.planning.replanning import ReplanResult, first_collision
 from baseline.planning.results import IterationStats, PlanResult, PlanStatus
-from baseline.planning.search import AraOptions
 from baseline.planning.trajectory import (
     DiscreteState,
     Trajectory,
@@ -490,7 +489,7 @@ class LatticePlanner:
             lat.num_joint_combos, tab.comb_ptr, tab.di, tab.dj, tab.nk, tab.nab, tab.cost,
             self._sw_run_ptr, self._sw_run_off, self._fp_run_ptr, self._fp_run_off, tab.max_slots,
         )  # fmt: skip
-        schedule = AraOptions(opts.initial_epsilon, opts.epsilon_step, opts.time_limit).schedule()
+        schedule = opts.ara.schedule()
         for it, eps in enumerate(schedule):
             if it == 0:
                 arr.states[sid]["info"] |= kern.OPEN
