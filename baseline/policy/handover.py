@@ -15,8 +15,6 @@ import numpy as np
 
 from envs.se2 import compose, compose_rows, difference, inverse
 
-AGENTS = ("r1", "r2")
-
 
 class Handover:
     """The map-to-odometry corrections of the two robots' handovers.

@@ -20,10 +20,8 @@ from baseline.perception.visual_odometry import VisualOdometry
 from baseline.policy.options import ScriptedPolicyOptions
 from baseline.policy.pair_estimate import PairEstimate
 from baseline.policy.pair_map import PairMap
-from baseline.policy.status import PolicyStatus
+from baseline.policy.status import AGENTS, PolicyStatus
 from envs.se2 import compose, inverse
-
-AGENTS = ("r1", "r2")
 
 
 class PairPerception:

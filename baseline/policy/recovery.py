@@ -16,8 +16,7 @@ import numpy as np
 
 from baseline.planning import first_collision
 from baseline.planning.trajectory import direct_trajectory
-from baseline.policy.handover import AGENTS
-from baseline.policy.status import Phase
+from baseline.policy.status import AGENTS, Phase
 from envs.se2 import compose
 
 

@@ -35,15 +35,12 @@ from baseline.policy.pair_estimate import PairEstimate
 from baseline.policy.pair_map import PairMap
 from baseline.policy.perception import PairPerception
 from baseline.policy.recovery import RecoveryBehaviours
-from baseline.policy.status import Phase, PolicyStatus
+from baseline.policy.status import AGENTS, Phase, PolicyStatus
 from baseline.policy.synchronisation import PairSync
 from envs import geometry as geo
 from envs.robot import camera_intrinsics
 from envs.se2 import compose
 from envs.sensors import joints_to_full
-
-AGENTS = ("r1", "r2")
-"""The robots, in the env's order."""
 
 
 class ScriptedPolicy(RecoveryBehaviours):

@@ -8,6 +8,9 @@ from typing import Any
 
 import numpy as np
 
+AGENTS = ("r1", "r2")
+"""The robots, in the env's order (``cotransport_v1``'s agents)."""
+
 
 class Phase(StrEnum):
     """The pipeline's phase (a ``StrEnum``: equal to its lower-case name)."""

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from baseline.policy.status import AGENTS
 from baseline.sync.reflection import (
     HandPoses,
     Reflection,
@@ -19,8 +20,6 @@ from baseline.sync.reflection import (
     pair_grasp_offsets,
 )
 from envs import geometry as geo
-
-AGENTS = ("r1", "r2")
 
 
 class PairSync:
