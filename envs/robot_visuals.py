@@ -217,17 +217,27 @@ def _rects_overlap(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
     axes = []
     corners = []
     for cu, cv, hu, hv, ang in (a, b):
-        e1 = np.array([math.cos(ang), math.sin(ang)])
-        e2 = np.array([-e1[1], e1[0]])
+        e1 = (math.cos(ang), math.sin(ang))
+        e2 = (-e1[1], e1[0])
         axes += [e1, e2]
-        c = np.array([cu, cv])
-        corners.append([c + su * hu * e1 + sv * hv * e2 for su in (-1, 1) for sv in (-1, 1)])
-    for axis in axes:
-        pa = [float(p @ axis) for p in corners[0]]
-        pb = [float(p @ axis) for p in corners[1]]
+        corners.append([(cu + su * hu * e1[0] + sv * hv * e2[0], cv + su * hu * e1[1] + sv * hv * e2[1])
+                        for su in (-1, 1) for sv in (-1, 1)])  # fmt: skip
+    for x, y in axes:
+        pa = [p[0] * x + p[1] * y for p in corners[0]]
+        pb = [p[0] * x + p[1] * y for p in corners[1]]
         if max(pa) < min(pb) or max(pb) < min(pa):
             return False
     return True
+
+
+def _may_overlap(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+    """False only when two rectangles' circumscribed circles lie apart (then they cannot overlap).
+
+    A cheap first test in front of :func:`_rects_overlap`; the 1 mm slack leaves every near case
+    to the exact test, so the patches placed do not change.
+    """
+    reach = math.hypot(a[2], a[3]) + math.hypot(b[2], b[3]) + 1e-3
+    return (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 <= reach * reach
 
 
 def _scatter_patches(
@@ -253,7 +263,7 @@ def _scatter_patches(
         cu = rng.uniform(u_range[0] + reach, u_range[1] - reach)
         cv = rng.uniform(v_range[0] + reach, v_range[1] - reach)
         grown = (cu, cv, hu + gap, hv + gap, angle)
-        if any(_rects_overlap(grown, r) for r in keep_out + placed):
+        if any(_may_overlap(grown, r) and _rects_overlap(grown, r) for r in keep_out + placed):
             continue
         placed.append((cu, cv, hu, hv, angle))
     return placed

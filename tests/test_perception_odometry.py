@@ -354,3 +354,25 @@ def test_vo_replay_reproduces_the_online_odometry_and_round_trips_its_recording(
         with pytest.raises(SystemExit):
             vo_replay.main()
         assert named in capsys.readouterr().err
+
+
+def test_the_compiled_depth_refinement_lands_on_the_true_pose_from_a_perturbed_guess():
+    """Noise-free pixels and depths: the Gauss-Newton's optimum is the true pose (to 1e-9)."""
+    import cv2
+
+    from baseline.perception._odometry_kernels import _rotation_of, refine_pose_with_depth
+
+    w = np.array([0.03, -0.2, 0.1])
+    np.testing.assert_allclose(_rotation_of(w), cv2.Rodrigues(w)[0], atol=1e-12)
+    rng = np.random.default_rng(4)
+    points = np.column_stack([rng.uniform(-1, 1, 200), rng.uniform(-0.5, 0.5, 200), rng.uniform(1, 3, 200)])
+    R_true, t_true = cv2.Rodrigues(np.array([0.02, 0.05, -0.01]))[0], np.array([0.03, -0.01, 0.02])
+    P = points @ R_true.T + t_true
+    fx, fy, cx, cy = 277.0, 277.0, 160.0, 120.0
+    pixels = np.column_stack([fx * P[:, 0] / P[:, 2] + cx, fy * P[:, 1] / P[:, 2] + cy])
+    gain = np.full(200, 3.0 * fx) / P[:, 2]
+    R0 = cv2.Rodrigues(np.array([0.0, 0.08, 0.0]))[0]
+    R, t = refine_pose_with_depth(R0, np.zeros(3), points, pixels, P[:, 2].copy(), gain,
+                                  np.array([fx, fy, cx, cy]), 20)  # fmt: skip
+    np.testing.assert_allclose(R, R_true, atol=1e-9)
+    np.testing.assert_allclose(t, t_true, atol=1e-9)

@@ -146,3 +146,53 @@ def bin_points(  # long: one compiled (numba) loop
             free_flat[cell] += 1
             lo_flat[cell] = min(max(lo_flat[cell] + free_step, -clamp), clamp)
     return n_points, n_obstacle, n_ground, n_excluded
+
+
+@njit(cache=True)
+def hidden_pixels(depth, fx, fy, cx, cy, rotation, translation, footprints, min_height):
+    """Pixels whose lifted point lies inside a footprint above ``min_height`` (:func:`footprint_pixel_mask`).
+
+    One pass over the pixels: a pixel's point is ``R [(u - cx) / fx, (v - cy) / fy, 1] z + t`` in
+    the ground frame; in NumPy the same test built seven (3, H*W) products per image.
+
+    Args:
+        depth: (H, W) float32 planar depth [m], 0 where nothing was hit (the point is then the
+            camera's own position).
+        fx, fy, cx, cy: intrinsics [px].
+        rotation: (3, 3) the camera's rotation in the ground frame.
+        translation: (3,) the camera's position in the ground frame [m].
+        footprints: (F, 6) rows ``(x, y, cos yaw, sin yaw, length / 2, width / 2)`` [m].
+        min_height: points at or below this height are floor [m].
+
+    Returns:
+        (H, W) bool, True where hidden.
+    """
+    h, w = depth.shape
+    hidden = np.zeros((h, w), dtype=np.bool_)
+    R, t = rotation, translation
+    # the footprints' common bounding box: most points (walls, obstacles) fail it at once
+    x_lo = y_lo = np.inf
+    x_hi = y_hi = -np.inf
+    for f in range(footprints.shape[0]):
+        r = np.hypot(footprints[f, 4], footprints[f, 5])
+        x_lo, x_hi = min(x_lo, footprints[f, 0] - r), max(x_hi, footprints[f, 0] + r)
+        y_lo, y_hi = min(y_lo, footprints[f, 1] - r), max(y_hi, footprints[f, 1] + r)
+    for v in range(h):
+        ry = (v - cy) / fy
+        for u in range(w):
+            z = np.float64(depth[v, u])
+            rx = (u - cx) / fx
+            pz = (R[2, 0] * rx + R[2, 1] * ry + R[2, 2]) * z + t[2]
+            if pz <= min_height:
+                continue
+            px = (R[0, 0] * rx + R[0, 1] * ry + R[0, 2]) * z + t[0]
+            py = (R[1, 0] * rx + R[1, 1] * ry + R[1, 2]) * z + t[1]
+            if px < x_lo or px > x_hi or py < y_lo or py > y_hi:
+                continue
+            for f in range(footprints.shape[0]):
+                dx, dy = px - footprints[f, 0], py - footprints[f, 1]
+                c, s = footprints[f, 2], footprints[f, 3]
+                if abs(c * dx + s * dy) <= footprints[f, 4] and abs(-s * dx + c * dy) <= footprints[f, 5]:
+                    hidden[v, u] = True
+                    break
+    return hidden

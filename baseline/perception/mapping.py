@@ -17,14 +17,13 @@ Grid convention (what the planner takes): ``occupied[row, col]`` with row = y, c
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
-from baseline.perception._kernels import bin_points
+from baseline.perception._kernels import bin_points, hidden_pixels
 from baseline.perception.errors import PerceptionConfigError, PerceptionInputError
 from baseline.perception.transforms import check_transform
 
@@ -367,38 +366,15 @@ def footprint_pixel_mask(
     """
     depth = np.asarray(depth, dtype=np.float32)
     T = check_transform(camera_in_ground, "camera_in_ground")
-    h, w = depth.shape
-    z = np.where(np.isfinite(depth), depth, np.float32(0.0)).reshape(-1)
-    # A pixel's point is ray * z in the camera frame (rays cached): any coordinate of it along an
-    # axis ``a`` of the ground frame is ``(a . R ray) z + a . t`` (one compiled pass over the pixels).
-    rays = _pixel_rays(h, w, np.asarray(K, dtype=float), np.float32)
-    R, t = T[:3, :3], T[:3, 3]
-
-    def along(axis: np.ndarray, offset: float) -> np.ndarray:
-        return (axis @ R).astype(np.float32) @ rays * z + np.float32(axis @ t + offset)
-
-    hidden = np.zeros(h * w, dtype=bool)
-    for fp in footprints:
-        c, s = np.cos(fp.yaw), np.sin(fp.yaw)
-        u = along(np.array([c, s, 0.0]), -(c * fp.x + s * fp.y))
-        v = along(np.array([-s, c, 0.0]), s * fp.x - c * fp.y)
-        hidden |= (np.abs(u) <= np.float32(0.5 * fp.length)) & (np.abs(v) <= np.float32(0.5 * fp.width))
-    hidden &= along(np.array([0.0, 0.0, 1.0]), 0.0) > np.float32(min_height)
-    return ~hidden.reshape(h, w)
-
-
-@functools.lru_cache(maxsize=4)
-def _pixel_rays_cached(h: int, w: int, k: tuple[float, float, float, float], dtype: type) -> np.ndarray:
-    fx, fy, cx, cy = k
-    v, u = np.mgrid[0:h, 0:w]
-    rays = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones((h, w))]).reshape(3, -1).astype(dtype)
-    rays.setflags(write=False)
-    return rays
-
-
-def _pixel_rays(h: int, w: int, K: np.ndarray, dtype: type = np.float64) -> np.ndarray:
-    """Unit-depth rays ``K^-1 [u v 1]`` of every pixel (3, H*W), cached per image size, K and dtype."""
-    return _pixel_rays_cached(h, w, (float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2])), dtype)
+    K = np.asarray(K, dtype=float)
+    z = np.where(np.isfinite(depth), depth, np.float32(0.0))
+    fps = np.array(
+        [(fp.x, fp.y, np.cos(fp.yaw), np.sin(fp.yaw), 0.5 * fp.length, 0.5 * fp.width) for fp in footprints],
+        dtype=np.float64,
+    ).reshape(-1, 6)
+    hidden = hidden_pixels(z, K[0, 0], K[1, 1], K[0, 2], K[1, 2], np.ascontiguousarray(T[:3, :3]),
+                           np.ascontiguousarray(T[:3, 3]), fps, float(min_height))  # fmt: skip
+    return ~hidden
 
 
 def pair_pixel_mask(

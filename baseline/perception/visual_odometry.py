@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from baseline.perception._odometry_kernels import refine_pose_with_depth
 from baseline.perception.errors import PerceptionConfigError, PerceptionInputError
 from baseline.perception.images import to_grey
 from baseline.perception.transforms import invert, make_transform
@@ -312,34 +313,12 @@ class VisualOdometry:
         if has_z.sum() < opts.min_inliers:
             return T
         z_meas = np.where(has_z, z_meas, 1.0)
-        fx, fy, cx, cy = self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]
-        wz = opts.depth_weight * fx * has_z / z_meas  # depth residual per metre, in pixels
-        R, t = T[:3, :3].copy(), T[:3, 3].copy()
-        n = len(points)
-        J = np.zeros((n, 3, 6))
-        dres = np.zeros((n, 3, 3))  # d(residual)/dP; the depth row does not change
-        dres[:, 2, 2] = wz
-        for _ in range(6):
-            P = points @ R.T + t
-            X, Y, Z = P[:, 0], P[:, 1], np.maximum(P[:, 2], 1e-6)
-            res = np.column_stack([fx * X / Z + cx - pixels[:, 0], fy * Y / Z + cy - pixels[:, 1],
-                                   wz * (Z - z_meas)])  # fmt: skip
-            # d(residual)/dP, then dP/d(twist) = [I, -[P]x] (left perturbation)
-            dres[:, 0, 0], dres[:, 0, 2] = fx / Z, -fx * X / Z**2
-            dres[:, 1, 1], dres[:, 1, 2] = fy / Z, -fy * Y / Z**2
-            J[:, :, :3] = dres
-            J[:, :, 3] = dres[:, :, 2] * P[:, 1:2] - dres[:, :, 1] * P[:, 2:3]
-            J[:, :, 4] = dres[:, :, 0] * P[:, 2:3] - dres[:, :, 2] * P[:, 0:1]
-            J[:, :, 5] = dres[:, :, 1] * P[:, 0:1] - dres[:, :, 0] * P[:, 1:2]
-            w = 1.0 / np.maximum(np.abs(res), 1.0)  # Huber at 1 px
-            Jw = (J * w[:, :, None]).reshape(-1, 6)
-            H = J.reshape(-1, 6).T @ Jw
-            g = Jw.T @ res.reshape(-1)
-            step = -np.linalg.solve(H + 1e-9 * np.eye(6), g)
-            dR = cv2.Rodrigues(step[3:])[0]
-            R, t = dR @ R, dR @ t + step[:3]
-            if np.linalg.norm(step) < 1e-9:
-                break
+        gain = opts.depth_weight * self.K[0, 0] * has_z / z_meas  # depth residual per metre, in pixels
+        intrinsics = np.array([self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]])
+        R, t = refine_pose_with_depth(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]),
+                                      np.ascontiguousarray(points, dtype=float),
+                                      np.ascontiguousarray(pixels, dtype=float), z_meas, gain, intrinsics,
+                                      6)  # fmt: skip
         return make_transform(R, t)
 
     def _usable_depth(self, z: np.ndarray) -> np.ndarray:
