@@ -149,7 +149,7 @@ def bin_points(  # long: one compiled (numba) loop
 
 
 @njit(cache=True)
-def hidden_pixels(depth, fx, fy, cx, cy, rotation, translation, footprints, min_height):
+def hidden_pixels(depth, intrinsics, rotation, translation, footprints, min_height):
     """Pixels whose lifted point lies inside a footprint above ``min_height`` (:func:`footprint_pixel_mask`).
 
     One pass over the pixels: a pixel's point is ``R [(u - cx) / fx, (v - cy) / fy, 1] z + t`` in
@@ -158,7 +158,7 @@ def hidden_pixels(depth, fx, fy, cx, cy, rotation, translation, footprints, min_
     Args:
         depth: (H, W) float32 planar depth [m], 0 where nothing was hit (the point is then the
             camera's own position).
-        fx, fy, cx, cy: intrinsics [px].
+        intrinsics: ``(fx, fy, cx, cy)`` [px].
         rotation: (3, 3) the camera's rotation in the ground frame.
         translation: (3,) the camera's position in the ground frame [m].
         footprints: (F, 6) rows ``(x, y, cos yaw, sin yaw, length / 2, width / 2)`` [m].
@@ -168,6 +168,7 @@ def hidden_pixels(depth, fx, fy, cx, cy, rotation, translation, footprints, min_
         (H, W) bool, True where hidden.
     """
     h, w = depth.shape
+    fx, fy, cx, cy = intrinsics[0], intrinsics[1], intrinsics[2], intrinsics[3]
     hidden = np.zeros((h, w), dtype=np.bool_)
     R, t = rotation, translation
     # the footprints' common bounding box: most points (walls, obstacles) fail it at once

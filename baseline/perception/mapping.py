@@ -372,7 +372,7 @@ def footprint_pixel_mask(
         [(fp.x, fp.y, np.cos(fp.yaw), np.sin(fp.yaw), 0.5 * fp.length, 0.5 * fp.width) for fp in footprints],
         dtype=np.float64,
     ).reshape(-1, 6)
-    hidden = hidden_pixels(z, K[0, 0], K[1, 1], K[0, 2], K[1, 2], np.ascontiguousarray(T[:3, :3]),
+    hidden = hidden_pixels(z, np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]]), np.ascontiguousarray(T[:3, :3]),
                            np.ascontiguousarray(T[:3, 3]), fps, float(min_height))  # fmt: skip
     return ~hidden
 
