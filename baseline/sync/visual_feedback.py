@@ -38,6 +38,7 @@ from baseline.perception.transforms import (
     pose2d_from_transform,
     saturate_velocity,
 )
+from baseline.sync._kernels import patch_contrast
 from baseline.sync.feedback_options import VisualFeedbackOptions, VisualFeedbackResult
 from baseline.sync.feedback_pose import PoseEstimate, PoseEstimation
 from baseline.sync.homography import HomographyDecomposer, ReferencePlane, apply_homography
@@ -394,14 +395,8 @@ class VisualFeedback(PoseEstimation, ReferenceWarp):
 
     def _textured(self, grey: np.ndarray, pts: np.ndarray, ok: np.ndarray) -> np.ndarray:
         """Which points have enough contrast around them in the current image."""
-        half = self.options.lk_window_px // 2
-        h, w = grey.shape
-        out = np.zeros(len(pts), dtype=bool)
-        for k in np.flatnonzero(ok):
-            u, v = int(round(float(pts[k, 0]))), int(round(float(pts[k, 1])))
-            patch = grey[max(v - half, 0) : v + half + 1, max(u - half, 0) : u + half + 1]
-            out[k] = patch.size > 0 and float(patch.std()) >= self.options.min_patch_std
-        return out
+        return patch_contrast(grey, np.ascontiguousarray(pts, dtype=np.float32), ok,
+                              self.options.lk_window_px // 2, float(self.options.min_patch_std))  # fmt: skip
 
     def _initial_guess(self) -> np.ndarray:
         """Where Lucas-Kanade starts: last detection, plus its last motion if predicting."""
