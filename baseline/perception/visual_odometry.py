@@ -240,19 +240,14 @@ class VisualOdometry:
             maxLevel=opts.lk_levels,
         )  # fmt: skip
         nxt = nxt.reshape(-1, 2)
-        if opts.lk_backward_px is not None:
-            back, status_b, _ = cv2.calcOpticalFlowPyrLK(
-                grey, self._prev, nxt.reshape(-1, 1, 2), None, winSize=win,
-                maxLevel=opts.lk_levels,
-            )  # fmt: skip
-            drift = np.linalg.norm(back.reshape(-1, 2) - self._pts, axis=1).reshape(status.shape)
-            status = status & (status_b.reshape(status.shape) == 1) & (drift <= opts.lk_backward_px)
         h, w = grey.shape
         ok = (
             (status.reshape(-1) == 1)
             & (err.reshape(-1) <= opts.lk_max_error)
             & (nxt[:, 0] >= 0) & (nxt[:, 0] <= w - 1) & (nxt[:, 1] >= 0) & (nxt[:, 1] <= h - 1)
         )  # fmt: skip
+        if opts.lk_backward_px is not None:
+            ok &= self._tracks_back(grey, nxt, ok)
         n_tracked = int(ok.sum())
         if n_tracked < opts.min_inliers:
             return self._lose(n_tracked, 0, f"only {n_tracked} points tracked")
@@ -295,6 +290,26 @@ class VisualOdometry:
         self._kf_points, self._pts = self._kf_points[keep], nxt[keep].astype(np.float32)
         self._prev = grey
         return self._result(True, n_tracked, n_inl, False, "")
+
+    def _tracks_back(self, grey: np.ndarray, nxt: np.ndarray, found: np.ndarray) -> np.ndarray:
+        """The forward-backward check: which points come back within ``lk_backward_px`` [px].
+
+        Only the points kept forward (``found``) are tracked back: Lucas-Kanade tracks each point
+        on its own, so the others change nothing.
+        """
+        opts = self.options
+        out = np.zeros(len(nxt), dtype=bool)
+        idx = np.flatnonzero(found)
+        if len(idx) == 0:
+            return out
+        win = (opts.lk_window_px, opts.lk_window_px)
+        back, status_b, _ = cv2.calcOpticalFlowPyrLK(
+            grey, self._prev, np.ascontiguousarray(nxt[idx]).reshape(-1, 1, 2), None, winSize=win,
+            maxLevel=opts.lk_levels,
+        )  # fmt: skip
+        drift = np.linalg.norm(back.reshape(-1, 2) - self._pts[idx], axis=1)
+        out[idx] = (status_b.reshape(-1) == 1) & (drift <= opts.lk_backward_px)
+        return out
 
     def _refine_with_depth(
         self, T: np.ndarray, points: np.ndarray, pixels: np.ndarray, depth: np.ndarray

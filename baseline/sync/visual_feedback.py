@@ -354,29 +354,29 @@ class VisualFeedback(PoseEstimation, ReferenceWarp):
             criteria=self._lk_criteria,
             flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
         )
-        ok_fb = np.ones(len(prev_pts), dtype=bool)
-        if opts.fb_max_px is not None:
-            back, status_b, _ = cv2.calcOpticalFlowPyrLK(
-                grey,
-                prev_img,
-                tracked,
-                None,
-                winSize=win,
-                maxLevel=levels,
-                criteria=self._lk_criteria,
-            )
-            fb = np.linalg.norm(back.reshape(-1, 2) - prev_pts, axis=1)
-            ok_fb = (status_b.reshape(-1) == 1) & (fb <= opts.fb_max_px)
         tracked = tracked.reshape(-1, 2)
         ok = (
             (status.reshape(-1) == 1)
-            & ok_fb
             & (err.reshape(-1) <= opts.lk_max_error)
             & (tracked[:, 0] >= 0)
             & (tracked[:, 0] <= w - 1)
             & (tracked[:, 1] >= 0)
             & (tracked[:, 1] <= h - 1)
         )
+        idx = np.flatnonzero(ok)
+        if opts.fb_max_px is not None and len(idx):
+            # back from the points kept forward only: Lucas-Kanade tracks each point on its own
+            back, status_b, _ = cv2.calcOpticalFlowPyrLK(
+                grey,
+                prev_img,
+                np.ascontiguousarray(tracked[idx]).reshape(-1, 1, 2),
+                None,
+                winSize=win,
+                maxLevel=levels,
+                criteria=self._lk_criteria,
+            )
+            fb = np.linalg.norm(back.reshape(-1, 2) - prev_pts.reshape(-1, 2)[idx], axis=1)
+            ok[idx] = (status_b.reshape(-1) == 1) & (fb <= opts.fb_max_px)
         ok &= self._textured(grey, tracked, ok)
         return tracked, ok
 
