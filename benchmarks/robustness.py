@@ -2,7 +2,7 @@
 
     python -m benchmarks.robustness [--maps paper] [--seeds 100-102] [--faults none,realistic]
         [--policy KEY=VALUE ...] [--env KEY=VALUE ...] [--compare KEY=VALUE ...] [--jobs 2]
-        [--max-seconds 300] [--json PATH]
+        [--backend process|ray] [--address ADDRESS] [--max-seconds 300] [--json PATH]
 
 Each episode is ``evaluation.episode.run_episode`` (cameras on, one core) on a map, a reset seed and a
 named fault set (``envs.fault_sets``), with the frozen protocol's start jitter (+-5 cm, +-5 cm,
@@ -26,7 +26,9 @@ Prints per map and overall: success with a Wilson 95 % interval, the causes of f
 and 90th percentile of the final error (delivered episodes), the minimum clearance, the maximum
 tracking error, the time and the real-time factor; and the run's wall time. With ``--json`` every
 episode's record is written as it ends (with the commit, the CPU and its wall time); a run given an
-existing file skips the episodes it holds, so a stopped run resumes where it was.
+existing file skips the episodes it holds, so a stopped run resumes where it was. ``--backend ray``
+runs the episodes as Ray tasks, on a local cluster of ``--jobs`` CPUs or on the cluster at
+``--address`` (``benchmarks.backends``).
 """
 
 from __future__ import annotations
@@ -38,11 +40,11 @@ import os
 import subprocess
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from benchmarks.backends import Backend, BackendOptions, run_jobs
 from benchmarks.common import (
     add_env_argument,
     add_policy_argument,
@@ -241,23 +243,6 @@ def _write(path: Path | None, header: dict[str, Any], records: list[dict[str, An
     os.replace(tmp, path)
 
 
-def _run_jobs(jobs: list[tuple], workers: int, done: Any) -> None:
-    """Runs the episodes, ``workers`` at once (one process each, one core each); ``done(record)``."""
-    from benchmarks.common import process_pool, use_one_core
-
-    if workers <= 1:
-        use_one_core()
-        for job in jobs:
-            done(run_one(job))
-        return
-    with process_pool(workers) as pool:
-        pending = {pool.submit(run_one, job) for job in jobs}
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in finished:
-                done(f.result())
-
-
 def _print(summary: dict[str, Any]) -> None:
     def pct(v: float) -> str:
         return f"{100 * v:.0f}"
@@ -303,6 +288,10 @@ def main(argv: list[str] | None = None) -> None:  # long: a CLI read top to bott
                    "overrides)")  # fmt: skip
     p.add_argument("--jobs", type=int, default=min(2, len(os.sched_getaffinity(0))),
                    help="episodes at once, one process (and core) each (default 2)")  # fmt: skip
+    p.add_argument("--backend", default=Backend.PROCESS.value, choices=[b.value for b in Backend],
+                   help="local processes (default) or Ray (benchmarks.backends)")  # fmt: skip
+    p.add_argument("--address", default=None,
+                   help="a Ray cluster's address (with --backend ray; default: a local cluster)")  # fmt: skip
     p.add_argument("--max-seconds", type=float, default=300.0, help="simulated time limit [s]")
     add_policy_argument(p)
     add_env_argument(p)
@@ -313,6 +302,7 @@ def main(argv: list[str] | None = None) -> None:  # long: a CLI read top to bott
 
     base_options = policy_options(p, args)
     try:
+        backend = BackendOptions(Backend(args.backend), args.jobs, args.address)
         compare_options = base_options.with_overrides(args.compare) if args.compare else None
         maps = parse_maps(args.maps)
         seeds = parse_seeds(args.seeds)
@@ -348,7 +338,7 @@ def main(argv: list[str] | None = None) -> None:  # long: a CLI read top to bott
               f"{record['outcome']} at {record['time_s']:.1f} s ({record['wall_s']:.0f} s wall)",
               flush=True)  # fmt: skip
 
-    _run_jobs(jobs, args.jobs, done)
+    run_jobs(run_one, jobs, backend, done)
     summary = summarise(records, args.compare)
     _print(summary)
     print(f"\nwall time of this run: {time.perf_counter() - start:.0f} s for {len(jobs)} episodes")
