@@ -16,31 +16,13 @@ from typing import Any
 import yaml
 
 from envs.errors import ConfigError
+from envs.options_io import as_tuples, from_mapping
 from envs.robot_description import NaoModelOptions
 
 
-def _from_mapping(cls: type, values: Any, where: str) -> Any:
-    """Builds dataclass ``cls`` from a mapping, rejecting unknown keys and recursing into fields."""
-    if isinstance(values, cls):
-        return values
-    if not isinstance(values, Mapping):
-        raise ConfigError(f"{where} must be a mapping, got {type(values).__name__}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(values) - set(fields))
-    if unknown:
-        raise ConfigError(f"unknown option(s) {unknown} in {where}; valid options: {sorted(fields)}")
-    kwargs = {}
-    for key, value in values.items():
-        nested = _NESTED.get((cls.__name__, key))
-        if nested is not None:
-            value = _from_mapping(nested, value, f"{where}.{key}")
-        elif isinstance(value, list):
-            value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
-        kwargs[key] = value
-    try:
-        return cls(**kwargs)
-    except TypeError as exc:
-        raise ConfigError(f"{where}: {exc}") from exc
+def _from_mapping(base: Any, values: Any, where: str) -> Any:
+    """Options ``base`` (a class or an instance) with a nested mapping applied (:mod:`envs.options_io`)."""
+    return from_mapping(base, values, where, ConfigError)
 
 
 def _positive(owner: str, name: str, value: Any) -> None:
@@ -99,13 +81,6 @@ def is_range(value: Any) -> bool:
 def bounds(value: Any) -> tuple[float, float]:
     """The ``(low, high)`` bounds of a number (both itself) or of a range."""
     return (float(value[0]), float(value[1])) if is_range(value) else (value, value)
-
-
-def _as_tuples(value: Any) -> Any:
-    """Lists (from YAML or JSON) as tuples, nested ones included."""
-    if isinstance(value, list | tuple):
-        return tuple(_as_tuples(v) for v in value)
-    return value
 
 
 def _check_range(owner: str, name: str, value: Any, minimum: float, strict: bool = False) -> None:
@@ -188,7 +163,7 @@ class FaultOptions:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            object.__setattr__(self, f.name, _as_tuples(getattr(self, f.name)))
+            object.__setattr__(self, f.name, as_tuples(getattr(self, f.name)))
         owner = "FaultOptions"
         for name in ("encoder_noise_std", "image_noise_std", "depth_noise_std", "depth_edge_dropout"):
             _check_range(owner, name, getattr(self, name), 0.0)
@@ -342,7 +317,7 @@ class CotransportOptions:
         for name in ("gyro_noise_std", "accel_noise_std", "angle_noise_std", "posture_jitter"):
             _non_negative("CotransportOptions", name, getattr(self, name))
         if self.start_jitter is not None:
-            jitter = _as_tuples(self.start_jitter)
+            jitter = as_tuples(self.start_jitter)
             if not isinstance(jitter, tuple) or len(jitter) != 3:
                 raise ConfigError(
                     f"start_jitter must be None or (dx, dy, dtheta) [m, m, rad], got {jitter!r}"
@@ -458,8 +433,7 @@ def with_episode_options(
         if not isinstance(faults, FaultOptions):
             if not isinstance(faults, Mapping):
                 raise ConfigError(f"reset options.faults must be a mapping, got {type(faults).__name__}")
-            base = {f.name: getattr(options.faults, f.name) for f in dataclasses.fields(FaultOptions)}
-            faults = _from_mapping(FaultOptions, {**base, **faults}, "reset options.faults")
+            faults = _from_mapping(options.faults, faults, "reset options.faults")
         if faults.plain_floor != options.faults.plain_floor:
             raise ConfigError(
                 "reset options.faults.plain_floor: the floor's texture is set when the env is built"
@@ -471,8 +445,3 @@ def with_episode_options(
         raise ConfigError(f"reset options: {exc}") from exc
 
 
-_NESTED: dict[tuple[str, str], type] = {
-    ("CotransportOptions", "reward"): RewardScales,
-    ("CotransportOptions", "faults"): FaultOptions,
-    ("CotransportOptions", "robot"): NaoModelOptions,
-}

@@ -25,32 +25,29 @@ def add_env_argument(p: argparse.ArgumentParser) -> None:
     """Adds ``--env KEY=VALUE`` (repeatable): ``cotransport_v1`` options for every episode."""
     p.add_argument(
         "--env", action="append", default=[], metavar="KEY=VALUE",
-        help="a cotransport_v1 option for every episode (repeatable, values read as YAML), "
-        "e.g. --env camera_rate_hz=7.5",
+        help="a cotransport_v1 option for every episode (repeatable; values read by the option's "
+        "kind, as --policy reads them, ranges as YAML lists), e.g. --env camera_rate_hz=7.5",
     )  # fmt: skip
 
 
 def env_options(p: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Any]:
-    """The ``--env`` options as a dict; a malformed, unknown or invalid one exits naming it."""
-    import yaml
+    """The ``--env`` options as a (nested) mapping; a malformed, unknown or invalid one exits naming it.
 
+    Each value is read by its field's kind, as ``--policy`` reads the policy's (:mod:`envs.options_io`);
+    a dotted key sets a field of nested options (``faults.depth_noise_std=0.01``).
+    """
     from envs.config import CotransportOptions
     from envs.errors import ConfigError
+    from envs.options_io import from_mapping, pairs_mapping
     from evaluation.episode import EPISODE_ENV_OPTIONS
 
-    values: dict[str, Any] = {}
     for pair in args.env:
-        key, sep, text = pair.partition("=")
-        if not sep or not key.strip():
-            p.error(f"--env {pair!r} is not KEY=VALUE")
-        if key.strip() in EPISODE_ENV_OPTIONS:
-            p.error(f"--env {key.strip()}: set by the benchmark (its maps, faults and time limit)")
-        try:
-            values[key.strip()] = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            p.error(f"--env {pair!r}: {exc}")
+        key = pair.partition("=")[0].strip().split(".")[0]
+        if key in EPISODE_ENV_OPTIONS:
+            p.error(f"--env {key}: set by the benchmark (its maps, faults and time limit)")
     try:
-        CotransportOptions.from_dict(values)
+        values = pairs_mapping(CotransportOptions, args.env, ConfigError)
+        from_mapping(CotransportOptions, values, "--env", ConfigError)
     except ConfigError as exc:
         p.error(f"--env: {exc}")
     return values

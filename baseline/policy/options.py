@@ -12,7 +12,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from baseline.errors import OptionsError
-from baseline.policy.overrides import override_nested, read_override
+from baseline.policy.overrides import read_override
+from envs.options_io import field_hints, from_mapping, path_mapping
 
 if TYPE_CHECKING:
     from baseline.locomotion.walking import WalkingOptions
@@ -322,25 +323,21 @@ class ScriptedPolicyOptions:
     def from_yaml(cls, path: str | Path) -> ScriptedPolicyOptions:
         """Options from a YAML file of (nested) fields over the defaults (``configs/baseline/``).
 
-        The file is read as ``--policy`` pairs (:func:`~baseline.policy.overrides.mapping_pairs`
-        then :meth:`with_overrides`), so both accept the same keys and values.
+        Read by :func:`envs.options_io.from_mapping`, the env's reader: each stage's mapping
+        applies to the pipeline's choice for that stage, and a value of the wrong kind or an
+        unknown key fails naming the valid ones.
 
         Raises:
-            OptionsError: a file that does not exist or is not YAML, or any error of
-                :meth:`with_overrides` (the message names the file).
+            OptionsError: a file that does not exist or is not YAML, an unknown key, or a bad
+                value (the message names the file).
         """
         import yaml
-
-        from baseline.policy.overrides import mapping_pairs
 
         try:
             data = yaml.safe_load(Path(path).read_text()) or {}
         except (OSError, yaml.YAMLError) as exc:
             raise OptionsError(f"policy options file {path}: {exc}") from None
-        try:
-            return cls().with_overrides(mapping_pairs(data))
-        except OptionsError as exc:
-            raise OptionsError(f"policy options file {path}: {exc}") from None
+        return from_mapping(cls(), data, f"policy options file {path}", OptionsError)
 
     def with_overrides(self, pairs: Sequence[str]) -> ScriptedPolicyOptions:
         """A copy with ``KEY=VALUE`` overrides (the CLIs' ``--policy``).
@@ -386,9 +383,10 @@ class ScriptedPolicyOptions:
                         f"fields ({key}.FIELD=VALUE) or set it in Python (ScriptedPolicyOptions({key}=...))"
                     )
                 start = values[head] if head in values else self.stage(head)
-                values[head] = override_nested(start, rest.split("."), text, key)
+                values[head] = from_mapping(start, path_mapping(start, rest, text, OptionsError, key),
+                                            f"option {key}={text!r}", OptionsError)  # fmt: skip
                 continue
             if rest:
                 raise OptionsError(f"policy option {head!r} has no fields; valid keys: {valid}")
-            values[key] = read_override(key, text, getattr(self, key), str(kinds[key].type))
+            values[key] = read_override(key, text, getattr(self, key), field_hints(type(self))[key])
         return replace(self, **values)
