@@ -20,6 +20,7 @@ import yaml
 from agents.residual import TRAINING_SEEDS
 from agents.walking_task import WalkingTaskOptions
 from envs.errors import ConfigError
+from envs.options_io import from_mapping
 
 
 class View(str, Enum):
@@ -160,17 +161,13 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> TrainConfig:
-        """A config from a mapping; unknown keys raise ``ConfigError`` with the valid ones."""
-        if not isinstance(values, Mapping):
-            raise ConfigError(f"a training config is a mapping, got {type(values).__name__}")
-        _known(values, cls, "training config")
-        kwargs = dict(values)
-        if isinstance(kwargs.get("task"), Mapping):
-            kwargs["task"] = WalkingTaskOptions.from_dict(kwargs["task"])
-        if isinstance(kwargs.get("ppo"), Mapping):
-            _known(kwargs["ppo"], PpoOptions, "ppo")
-            kwargs["ppo"] = PpoOptions(**kwargs["ppo"])
-        return cls(**kwargs)
+        """A config from a (nested) mapping (:mod:`envs.options_io`, the env's and the policy's reader).
+
+        Raises:
+            ConfigError: an unknown key (with the valid ones), a value of the wrong kind or one
+                the config rejects.
+        """
+        return from_mapping(cls, values, "training config", ConfigError)
 
     @classmethod
     def from_yaml(cls, path: str | Path, **overrides: Any) -> TrainConfig:
@@ -182,13 +179,6 @@ class TrainConfig:
         if not isinstance(values, Mapping):
             raise ConfigError(f"training config {path} must hold a mapping")
         return cls.from_dict({**values, **overrides})
-
-
-def _known(values: Mapping[str, Any], cls: type, where: str) -> None:
-    valid = sorted(f.name for f in dataclasses.fields(cls))
-    unknown = sorted(set(values) - set(valid))
-    if unknown:
-        raise ConfigError(f"unknown option(s) {unknown} in {where}; valid options: {valid}")
 
 
 def _lists(value: Any) -> Any:

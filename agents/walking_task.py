@@ -30,6 +30,7 @@ from agents.per_robot import PerRobotResidualEnv
 from agents.residual import LEG_JOINTS, ResidualEnv, ResidualOptions
 from envs.config import CotransportOptions, FaultOptions
 from envs.errors import ConfigError
+from envs.options_io import from_mapping
 
 SLIP = ((2.0, 5.0), (6.0, 10.0), (0.05, 0.4))
 """The slip window of an episode: start [s], end [s] and the feet's friction during it [-]."""
@@ -88,11 +89,7 @@ class WalkingTaskOptions:
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> WalkingTaskOptions:
         """Options from a mapping (a YAML file's ``task``), rejecting unknown keys with the valid ones."""
-        valid = sorted(cls.__dataclass_fields__)
-        unknown = sorted(set(values) - set(valid))
-        if unknown:
-            raise ConfigError(f"unknown task option(s) {unknown}; valid options: {valid}")
-        return cls(**values)
+        return from_mapping(cls, values, "task options", ConfigError)
 
     @property
     def faults(self) -> FaultOptions:

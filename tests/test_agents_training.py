@@ -118,7 +118,7 @@ def test_bad_choices_and_keys_name_the_valid_ones(tmp_path, capsys):
     assert "invalid choice: 'swarm'" in err and "per_robot" in err.split("choose from")[1]
     bad = tmp_path / "bad.yaml"
     bad.write_text("view: per_robot\nppo: {n_step: 8}\n")
-    with pytest.raises(SystemExit, match=r"valid options: \['batch_size'"):
+    with pytest.raises(SystemExit, match=r"valid options of ppo: \['batch_size'"):
         main(["--config", str(bad)])
     with pytest.raises(ConfigError, match="view must be one of per_robot, centralised"):
         TrainConfig(view="swarm")
