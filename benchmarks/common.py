@@ -7,6 +7,8 @@ import json
 import multiprocessing
 import os
 import platform
+import subprocess
+import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -52,6 +54,13 @@ def use_one_core(core: int | None = None) -> int:
     os.environ["LP_NUM_THREADS"] = "0"
     cv2.setNumThreads(1)
     return core
+
+
+def _module_name() -> str:
+    """The running benchmark's module (``benchmarks.stages``), from ``python -m``."""
+    main = sys.modules.get("__main__")
+    spec = getattr(main, "__spec__", None)
+    return spec.name if spec is not None else Path(sys.argv[0]).stem
 
 
 def _pin_worker(cores: Any) -> None:
@@ -121,11 +130,25 @@ def machine_description() -> dict[str, Any]:
     return {"python": platform.python_version(), "cpu": cpu, "cores": os.cpu_count(), "packages": packages}
 
 
+def commit() -> str:
+    """The checkout's short commit, with ``+dirty`` when it has uncommitted changes."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
+                              text=True, check=True).stdout.strip()  # fmt: skip
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")
+
+
 def write_json(path: Path | None, figures: dict[str, Any]) -> None:
-    """Writes the figures (plus the machine's description) as JSON when a path is given."""
+    """Writes the figures as JSON when a path is given, with the machine, the command and the commit."""
     if path is None:
         return
-    figures = {"machine": machine_description(), **figures}
+    command = " ".join(["python -m", _module_name(), *sys.argv[1:]])
+    figures = {"machine": machine_description(), "command": command, "commit": commit(), **figures}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(figures, indent=2, default=float))
     print(f"\nwrote {path}")

@@ -15,8 +15,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from benchmarks.common import machine_description, parser, print_table
-from benchmarks.robustness import commit, summary_row
+from benchmarks.common import commit, machine_description, parser, print_table
+from benchmarks.robustness import summary_row
 from benchmarks.stats import paired_table
 
 

@@ -27,6 +27,12 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from benchmarks.paper_figures import TABLE4
+from benchmarks.report_blocks import (
+    estimator_table,
+    is_estimator_comparison,
+    is_stages_comparison,
+    stages_table,
+)
 from benchmarks.stats import mcnemar_exact, pooled_moments, wilson_interval
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -349,6 +355,13 @@ def render_block(payload: Mapping[str, Any]) -> str:
     """
     if "memory_growth_mb_per_simulated_hour" in payload:
         return "\n".join([_provenance(payload), "", *soak_table(payload)])
+    if is_stages_comparison(payload):
+        return "\n".join([_provenance(payload), "", *stages_table(payload)])
+    if is_estimator_comparison(payload):
+        from baseline.sync.feedback_options import VisualFeedbackOptions
+
+        default = VisualFeedbackOptions().estimator
+        return "\n".join([_provenance(payload), "", *estimator_table(payload, default)])
     summary = payload.get("summary")
     if not isinstance(summary, Mapping) or not isinstance(summary.get("rows"), list):
         raise ReportError("the results have no 'summary' with its 'rows' (re-run the benchmark)")

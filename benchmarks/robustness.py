@@ -37,7 +37,6 @@ import enum
 import json
 import math
 import os
-import subprocess
 import sys
 import time
 from dataclasses import asdict
@@ -48,6 +47,7 @@ from benchmarks.backends import Backend, BackendOptions, run_jobs
 from benchmarks.common import (
     add_env_argument,
     add_policy_argument,
+    commit,
     env_options,
     machine_description,
     parser,
@@ -129,19 +129,6 @@ def parse_maps(text: str) -> list[str]:
     for m in dict.fromkeys(maps):
         resolve_map(m)  # a name that does not load stops the run before any episode
     return maps
-
-
-def commit() -> str:
-    """The checkout's short commit, with ``+dirty`` when it has uncommitted changes."""
-    root = Path(__file__).resolve().parents[1]
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
-                              text=True, check=True).stdout.strip()  # fmt: skip
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return head + ("+dirty" if dirty else "")
 
 
 def episode_key(variant: str, map_name: str, seed: int, faults: str) -> str:

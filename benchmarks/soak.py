@@ -168,7 +168,7 @@ def main(argv: list[str] | None = None) -> None:
     for r in result["episodes"]:
         if r["exception"]:
             print(f"episode {r['episode']} ({r['map']}, seed {r['seed']}): {r['exception']}")
-    from benchmarks.robustness import commit
+    from benchmarks.common import commit
 
     command = "python -m benchmarks.soak " + " ".join(sys.argv[1:] if argv is None else argv)
     write_json(args.json, {"command": command, "commit": commit(), **result})

@@ -2,6 +2,7 @@
 
     python -m benchmarks.stages [--json PATH] [--map paper_1] [--max-seconds 300]
         [--policy KEY=VALUE ...] [--env KEY=VALUE ...]
+    python -m benchmarks.stages --compare BEFORE.json AFTER.json [--json PATH]
 
 Runs one ``evaluation.episode.run_episode`` (the scripted pipeline, cameras on, reset seed 0) on one
 core (``benchmarks.common.use_one_core``) with a wall-clock timer around each stage's method, and
@@ -220,13 +221,63 @@ def run(
     }
 
 
-def main() -> None:
+def compare_runs(before: dict[str, Any], after: dict[str, Any]) -> dict[str, Any]:
+    """Two runs' stages side by side: ms per simulated second before and after, and their ratio.
+
+    Args:
+        before: a ``--json`` payload of this benchmark (the earlier commit).
+        after: another one, measured on the same machine.
+
+    Returns:
+        ``rows`` (stage, before, after [ms per sim s]), ``physics_ratio`` (before, after) and
+        each run's ``commit``, ``wall_s``, ``sim_s`` and ``end``.
+
+    Raises:
+        ValueError: a payload without stage rows, or two runs of different stages.
+    """
+    for name, run in (("before", before), ("after", after)):
+        if not isinstance(run.get("rows"), list):
+            raise ValueError(f"the {name} run has no stage rows (a benchmarks.stages --json file?)")
+    if [r["stage"] for r in before["rows"]] != [r["stage"] for r in after["rows"]]:
+        raise ValueError("the two runs time different stages (benchmarks.stages.STAGES changed)")
+    rows = [{"stage": b["stage"], "before": b["ms_per_sim_s"], "after": a["ms_per_sim_s"]}
+            for b, a in zip(before["rows"], after["rows"], strict=True)]  # fmt: skip
+    keys = ("commit", "wall_s", "sim_s", "end", "physics_ratio")
+    return {"rows": rows, "physics_ratio": [before["physics_ratio"], after["physics_ratio"]],
+            "runs": [{k: run.get(k) for k in keys} for run in (before, after)]}  # fmt: skip
+
+
+def _compare_main(p: Any, paths: list[str], out: Any) -> None:
+    import json
+    from pathlib import Path
+
+    try:
+        runs = [json.loads(Path(x).read_text()) for x in paths]
+        result = compare_runs(*runs)
+    except (OSError, ValueError) as exc:
+        p.error(f"--compare: {exc}")
+    commits = [r["commit"] or "?" for r in result["runs"]]
+    print_table(
+        f"Stages, ms per simulated second: {commits[0]} against {commits[1]}",
+        ["stage", commits[0], commits[1]],
+        [[r["stage"], r["before"], r["after"]] for r in result["rows"]]
+        + [["physics ratio [x]", *result["physics_ratio"]]],
+    )
+    write_json(out, {**result, "compared": paths})
+
+
+def main() -> None:  # long: a CLI read top to bottom
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--map", default="paper_1")
     p.add_argument("--max-seconds", type=float, default=300.0)
+    p.add_argument("--compare", nargs=2, metavar=("BEFORE", "AFTER"), default=None,
+                   help="no episode: two --json runs side by side (written with --json)")  # fmt: skip
     add_policy_argument(p)
     add_env_argument(p)
     args = p.parse_args()
+    if args.compare:
+        _compare_main(p, args.compare, args.json)
+        return
     options = policy_options(p, args)
     env_values = env_options(p, args)
     core = use_one_core()

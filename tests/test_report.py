@@ -304,3 +304,37 @@ def test_the_hands_benchmark_names_the_pipelines_variant_and_judges_the_papers_m
 
     assert pipeline_variant() == "no_hand_task"  # the pipeline's walking stage: hand_task=False
     assert VARIANTS[PAPER_METHOD].hand_task and VARIANTS[PAPER_METHOD].pid is not None
+
+
+_PROVENANCE = {"machine": {"cpu": "CPU X", "cores": 2}, "command": "python -m benchmarks.x",
+               "commit": "abc1234"}  # fmt: skip
+
+
+def test_a_stages_comparison_renders_each_stage_and_the_physics_ratio():
+    from benchmarks.stages import compare_runs
+
+    def run(commit, scale):
+        rows = [{"stage": "env step", "ms_per_sim_s": 100.0 * scale},
+                {"stage": "  physics (mj_step)", "ms_per_sim_s": 50.0}]  # fmt: skip
+        return {"rows": rows, "physics_ratio": 10.0 * scale, "commit": commit, "wall_s": 9.0, "sim_s": 8.0,
+                "end": "goal_reached"}  # fmt: skip
+
+    payload = {**_PROVENANCE, **compare_runs(run("old", 1.0), run("new", 0.8)), "compared": ["a", "b"]}
+    text = report.render_block(payload)
+    assert "| env step | 100.0 | 80.0 | 0.80 |" in text
+    assert "| &nbsp;&nbsp;physics (mj_step) | 50.0 | 50.0 | 1.00 |" in text
+    assert "| **episode wall time / raw physics** | 10.00x | 8.00x | 0.80 |" in text
+    with pytest.raises(ValueError, match="different stages"):
+        compare_runs(run("old", 1.0), {**run("new", 1.0), "rows": [{"stage": "x", "ms_per_sim_s": 1.0}]})
+
+
+def test_an_estimator_comparison_marks_the_pipelines_default():
+    walk = {"valid_pct": 90.0, "error_mean": [0.001, -0.002, 0.003]}
+    payload = {**_PROVENANCE, "table2": {},
+               "summary": {"homography": {"rows_beating_paper": 8, "rows": 12, "mean_time_ms": 1.5},
+                           "pnp": {"rows_beating_paper": 11, "rows": 12, "mean_time_ms": 2.5}},
+               "table5_kinematic_walk": {"homography": walk, "pnp": walk},
+               "table5_dynamic_walk": {"figures": {"pnp": walk}}}  # fmt: skip
+    text = report.render_block(payload)
+    assert "| pnp (default) | 11/12 | 2.50 | 90 | 1.0 | -2.0 | 3.0 | 90 | 1.0 | -2.0 | 3.0 |" in text
+    assert "| homography | 8/12 | 1.50 | 90 | 1.0 | -2.0 | 3.0 | — | — | — | — |" in text
