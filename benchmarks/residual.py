@@ -1,7 +1,7 @@
 """Residual agents against their base on the walking task: paired episodes on held-out seeds.
 
     python -m benchmarks.residual --model RUN_A/model.zip [--model RUN_B/model.zip ...]
-        [--episodes 200] [--first-seed 1000000] [--json PATH]
+        [--episodes 200] [--first-seed 1000000] [--jobs 2] [--backend process|ray] [--json PATH]
     python -m benchmarks.residual --tuning [--episodes 40] [--json PATH]
 
 Each ``--model`` is one training run's residual (``agents.train``; its ``config.yaml`` beside it
@@ -12,6 +12,9 @@ episode's seed; asserted). Per policy: episodes delivered with a 95 % Wilson int
 mean sync error, table tilt and effort; per residual, the exact McNemar test on the paired
 outcomes against the base. Pooled: the residuals' episodes together, each paired with the base's
 episode of its seed. Without ``--model`` it evaluates the base alone (the default task).
+
+``--jobs N`` splits the seeds into N chunks per policy, run by local processes (one core each) or,
+with ``--backend ray``, by Ray tasks (``benchmarks.backends``); the figures do not depend on it.
 
 ``--tuning`` runs the base alone on the tuning seeds (``agents.residual.TUNING_SEEDS``, disjoint
 from the held-out and the training seeds): the check that fixed the task's fault ranges
@@ -36,6 +39,8 @@ from agents.evaluate import EpisodeResult, Outcome, TrainedResidual, check_held_
 from agents.residual import HELD_OUT_SEEDS, TUNING_SEEDS  # noqa: E402
 from agents.train_config import View  # noqa: E402
 from agents.walking_task import WalkingTaskOptions  # noqa: E402
+from baseline.errors import OptionsError  # noqa: E402
+from benchmarks.backends import Backend, BackendOptions, run_jobs  # noqa: E402
 from benchmarks.common import parser, print_table, write_json  # noqa: E402
 from benchmarks.stats import paired_table, wilson_interval  # noqa: E402
 from envs.errors import ConfigError  # noqa: E402
@@ -74,14 +79,37 @@ def _row(s: dict[str, Any], test: dict[str, Any] | None) -> list[Any]:
     return [s["policy"], delivered, interval, s["falls"], s["sync_mm"], s["max_tilt_deg"], s["effort"], p]
 
 
-def compare(models: list[Path], seeds: list[int], tuning: bool = False) -> dict[str, Any]:
+def _evaluate_chunk(job: tuple[int, Path | None, View, WalkingTaskOptions, list[int], bool]) -> tuple:
+    """One worker's share: ``(policy index, results)`` of a policy (None: the base) on some seeds."""
+    index, model, view, task, seeds, tuning = job
+    policy = None if model is None else TrainedResidual(model)
+    return index, evaluate(view if policy is None else policy.config.view, task, seeds, policy, tuning)
+
+
+def _run_all(jobs: list[tuple], backend: BackendOptions, n_policies: int) -> list[list[EpisodeResult]]:
+    """Each policy's episodes, in seed order, from the chunks run by ``backend``."""
+    got: list[list[EpisodeResult]] = [[] for _ in range(n_policies)]
+
+    def done(result: tuple) -> None:
+        got[result[0]] += result[1]
+
+    run_jobs(_evaluate_chunk, jobs, backend, done)
+    return [sorted(g, key=lambda e: e.seed) for g in got]
+
+
+def compare(
+    models: list[Path], seeds: list[int], tuning: bool = False, backend: BackendOptions | None = None
+) -> dict[str, Any]:
     """The base and each model on ``seeds``; per model and pooled figures.
 
     Args:
         models: trained residuals.
         seeds: held-out seeds (``tuning``: tuning seeds, the base alone).
         tuning: the base alone on tuning seeds.
+        backend: where the episodes run (default: here, one process); the seeds are split into
+            one chunk per worker and policy.
     """
+    backend = backend or BackendOptions(workers=1)
     if tuning:
         if models or not all(s in TUNING_SEEDS for s in seeds):
             raise ConfigError(f"--tuning runs the base alone on tuning seeds in [{TUNING_SEEDS.start}, "
@@ -94,8 +122,10 @@ def compare(models: list[Path], seeds: list[int], tuning: bool = False) -> dict[
         raise ConfigError("the models were trained on different tasks; compare them on one task at a time")
     task = tasks.pop()
     view = policies[0].config.view if policies else View.PER_ROBOT
-    base = evaluate(view, task, seeds, tuning=tuning)
-    runs = [evaluate(p.config.view, task, seeds, p) for p in policies]
+    chunks = [seeds[k :: backend.workers] for k in range(backend.workers) if seeds[k :: backend.workers]]
+    every = enumerate([None, *models])
+    jobs = [(i, model, view, task, chunk, tuning) for i, model in every for chunk in chunks]
+    base, *runs = _run_all(jobs, backend, 1 + len(models))
     figures: dict[str, Any] = {"seeds": [seeds[0], seeds[-1]], "base": summary("base", base), "models": []}
     figures["episodes"] = {"base": [_episode(e) for e in base]}
     for model, run in zip(models, runs, strict=True):
@@ -121,6 +151,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "--first-seed", type=int, default=None, help="default: the first held-out (or tuning) seed"
     )
     p.add_argument("--tuning", action="store_true", help="the base alone on the tuning seeds")
+    p.add_argument("--jobs", type=int, default=1, help="workers, one core each (default 1: here)")
+    p.add_argument("--backend", default=Backend.PROCESS.value, choices=[b.value for b in Backend],
+                   help="local processes (default) or Ray (benchmarks.backends)")  # fmt: skip
+    p.add_argument("--address", default=None, help="a Ray cluster's address (with --backend ray)")
     args = p.parse_args(argv)
     if args.episodes < 1:
         p.error("--episodes must be >= 1")
@@ -129,8 +163,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         first = TUNING_SEEDS.start if args.tuning else HELD_OUT_SEEDS.start
     seeds = list(range(first, first + args.episodes))
     try:
-        figures = compare(args.model, seeds, args.tuning)
-    except ConfigError as exc:
+        backend = BackendOptions(Backend(args.backend), args.jobs, args.address)
+        figures = compare(args.model, seeds, args.tuning, backend)
+    except (ConfigError, OptionsError) as exc:
         p.error(str(exc))
     rows = [_row(figures["base"], None)] + [_row(m, m["mcnemar"]) for m in figures["models"]]
     if "pooled" in figures:

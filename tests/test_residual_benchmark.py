@@ -80,3 +80,13 @@ def test_an_untrained_residual_evaluates_to_the_base_episode_for_episode(tmp_pat
     base = evaluate(View.PER_ROBOT, TASK, seeds)
     assert evaluate(View.PER_ROBOT, TASK, seeds, TrainedResidual(tmp_path / "model.zip")) == base
     assert all(e.outcome in tuple(Outcome) and e.ticks <= 40 for e in base)
+
+
+def test_two_workers_give_the_same_episodes_as_one(models, tmp_path):
+    """The seeds split over worker processes: every episode is the one the single process runs."""
+    from benchmarks.residual import main
+
+    one = main(["--episodes", "3", "--model", str(models[0])])
+    two = main(["--episodes", "3", "--model", str(models[0]), "--jobs", "2"])
+    assert one["episodes"] == two["episodes"]
+    assert [e["seed"] for e in two["episodes"]["base"]] == [HELD_OUT_SEEDS.start + k for k in range(3)]
