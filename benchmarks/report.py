@@ -30,7 +30,9 @@ from benchmarks.paper_figures import TABLE4
 from benchmarks.report_blocks import (
     estimator_table,
     is_estimator_comparison,
+    is_residual_comparison,
     is_stages_comparison,
+    residual_table,
     stages_table,
 )
 from benchmarks.stats import mcnemar_exact, pooled_moments, wilson_interval
@@ -357,6 +359,8 @@ def render_block(payload: Mapping[str, Any]) -> str:
         return "\n".join([_provenance(payload), "", *soak_table(payload)])
     if is_stages_comparison(payload):
         return "\n".join([_provenance(payload), "", *stages_table(payload)])
+    if is_residual_comparison(payload):
+        return "\n".join([_provenance(payload), "", *residual_table(payload)])
     if is_estimator_comparison(payload):
         from baseline.sync.feedback_options import VisualFeedbackOptions
 

@@ -4,6 +4,8 @@
   and the episode's wall time over its raw physics (``physics_ratio``).
 - ``benchmarks.visual_feedback`` files: the paper's homography estimator and the PnP default on
   the same frames.
+- ``benchmarks.residual`` files: the base and base + each trained residual on the same held-out
+  seeds, pooled over the training runs, with the exact McNemar test.
 """
 
 from __future__ import annotations
@@ -93,3 +95,39 @@ def estimator_table(payload: Mapping[str, Any], default: str) -> list[str]:
         pair_walk = _walk_cells(dynamic.get(name))
         rows.append([label, beats, _fixed(s.get("mean_time_ms"), 2), *kinematic, *pair_walk])
     return _table(header, ["---", *["---:"] * (len(header) - 1)], rows)
+
+
+def is_residual_comparison(payload: Mapping[str, Any]) -> bool:
+    """Whether ``payload`` is a ``benchmarks.residual`` file."""
+    return "base" in payload and "models" in payload and "seeds" in payload
+
+
+def _p(test: Mapping[str, Any] | None) -> str:
+    if not test:
+        return MISSING
+    p = float(test["p_value"])
+    return f"{p:.3g}" if p >= 1e-3 else f"{p:.1e}"
+
+
+def residual_table(payload: Mapping[str, Any]) -> list[str]:
+    """The base and base + each residual: delivered with a Wilson interval, falls, sync, tilt, McNemar.
+
+    Args:
+        payload: a ``benchmarks.residual`` file (``base``, ``models``, optional ``pooled``).
+
+    Returns:
+        The table's lines, with a line naming the seeds.
+    """
+    header = ["policy", "delivered", "Wilson 95 %", "falls", "sync [mm]", "max tilt [deg]",
+              "gain [points]", "exact McNemar p"]  # fmt: skip
+    rows = []
+    for s in [payload["base"], *payload["models"], *([payload["pooled"]] if payload.get("pooled") else [])]:
+        low, high = s["wilson_95"]
+        test = s.get("mcnemar")
+        gain = MISSING if not test else f"{test['gain_points']:+.1f}"
+        interval = f"{100 * low:.0f}-{100 * high:.0f} %"
+        figures = [str(s["falls"]), _fixed(s["sync_mm"], 1), _fixed(s["max_tilt_deg"], 2), gain, _p(test)]
+        rows.append([s["policy"], f"{s['delivered']}/{s['episodes']}", interval, *figures])
+    first, last = payload["seeds"]
+    return [f"Held-out seeds {first}-{last}, the same for every policy.", "",
+            *_table(header, ["---", *["---:"] * 7], rows)]  # fmt: skip

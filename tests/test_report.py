@@ -338,3 +338,18 @@ def test_an_estimator_comparison_marks_the_pipelines_default():
     text = report.render_block(payload)
     assert "| pnp (default) | 11/12 | 2.50 | 90 | 1.0 | -2.0 | 3.0 | 90 | 1.0 | -2.0 | 3.0 |" in text
     assert "| homography | 8/12 | 1.50 | 90 | 1.0 | -2.0 | 3.0 | — | — | — | — |" in text
+
+
+def test_a_residual_comparison_shows_each_policy_its_interval_and_mcnemar():
+    def policy(name, delivered, test=None):
+        s = {"policy": name, "episodes": 10, "delivered": delivered, "wilson_95": [0.2, 0.8], "falls": 1,
+             "sync_mm": 3.25, "max_tilt_deg": 1.5, "effort": 2.0}  # fmt: skip
+        return {**s, "mcnemar": test} if test else s
+
+    test = {"p_value": 0.03125, "gain_points": 50.0}
+    payload = {**_PROVENANCE, "seeds": [1000000, 1000009], "base": policy("base", 4),
+               "models": [policy("base + m", 9, test)], "episodes": {}}  # fmt: skip
+    text = report.render_block(payload)
+    assert "Held-out seeds 1000000-1000009" in text
+    assert "| base | 4/10 | 20-80 % | 1 | 3.2 | 1.50 | — | — |" in text
+    assert "| base + m | 9/10 | 20-80 % | 1 | 3.2 | 1.50 | +50.0 | 0.0312 |" in text
