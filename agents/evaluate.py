@@ -88,17 +88,27 @@ class TrainedResidual:
         from stable_baselines3 import PPO
 
         model = Path(model)
+        self.path = model
+        self.config = self.config_of(model)
+        self.model = PPO.load(model, device="cpu")
+        with open(stats_path(model), "rb") as f:
+            self.stats = pickle.load(f)  # a VecNormalize without its env: its running statistics
+        self.stats.training = False
+
+    @staticmethod
+    def config_of(model: Path) -> TrainConfig:
+        """A saved residual's training config, without loading the model (no torch in the caller).
+
+        Raises:
+            ConfigError: the model, its statistics or its run's ``config.yaml`` is missing.
+        """
+        model = Path(model)
         folder = model.parent.parent if model.parent.name == "checkpoints" else model.parent
         files = [model, stats_path(model), folder / "config.yaml"]
         missing = [str(p) for p in files if not p.is_file()]
         if missing:
             raise ConfigError(f"residual model {model}: missing {', '.join(missing)}")
-        self.path = model
-        self.config = TrainConfig.from_yaml(folder / "config.yaml")
-        self.model = PPO.load(model, device="cpu")
-        with open(stats_path(model), "rb") as f:
-            self.stats = pickle.load(f)  # a VecNormalize without its env: its running statistics
-        self.stats.training = False
+        return TrainConfig.from_yaml(folder / "config.yaml")
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         """The deterministic residual for one observation (or a batch), in [-1, 1]."""

@@ -116,12 +116,13 @@ def compare(
                               f"{TUNING_SEEDS.stop}), no --model")  # fmt: skip
     else:
         check_held_out(seeds)
-    policies = [TrainedResidual(m) for m in models]
-    tasks = {p.config.task for p in policies} or {WalkingTaskOptions()}
+    # Only the configs here: a model loaded (torch used) before the workers fork deadlocks them.
+    configs = [TrainedResidual.config_of(m) for m in models]
+    tasks = {c.task for c in configs} or {WalkingTaskOptions()}
     if len(tasks) > 1:
         raise ConfigError("the models were trained on different tasks; compare them on one task at a time")
     task = tasks.pop()
-    view = policies[0].config.view if policies else View.PER_ROBOT
+    view = configs[0].view if configs else View.PER_ROBOT
     chunks = [seeds[k :: backend.workers] for k in range(backend.workers) if seeds[k :: backend.workers]]
     every = enumerate([None, *models])
     jobs = [(i, model, view, task, chunk, tuning) for i, model in every for chunk in chunks]
