@@ -28,10 +28,12 @@ from typing import Any, NamedTuple
 
 from benchmarks.paper_figures import TABLE4
 from benchmarks.report_blocks import (
+    MISSING,
     estimator_table,
     is_estimator_comparison,
     is_residual_comparison,
     is_stages_comparison,
+    markdown_table,
     residual_table,
     stages_table,
 )
@@ -43,7 +45,6 @@ DOCUMENTS = (ROOT / "README.md", ROOT / "docs" / "results.md")
 CONFIDENCE = 0.95
 SUCCESS_CAUSES = frozenset({"delivered"})
 """Episode causes that are successes: the table's "failure causes" leaves them out."""
-MISSING = "—"
 """The cell of a figure with no measurement (null or NaN in the JSON)."""
 
 _MARKER = re.compile(r"<!-- (?P<end>/?)report:(?P<name>[A-Za-z0-9_.-]+) -->")
@@ -199,18 +200,6 @@ def causes_cell(causes: Mapping[str, Any] | None) -> str:
     return ", ".join(f"{name} {n}" for name, n in failures) or MISSING
 
 
-def _escape(cell: str) -> str:
-    """A cell's text with its pipes escaped, so that it stays one Markdown table cell."""
-    return cell.replace("|", "\\|")
-
-
-def _table(header: Sequence[str], align: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
-    """The lines of a Markdown table."""
-    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(align) + " |"]
-    lines += ["| " + " | ".join(_escape(c) for c in row) + " |" for row in rows]
-    return lines
-
-
 # --- tables ----------------------------------------------------------------------------------------
 
 
@@ -257,7 +246,7 @@ def summary_table(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     if len(variants) > 1:
         header, align = ["variant", *header], ["---", *align]
         cells = [[str(row.get("variant", "base")), *c] for row, c in zip(rows, cells, strict=True)]
-    return _table(header, align, cells)
+    return markdown_table(header, align, cells)
 
 
 def _p_value(p: float) -> str:
@@ -273,7 +262,7 @@ def paired_table(paired: Mapping[str, Any]) -> list[str]:
     intro = f"Paired comparison of `{variant}` with the base over the same {both + b + c + neither} episodes:"
     header = ["both succeed", "base only", "variant only", "both fail", "exact McNemar p (two-sided)"]
     row = [str(both), str(b), str(c), str(neither), _p_value(mcnemar_exact(b, c))]
-    return [intro, "", *_table(header, ["---:"] * len(header), [row])]
+    return [intro, "", *markdown_table(header, ["---:"] * len(header), [row])]
 
 
 def soak_table(payload: Mapping[str, Any]) -> list[str]:
@@ -288,7 +277,7 @@ def soak_table(payload: Mapping[str, Any]) -> list[str]:
         f"{_fixed(payload['rss_first_mb'], 0)} -> {_fixed(payload['rss_last_mb'], 0)}",
         _fixed(payload["memory_growth_mb_per_simulated_hour"], 1),
     ]
-    return _table(header, ["---:"] * len(header), [row])
+    return markdown_table(header, ["---:"] * len(header), [row])
 
 
 _SYNC_AXES = (("x", "X [mm]", 1e3), ("y", "Y [mm]", 1e3), ("yaw", "yaw [mrad]", 1e3))
@@ -326,7 +315,7 @@ def sync_table(episodes: Sequence[Mapping[str, Any]]) -> list[str]:
     rows.append(["paper, Table 4", "real robots", "—", *(f"{paper[a][0] * k:.2f} / {paper[a][1] * k:.2f}"
                                                         for a, _, k in _SYNC_AXES)])  # fmt: skip
     intro = "Synchronisation error against ground truth (Table 4), pooled over the episodes:"
-    return [intro, "", *_table(header, ["---", "---", "---:", "---:", "---:", "---:"], rows)]
+    return [intro, "", *markdown_table(header, ["---", "---", "---:", "---:", "---:", "---:"], rows)]
 
 
 def _provenance(payload: Mapping[str, Any]) -> str:

@@ -14,13 +14,15 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 MISSING = "—"
+"""The cell of a figure the results do not hold."""
 
 
 def _fixed(value: Any, digits: int) -> str:
     return MISSING if value is None else f"{float(value):.{digits}f}"
 
 
-def _table(header: Sequence[str], align: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+def markdown_table(header: Sequence[str], align: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    """The lines of a Markdown table, each cell's pipes escaped (``benchmarks.report``'s too)."""
     lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(align) + " |"]
     lines += ["| " + " | ".join(str(c).replace("|", "\\|") for c in row) + " |" for row in rows]
     return lines
@@ -58,7 +60,7 @@ def stages_table(payload: Mapping[str, Any]) -> list[str]:
         for n, r in zip(names, runs, strict=True)
     )
     return [f"Both runs on one core of the same machine, one after the other; {episodes}.", "",
-            *_table(header, ["---", "---:", "---:", "---:"], rows)]  # fmt: skip
+            *markdown_table(header, ["---", "---:", "---:", "---:"], rows)]  # fmt: skip
 
 
 def is_estimator_comparison(payload: Mapping[str, Any]) -> bool:
@@ -94,7 +96,7 @@ def estimator_table(payload: Mapping[str, Any], default: str) -> list[str]:
         beats = f"{s['rows_beating_paper']}/{s['rows']}"
         pair_walk = _walk_cells(dynamic.get(name))
         rows.append([label, beats, _fixed(s.get("mean_time_ms"), 2), *kinematic, *pair_walk])
-    return _table(header, ["---", *["---:"] * (len(header) - 1)], rows)
+    return markdown_table(header, ["---", *["---:"] * (len(header) - 1)], rows)
 
 
 def is_residual_comparison(payload: Mapping[str, Any]) -> bool:
@@ -130,4 +132,4 @@ def residual_table(payload: Mapping[str, Any]) -> list[str]:
         rows.append([s["policy"], f"{s['delivered']}/{s['episodes']}", interval, *figures])
     first, last = payload["seeds"]
     return [f"Held-out seeds {first}-{last}, the same for every policy.", "",
-            *_table(header, ["---", *["---:"] * 7], rows)]  # fmt: skip
+            *markdown_table(header, ["---", *["---:"] * 7], rows)]  # fmt: skip
