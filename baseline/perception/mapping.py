@@ -282,10 +282,7 @@ class OccupancyMapper:
         u, v, z = u[keep], v[keep], z[keep]
         pts_c = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z])
         pts = T[:3, :3] @ pts_c + T[:3, 3:4]
-        fps = np.array(
-            [(fp.x, fp.y, np.cos(fp.yaw), np.sin(fp.yaw), 0.5 * fp.length, 0.5 * fp.width) for fp in exclude],
-            dtype=np.float64,
-        ).reshape(-1, 6)
+        fps = footprint_rows(exclude)
         n_points, n_obstacle, n_ground, n_excluded = bin_points(
             pts,
             np.array(self.origin),
@@ -341,6 +338,12 @@ def fuse_grids(grids: Sequence[OccupancyGrid]) -> OccupancyGrid:
     return OccupancyGrid(occupied, known, g0.resolution, g0.origin)
 
 
+def footprint_rows(footprints: Sequence[Footprint]) -> np.ndarray:
+    """Footprints as the kernels' (F, 6) rows ``(x, y, cos yaw, sin yaw, length / 2, width / 2)`` [m]."""
+    rows = [(f.x, f.y, np.cos(f.yaw), np.sin(f.yaw), 0.5 * f.length, 0.5 * f.width) for f in footprints]
+    return np.array(rows, dtype=np.float64).reshape(-1, 6)
+
+
 def footprint_pixel_mask(
     depth: np.ndarray,
     K: np.ndarray,
@@ -368,10 +371,7 @@ def footprint_pixel_mask(
     T = check_transform(camera_in_ground, "camera_in_ground")
     K = np.asarray(K, dtype=float)
     z = np.where(np.isfinite(depth), depth, np.float32(0.0))
-    fps = np.array(
-        [(fp.x, fp.y, np.cos(fp.yaw), np.sin(fp.yaw), 0.5 * fp.length, 0.5 * fp.width) for fp in footprints],
-        dtype=np.float64,
-    ).reshape(-1, 6)
+    fps = footprint_rows(footprints)
     hidden = hidden_pixels(z, np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]]), np.ascontiguousarray(T[:3, :3]),
                            np.ascontiguousarray(T[:3, 3]), fps, float(min_height))  # fmt: skip
     return ~hidden
